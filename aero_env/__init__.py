@@ -1,0 +1,22 @@
+"""aero-env: a Gymnasium benchmark of actively controlled aerodynamic surfaces for road holding.
+
+``import aero_env`` registers ``AeroQuarterCar-v0`` (single env with ``max_episode_steps``
+2000 = 10 s at the default 200 Hz, and a native vector env through
+``vector_entry_point``).
+"""
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+ENV_ID = "AeroQuarterCar-v0"
+
+if ENV_ID not in registry:
+    register(
+        id=ENV_ID,
+        entry_point="aero_env.env:AeroQuarterCarEnv",
+        vector_entry_point="aero_env.vector_env:AeroQuarterCarVectorEnv",
+        max_episode_steps=2000,
+    )
+
+__all__ = ["ENV_ID", "__version__"]

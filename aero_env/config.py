@@ -1,0 +1,288 @@
+"""Environment configuration: keyword arguments validated into typed, frozen objects.
+
+``make_config(**kwargs)`` is what ``gym.make("AeroQuarterCar-v0", **kwargs)`` calls: every
+keyword is checked (unknown names, wrong types, non-positive physical values) and an
+error names the field and the value, at construction time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from aero_env.params import (
+    AirfoilParams,
+    QuarterCarParams,
+    RoadParams,
+    ServoParams,
+    TaskParams,
+    replace_checked,
+    _require_choice,
+    _require_nonnegative,
+)
+
+OBSERVATION_SETS = ("sensors", "full_state")
+REWARD_MODES = ("j_rh", "variance")
+METRIC_CONVENTIONS = ("H2", "psd_ratio_squared")
+RANDOMIZABLE = ("speed_kmh", "iri", "airfoil_area")
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """Per-step reward.
+
+    Attributes
+    ----------
+    mode : str
+        ``"j_rh"`` (default): -y^2 / E_passive[y^2] with y the tyre deflection weighted by
+        the inverse road-shaping filter (s + alpha_r V) and a 20 Hz Butterworth band
+        limit, so the mean reward of an episode estimates -J_RH.  ``"variance"``:
+        -z_def^2 / E_passive[z_def^2] (plain tyre-deflection variance).
+    comfort_weight : float
+        Weight of the comfort term -y_c^2 / E_passive[y_c^2] (chassis motion weighted
+        like J_C's integrand) [-].
+    effort_weight : float
+        Weight of the effort term -a^2 (a the normalised action in [-1, 1]) [-].
+    band_hz : float
+        Cut-off of the band-limiting filter [Hz] (the paper integrates 0-20 Hz).
+    """
+
+    mode: str = "j_rh"
+    comfort_weight: float = 0.0
+    effort_weight: float = 0.0
+    band_hz: float = 20.0
+
+    def __post_init__(self) -> None:
+        _require_choice(self, "mode", REWARD_MODES)
+        _require_nonnegative(self, "comfort_weight", "effort_weight")
+        if not (self.band_hz > 0 and math.isfinite(self.band_hz)):
+            raise ValueError(f"RewardParams.band_hz must be positive, got {self.band_hz!r}")
+
+
+@dataclass(frozen=True)
+class ObservationParams:
+    """Observation.
+
+    Attributes
+    ----------
+    kind : str
+        ``"sensors"`` (default, see ``aero_env.observation.SENSOR_NAMES``) or
+        ``"full_state"`` (the whole augmented state, for studies).
+    noise_std : float
+        Standard deviation of additive Gaussian sensor noise, in units of each entry's
+        scale (the entries are of order 1) [-].
+    """
+
+    kind: str = "sensors"
+    noise_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        _require_choice(self, "kind", OBSERVATION_SETS)
+        _require_nonnegative(self, "noise_std")
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Per-reset domain randomisation: uniform ranges (low, high) or None (fixed).
+
+    Speeds are drawn on a 1 km/h grid and areas on a 0.001 m^2 grid so that the exact
+    discretisations can be cached.
+    """
+
+    speed_kmh: tuple[float, float] | None = None
+    iri: tuple[float, float] | None = None
+    airfoil_area: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        for name in RANDOMIZABLE:
+            rng = getattr(self, name)
+            if rng is None:
+                continue
+            if len(rng) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in rng):
+                raise ValueError(f"randomize[{name!r}] must be a (low, high) pair of numbers, got {rng!r}")
+            lo, hi = rng
+            if lo > hi:
+                raise ValueError(f"randomize[{name!r}] has low > high: {rng!r}")
+            if name == "iri" and lo < 0:
+                raise ValueError(f"randomize['iri'] must be non-negative, got {rng!r}")
+            if name != "iri" and lo <= 0:
+                raise ValueError(f"randomize[{name!r}] must be positive, got {rng!r}")
+
+    @property
+    def active(self) -> bool:
+        return any(getattr(self, n) is not None for n in RANDOMIZABLE)
+
+    @property
+    def changes_model(self) -> bool:
+        return self.speed_kmh is not None or self.airfoil_area is not None
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an AeroQuarterCar environment."""
+
+    car: QuarterCarParams = field(default_factory=QuarterCarParams)
+    airfoil: AirfoilParams = field(default_factory=AirfoilParams)
+    servo: ServoParams = field(default_factory=ServoParams)
+    road: RoadParams = field(default_factory=RoadParams)
+    task: TaskParams = field(default_factory=TaskParams)
+    reward: RewardParams = field(default_factory=RewardParams)
+    observation: ObservationParams = field(default_factory=ObservationParams)
+    randomize: Randomization = field(default_factory=Randomization)
+    metric_convention: str = "H2"
+    record_metrics: bool = True
+
+    def __post_init__(self) -> None:
+        _require_choice(self, "metric_convention", METRIC_CONVENTIONS)
+
+    def condition(self) -> dict[str, Any]:
+        """The driving condition as a plain dict."""
+        return {
+            "speed_kmh": self.task.speed_kmh,
+            "iri": self.road.iri if self.road.model == "shaped" else None,
+            "road_model": self.road.model,
+            "airfoil_area": self.airfoil.area,
+            "control_hz": self.task.control_hz,
+        }
+
+
+def _params_override(cls_obj: Any, value: Any, name: str) -> Any:
+    if value is None:
+        return cls_obj
+    if isinstance(value, type(cls_obj)):
+        return value
+    if isinstance(value, Mapping):
+        return replace_checked(cls_obj, value)
+    raise TypeError(f"{name} must be a {type(cls_obj).__name__} or a dict of its fields, got {type(value).__name__}")
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+def make_config(
+    *,
+    speed_kmh: float = 200.0,
+    iri: float = 3.5,
+    airfoil_area: float = 0.1,
+    control_hz: float = 200.0,
+    physics_hz: float = 1000.0,
+    duration_s: float = 10.0,
+    road_model: str = "shaped",
+    iso_class: str = "C",
+    profile: Any = None,
+    alpha_r: float = 0.15,
+    observation: str = "sensors",
+    sensor_noise: float = 0.0,
+    reward: str = "j_rh",
+    comfort_weight: float = 0.0,
+    effort_weight: float = 0.0,
+    randomize: Mapping[str, Any] | None = None,
+    metric_convention: str = "H2",
+    record_metrics: bool = True,
+    car: Any = None,
+    airfoil: Any = None,
+    servo: Any = None,
+) -> EnvConfig:
+    """Validate keyword arguments into an :class:`EnvConfig`.
+
+    Parameters
+    ----------
+    speed_kmh : float
+        Vehicle speed [km/h].
+    iri : float
+        Target IRI of the eq. (6) road [m/km] (``road_model="shaped"``).
+    airfoil_area : float
+        Airfoil planform area S [m^2].
+    control_hz, physics_hz : float
+        Action rate and lift-map evaluation rate [Hz].
+    duration_s : float
+        Episode length [s].
+    road_model : {"shaped", "iso8608", "profile"}
+    iso_class : str
+        ISO 8608 class A-H (``road_model="iso8608"``).
+    profile : str, os.PathLike or (distance_m, elevation_m)
+        Measured profile (``road_model="profile"``): a CSV path or two arrays.
+    alpha_r : float
+        Spatial pole of eq. (6) [1/m].
+    observation : {"sensors", "full_state"}
+    sensor_noise : float
+        Sensor noise std in units of each observation entry's scale.
+    reward : {"j_rh", "variance"}
+    comfort_weight, effort_weight : float
+        Optional reward terms.
+    randomize : dict, optional
+        Ranges ``{"speed_kmh": (lo, hi), "iri": (lo, hi), "airfoil_area": (lo, hi)}``.
+    metric_convention : {"H2", "psd_ratio_squared"}
+        Reading of |F|^2 in eq. (9) for ``info["metrics"]``.
+    record_metrics : bool
+        Record signals and report the paper's metrics at episode end.
+    car, airfoil, servo : dataclass or dict, optional
+        Overrides of :class:`QuarterCarParams`, :class:`AirfoilParams`, :class:`ServoParams`.
+    """
+    speed_kmh = _number("speed_kmh", speed_kmh)
+    iri = _number("iri", iri)
+    airfoil_area = _number("airfoil_area", airfoil_area)
+    if speed_kmh <= 0 or not math.isfinite(speed_kmh):
+        raise ValueError(f"speed_kmh must be positive, got {speed_kmh!r}")
+    if iri < 0 or not math.isfinite(iri):
+        raise ValueError(f"iri must be non-negative, got {iri!r}")
+    if airfoil_area <= 0 or not math.isfinite(airfoil_area):
+        raise ValueError(f"airfoil_area must be positive, got {airfoil_area!r}")
+    car_p = _params_override(QuarterCarParams(), car, "car")
+    af_p = _params_override(AirfoilParams(), airfoil, "airfoil")
+    af_p = replace_checked(af_p, {"area": airfoil_area})
+    sv_p = _params_override(ServoParams(), servo, "servo")
+    task = TaskParams(
+        speed_kmh=speed_kmh, control_hz=_number("control_hz", control_hz),
+        physics_hz=_number("physics_hz", physics_hz), duration_s=_number("duration_s", duration_s),
+    )
+    dist = elev = None
+    if road_model == "profile":
+        from aero_env import road as road_mod
+
+        if profile is None:
+            raise ValueError("road_model='profile' needs profile=<CSV path> or (distance_m, elevation_m)")
+        if isinstance(profile, (str, os.PathLike)):
+            dist, elev = road_mod.load_profile_csv(profile)
+        else:
+            try:
+                dist, elev = profile
+            except (TypeError, ValueError):
+                raise TypeError("profile must be a CSV path or a (distance_m, elevation_m) pair") from None
+        needed = task.speed_mps * task.duration_s
+        dist, elev = road_mod.validate_profile(dist, elev, required_length_m=needed)
+        dist, elev = tuple(map(float, dist)), tuple(map(float, elev))
+    elif profile is not None:
+        raise ValueError(f"profile is only used with road_model='profile', got road_model={road_model!r}")
+    road = RoadParams(
+        model=road_model, iri=iri, alpha_r=_number("alpha_r", alpha_r), iso_class=iso_class,
+        profile_distance_m=dist, profile_elevation_m=elev,
+    )
+    rand = Randomization(**_checked_randomize(randomize))
+    if rand.iri is not None and road_model != "shaped":
+        raise ValueError(f"randomize['iri'] needs road_model='shaped', got {road_model!r}")
+    return EnvConfig(
+        car=car_p, airfoil=af_p, servo=sv_p, road=road, task=task,
+        reward=RewardParams(mode=reward, comfort_weight=_number("comfort_weight", comfort_weight),
+                            effort_weight=_number("effort_weight", effort_weight)),
+        observation=ObservationParams(kind=observation, noise_std=_number("sensor_noise", sensor_noise)),
+        randomize=rand, metric_convention=metric_convention, record_metrics=bool(record_metrics),
+    )
+
+
+def _checked_randomize(randomize: Mapping[str, Any] | None) -> dict[str, Any]:
+    if randomize is None:
+        return {}
+    if not isinstance(randomize, Mapping):
+        raise TypeError(f"randomize must be a dict of ranges, got {type(randomize).__name__}")
+    unknown = sorted(set(randomize) - set(RANDOMIZABLE))
+    if unknown:
+        raise ValueError(f"randomize has unknown key(s) {unknown}; known: {list(RANDOMIZABLE)}")
+    return {k: (None if v is None else tuple(float(x) for x in v)) for k, v in randomize.items()}

@@ -1,0 +1,360 @@
+"""Batched, exactly discretised dynamics of the car, its passive twin, the road and the airfoil.
+
+The augmented continuous state (one row per car) is, in order::
+
+    0-3   active car      z, z_dot, z_t, z_t_dot          [m, m/s]
+    4     road height     z_r                             [m]
+    5-8   airfoil chain   alpha, alpha_rate, x1, x2       [rad, rad/s, rad s, rad s]
+    9-12  road-holding weight filter (input z_t - z_r)
+    13-16 comfort weight filter (input z)
+    17-20 passive twin    z, z_dot, z_t, z_t_dot          (same road, alpha = 0)
+
+Everything is linear except the static lift map.  The lift is split into its linear part
+k_v C_La alpha_eff, which is inside the state matrix and so integrated exactly, and the
+residual k_v (C_L(alpha_eff) - C_La alpha_eff), held over each physics sub-step and
+evaluated at the sub-step's midpoint.  The airfoil chain does not depend on the car, so
+alpha_eff at every sub-step midpoint is a linear function of the chain's state and the
+(zero-order-held) command: one control step is a handful of matrix products, with no loop
+over sub-steps or cars.  The road noise is discretised with Van Loan's method over the
+control period; linear results do not depend on ``physics_hz``.
+
+Randomness: each car's road noise and sensor noise are pure functions of a 64-bit key
+(drawn from the environment's ``np_random`` at reset) and the step counter
+(:func:`counter_normals`), so a batch of N cars reproduces N single environments bit for
+bit without a per-car generator in the hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from aero_env.airfoil import dynamic_pressure_area, lift_coefficient
+from aero_env.linear_model import aero_chain, band_weight_filter, quarter_car
+from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams
+
+N_STATES = 21
+CAR = slice(0, 4)
+ROAD = 4
+AERO = slice(5, 9)
+RH_FILTER = slice(9, 13)
+COMFORT_FILTER = slice(13, 17)
+TWIN = slice(17, 21)
+
+OUTPUT_NAMES = (
+    "tire_deflection", "passive_tire_deflection", "suspension_deflection", "suspension_velocity",
+    "chassis_accel", "passive_chassis_accel", "wheel_accel_linear", "road_height", "alpha",
+    "alpha_rate", "alpha_eff", "alpha_accel", "road_holding_signal", "comfort_signal",
+    "wheel_velocity", "chassis_velocity", "passive_suspension_deflection",
+)
+OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+
+
+@dataclass(frozen=True)
+class DiscreteModel:
+    """Exact discretisation of the augmented plant over one control period.
+
+    Attributes
+    ----------
+    Ad : (n, n) ndarray
+        State transition over the control period T.
+    Bu : (n,) ndarray
+        Response to the zero-order-held angle command [per rad].
+    G_res : (M, n) ndarray
+        Response to a unit residual lift force [N] held over sub-step j.
+    G_slope : (M, n) ndarray
+        Response to a unit road slope rate dz_r/dt [m/s] held over sub-step j (profile roads).
+    noise_factor : (n, r) ndarray
+        L with L L^T the covariance of the road-noise response over T, for sigma = 1 m.
+    E_mid : (M, 5) ndarray
+        alpha_eff at the sub-step midpoints from [alpha, alpha_rate, x1, x2, command].
+    C_out : (p, n) ndarray, D_u : (p,) ndarray
+        Linear outputs ``OUTPUT_NAMES`` at the end of a step (``D_u`` multiplies the command).
+    kv : float
+        1/2 rho V^2 S [N].
+    rh_norm, comfort_norm : float
+        Stationary mean squares of the road-holding and comfort weighted signals of the
+        passive car for sigma = 1 m (eq. 6 road only; 0 for profile roads).
+    """
+
+    Ad: np.ndarray
+    Bu: np.ndarray
+    G_res: np.ndarray
+    G_slope: np.ndarray
+    noise_factor: np.ndarray
+    E_mid: np.ndarray
+    C_out: np.ndarray
+    D_u: np.ndarray
+    kv: float
+    rh_norm: float
+    comfort_norm: float
+
+
+def continuous_plant(
+    car: QuarterCarParams,
+    airfoil: AirfoilParams,
+    servo: ServoParams,
+    speed_mps: float,
+    road_pole: float,
+    weight_corner: float,
+    band_hz: float = 20.0,
+) -> dict[str, np.ndarray]:
+    """Continuous matrices of the augmented plant.
+
+    Parameters
+    ----------
+    road_pole : float
+        alpha_r V [1/s] for the eq. (6) road; 0 for a profile road (the road state then
+        integrates the slope-rate input).
+    weight_corner : float
+        a in the weight (s + a) of the reward filters [1/s] (alpha_r V).
+
+    Returns
+    -------
+    dict
+        ``A`` (n, n); input columns ``b_u`` (command), ``b_res`` (residual lift force),
+        ``b_slope`` (road slope rate), ``b_noise`` (road white noise); ``C_out`` and
+        ``D_u`` of the outputs ``OUTPUT_NAMES``; ``c_eff`` (alpha_eff from the chain).
+    """
+    qc = quarter_car(car)
+    ae = aero_chain(airfoil, servo, speed_mps)
+    kv = dynamic_pressure_area(airfoil, speed_mps)
+    cla = airfoil.lift_slope
+    c_eff = ae.C[ae.output_index("alpha_eff")]
+    Af, bf, cw = band_weight_filter(weight_corner, band_hz)
+    n = N_STATES
+    A = np.zeros((n, n))
+    for blk in (CAR, TWIN):
+        A[blk, blk] = qc.A
+        A[blk, ROAD] = qc.B[:, 0]
+    A[CAR, AERO] = np.outer(qc.B[:, 1], kv * cla * c_eff)
+    A[ROAD, ROAD] = -road_pole
+    A[AERO, AERO] = ae.A
+    A[RH_FILTER, RH_FILTER] = Af
+    A[RH_FILTER, 2] = bf
+    A[RH_FILTER, ROAD] = -bf
+    A[COMFORT_FILTER, COMFORT_FILTER] = Af
+    A[COMFORT_FILTER, 0] = bf
+    b_u = np.zeros(n)
+    b_u[AERO] = ae.B[:, 0]
+    b_res = np.zeros(n)
+    b_res[CAR] = qc.B[:, 1]
+    b_slope = np.zeros(n)
+    b_slope[ROAD] = 1.0
+    b_noise = b_slope.copy()
+
+    C = np.zeros((len(OUTPUT_NAMES), n))
+    D_u = np.zeros(len(OUTPUT_NAMES))
+    C[OUT["tire_deflection"], 2] = 1.0
+    C[OUT["tire_deflection"], ROAD] = -1.0
+    C[OUT["passive_tire_deflection"], 19] = 1.0
+    C[OUT["passive_tire_deflection"], ROAD] = -1.0
+    C[OUT["suspension_deflection"], [0, 2]] = [1.0, -1.0]
+    C[OUT["passive_suspension_deflection"], [17, 19]] = [1.0, -1.0]
+    C[OUT["suspension_velocity"], [1, 3]] = [1.0, -1.0]
+    C[OUT["chassis_accel"], CAR] = qc.A[1]
+    C[OUT["passive_chassis_accel"], TWIN] = qc.A[1]
+    C[OUT["wheel_accel_linear"]] = A[3]
+    C[OUT["road_height"], ROAD] = 1.0
+    C[OUT["alpha"], AERO] = ae.C[ae.output_index("alpha")]
+    C[OUT["alpha_rate"], AERO] = ae.C[ae.output_index("alpha_rate")]
+    C[OUT["alpha_eff"], AERO] = c_eff
+    C[OUT["alpha_accel"], AERO] = ae.C[ae.output_index("alpha_accel")]
+    D_u[OUT["alpha_accel"]] = ae.D[ae.output_index("alpha_accel"), 0]
+    C[OUT["road_holding_signal"], RH_FILTER] = cw
+    C[OUT["comfort_signal"], COMFORT_FILTER] = cw
+    C[OUT["wheel_velocity"], 3] = 1.0
+    C[OUT["chassis_velocity"], 1] = 1.0
+    return {
+        "A": A, "b_u": b_u, "b_res": b_res, "b_slope": b_slope, "b_noise": b_noise,
+        "C_out": C, "D_u": D_u, "c_eff": c_eff, "kv": np.float64(kv),
+    }
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation (matrix exponential of the block matrix)."""
+    n, m = A.shape[0], B.shape[1]
+    blk = np.zeros((n + m, n + m))
+    blk[:n, :n] = A * h
+    blk[:n, n:] = B * h
+    e = scipy.linalg.expm(blk)
+    return e[:n, :n], e[:n, n:]
+
+
+def van_loan_covariance(A: np.ndarray, g: np.ndarray, intensity: float, T: float) -> np.ndarray:
+    """Covariance of int_0^T e^{A s} g w ds for white noise w of intensity ``intensity``."""
+    n = A.shape[0]
+    Q = intensity * np.outer(g, g)
+    blk = np.zeros((2 * n, 2 * n))
+    blk[:n, :n] = -A * T
+    blk[:n, n:] = Q * T
+    blk[n:, n:] = A.T * T
+    e = scipy.linalg.expm(blk)
+    Qd = e[n:, n:].T @ e[:n, n:]
+    return 0.5 * (Qd + Qd.T)
+
+
+def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13) -> np.ndarray:
+    """L (n, r) with L L^T = Q up to eigenvalues below ``rel_tol`` times the largest."""
+    w, V = np.linalg.eigh(Q)
+    keep = w > rel_tol * max(w.max(), 0.0)
+    if not keep.any():
+        return np.zeros((Q.shape[0], 1))
+    order = np.argsort(w[keep])[::-1]
+    return V[:, keep][:, order] * np.sqrt(w[keep][order])
+
+
+def build_discrete_model(
+    car: QuarterCarParams,
+    airfoil: AirfoilParams,
+    servo: ServoParams,
+    speed_mps: float,
+    alpha_r: float,
+    control_dt: float,
+    substeps: int,
+    profile_road: bool = False,
+    band_hz: float = 20.0,
+) -> DiscreteModel:
+    """Discretise the augmented plant exactly for one control period (see module doc)."""
+    a_t = alpha_r * speed_mps
+    cp = continuous_plant(car, airfoil, servo, speed_mps, 0.0 if profile_road else a_t, a_t, band_hz)
+    A = cp["A"]
+    n = A.shape[0]
+    h = control_dt / substeps
+    Bcols = np.stack([cp["b_u"], cp["b_res"], cp["b_slope"]], axis=1)
+    Phi_h, Gam_h = _zoh(A, Bcols, h)
+    # transition over the whole period and the per-sub-step input responses
+    powers = [np.eye(n)]
+    for _ in range(substeps):
+        powers.append(Phi_h @ powers[-1])
+    Ad = powers[substeps]
+    Bu = sum(powers[substeps - 1 - j] @ Gam_h[:, 0] for j in range(substeps))
+    G_res = np.stack([powers[substeps - 1 - j] @ Gam_h[:, 1] for j in range(substeps)])
+    G_slope = np.stack([powers[substeps - 1 - j] @ Gam_h[:, 2] for j in range(substeps)])
+    if profile_road:
+        L = np.zeros((n, 1))
+    else:
+        Qd = van_loan_covariance(A, cp["b_noise"], 2.0 * a_t, control_dt)
+        L = covariance_factor(Qd)
+    # alpha_eff at sub-step midpoints from the chain state and the command
+    ia = np.arange(AERO.start, AERO.stop)
+    Aa = A[np.ix_(ia, ia)]
+    ba = cp["b_u"][ia]
+    E_mid = np.zeros((substeps, 5))
+    for j in range(substeps):
+        Pa, Ga = _zoh(Aa, ba[:, None], (j + 0.5) * h)
+        E_mid[j, :4] = cp["c_eff"] @ Pa
+        E_mid[j, 4] = cp["c_eff"] @ Ga[:, 0]
+    rh_norm = comfort_norm = 0.0
+    if not profile_road:
+        P = scipy.linalg.solve_continuous_lyapunov(A, -2.0 * a_t * np.outer(cp["b_noise"], cp["b_noise"]))
+        C = cp["C_out"]
+        rh_norm = float(C[OUT["road_holding_signal"]] @ P @ C[OUT["road_holding_signal"]])
+        comfort_norm = float(C[OUT["comfort_signal"]] @ P @ C[OUT["comfort_signal"]])
+    return DiscreteModel(
+        Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=E_mid,
+        C_out=cp["C_out"], D_u=cp["D_u"], kv=float(cp["kv"]), rh_norm=rh_norm, comfort_norm=comfort_norm,
+    )
+
+
+def stationary_covariance(
+    car: QuarterCarParams,
+    airfoil: AirfoilParams,
+    servo: ServoParams,
+    speed_mps: float,
+    alpha_r: float,
+    sigma: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Stationary covariance of the passive augmented state on the eq. (6) road (Lyapunov).
+
+    Returns (P, C_out): E[x x^T] = P and the output matrix, so E[y y^T] = C P C^T.
+    """
+    a_t = alpha_r * speed_mps
+    cp = continuous_plant(car, airfoil, servo, speed_mps, a_t, a_t)
+    P = scipy.linalg.solve_continuous_lyapunov(cp["A"], -2.0 * a_t * sigma**2 * np.outer(cp["b_noise"], cp["b_noise"]))
+    return P, cp["C_out"]
+
+
+# ---------------------------------------------------------------------------------------
+# counter-based normal variates
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_TWO_M53 = 1.0 / 9007199254740992.0
+
+
+def _splitmix64(x: np.ndarray) -> np.ndarray:
+    z = (x ^ (x >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+def counter_normals(keys: np.ndarray, counter: int, r: int) -> np.ndarray:
+    """Standard normal variates (len(keys), r), a pure function of (key, counter, index).
+
+    SplitMix64 of ``key + golden * (2 h counter + i + 1)`` (h = ceil(r / 2)) gives 53-bit uniforms; Box-Muller
+    turns pairs of them into normals.  Vectorised over cars; one car's numbers do not
+    depend on which other cars share the batch.
+    """
+    keys = np.asarray(keys, dtype=np.uint64)
+    half = (r + 1) // 2
+    idx = np.arange(2 * half, dtype=np.uint64) + np.uint64(2 * half) * np.uint64(counter)
+    with np.errstate(over="ignore"):
+        bits = _splitmix64(keys[:, None] + (idx + np.uint64(1)) * _GOLDEN)
+    u = ((bits >> _S11).astype(np.float64) + 0.5) * _TWO_M53
+    u1, u2 = u[:, 0:half], u[:, half:2 * half]
+    rad = np.sqrt(-2.0 * np.log(u1))
+    ang = 2.0 * math.pi * u2
+    out = np.concatenate([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
+    return out[:, :r]
+
+
+# ---------------------------------------------------------------------------------------
+# the batched step
+
+
+def step_batch(
+    x: np.ndarray,
+    command: np.ndarray,
+    model: DiscreteModel,
+    airfoil: AirfoilParams,
+    noise: np.ndarray | None,
+    slope_rate: np.ndarray | None = None,
+) -> np.ndarray:
+    """Advance the augmented states ``x`` (N, n) by one control period.
+
+    Parameters
+    ----------
+    x : (N, n) ndarray
+        States at the start of the period.
+    command : (N,) ndarray
+        Saturated angle command [rad], held over the period.
+    model : DiscreteModel
+    airfoil : AirfoilParams
+        For the static lift map.
+    noise : (N, n) ndarray or None
+        Road-noise response already scaled (``normals @ L.T * sigma``).
+    slope_rate : (N, M) ndarray or None
+        Road slope rate per sub-step [m/s] (profile roads).
+
+    Returns
+    -------
+    x_next : (N, n) ndarray
+    """
+    x_next = x @ model.Ad.T
+    x_next += command[:, None] * model.Bu
+    if airfoil.lift_curve != "linear":
+        chain = np.concatenate([x[:, AERO], command[:, None]], axis=1)
+        a_mid = chain @ model.E_mid.T
+        res = model.kv * (lift_coefficient(a_mid, airfoil) - airfoil.lift_slope * a_mid)
+        x_next += res @ model.G_res
+    if noise is not None:
+        x_next += noise
+    if slope_rate is not None:
+        x_next += slope_rate @ model.G_slope
+    return x_next

@@ -1,0 +1,169 @@
+"""The Gymnasium environment ``AeroQuarterCar-v0``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from aero_env.config import EnvConfig, make_config
+from aero_env.core import QuarterCarBatch
+from aero_env.dynamics import OUT
+from aero_env.observation import observation_names
+
+
+def check_action(action: Any, n: int) -> np.ndarray:
+    """Actions as a float64 array of n entries; NaN or infinite actions raise ValueError."""
+    a = np.asarray(action, dtype=np.float64).reshape(-1)
+    if a.size != n:
+        raise ValueError(f"action must hold {n} value(s), got shape {np.shape(action)}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action must be finite, got {np.asarray(action).tolist()!r} (NaN or infinite)")
+    return a
+
+
+class AeroQuarterCarEnv(gym.Env):
+    """## Description
+
+    A quarter car at high speed (Corno et al., eq. 1, Table I) carries an airfoil on its
+    wheel axle.  The agent sets the airfoil's angle of attack; the lift pushes on the
+    wheel to reduce tyre-deflection variations (road holding, J_RH) without hurting
+    comfort (J_C).  The road is the paper's eq. (6) process calibrated by IRI (or an
+    ISO 8608 class, or a measured profile).  A passive twin car drives on the same road.
+    Physics: ``docs/model.md``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the angle command as a fraction of the stall angle
+    (15 deg).  Values outside [-1, 1] are clipped (the physical stop); NaN or infinite
+    values raise ``ValueError``.  The command goes through the 10 Hz servo and the
+    unsteady-lift lag, held over each control period (``control_hz``, 200 Hz by default).
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (8,), float32)`` for ``observation="sensors"`` (default): tyre
+    deflection, suspension deflection and velocity, chassis and wheel acceleration,
+    airfoil angle and rate, previous action, each divided by a fixed scale of order one
+    (``aero_env.observation``).  ``observation="full_state"`` gives the 21 simulator states
+    and the previous action (22 entries).  ``sensor_noise`` adds Gaussian noise.
+
+    ## Rewards
+
+    ``reward="j_rh"`` (default): -y^2 / E_passive[y^2], y the tyre deflection weighted by
+    the inverse road-shaping filter and band-limited to 20 Hz, so the mean reward of an
+    episode estimates -J_RH (0 is perfect, about -1 is passive).  ``reward="variance"``:
+    normalised plain tyre-deflection variance.  ``comfort_weight`` and ``effort_weight``
+    add comfort and effort terms.  ``info["reward_terms"]`` holds each term.
+
+    ## Starting State
+
+    The road, the car and its twin are drawn from their stationary distribution (eq. 6
+    road; profile roads start at static equilibrium on the local height).
+
+    ## Episode End
+
+    No termination (a linear tyre keeps the model valid through wheel lift-off, which is
+    counted in the metrics).  Truncation after ``duration_s`` (10 s: 2000 steps at
+    200 Hz).  At the last step ``info["metrics"]`` holds the paper's indexes (J_RH, J_C,
+    improvements in %, power RMS, RMS values, saturation and lift-off fractions) and the
+    condition.
+
+    ## Arguments
+
+    ``gym.make("AeroQuarterCar-v0", speed_kmh=200, iri=3.5, airfoil_area=0.1,
+    control_hz=200, physics_hz=1000, duration_s=10, road_model="shaped", iso_class="C",
+    profile=None, alpha_r=0.15, observation="sensors", sensor_noise=0, reward="j_rh",
+    comfort_weight=0, effort_weight=0, randomize=None, metric_convention="H2",
+    record_metrics=True, car=None, airfoil=None, servo=None, render_mode=None)``;
+    see :func:`aero_env.config.make_config`.  When ``control_hz`` or ``duration_s``
+    change the episode length, pass ``max_episode_steps`` to ``gym.make`` too (the
+    registered 2000 is the default 10 s at 200 Hz); the environment also truncates by
+    itself at ``duration_s``.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        if config is None:
+            config = make_config(**kwargs)
+        elif kwargs:
+            raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self.core = QuarterCarBatch(config, 1)
+        self.observation_names = observation_names(config.observation.kind)
+        d = len(self.observation_names)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self._renderer = None
+        self._last_y: np.ndarray | None = None
+        self._last_command = 0.0
+
+    @property
+    def condition(self) -> dict[str, Any]:
+        return self.core._condition(0)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self.core.reset_cars(np.array([0]), [self.np_random])
+        obs = self.core.observe_reset()[0]
+        self._last_y = None
+        self._last_command = 0.0
+        if self.render_mode == "human":
+            self.render()
+        return obs, {"condition": self.condition}
+
+    def step(self, action):
+        a = check_action(action, 1)
+        out = self.core.step(a)
+        self._last_y = out["outputs"][0]
+        self._last_command = float(out["command"][0])
+        steps = int(self.core.t[0])
+        limit = self.spec.max_episode_steps if self.spec is not None else None
+        truncated = bool(out["truncated"][0]) or (limit is not None and steps >= limit)
+        info: dict[str, Any] = {
+            "reward_terms": {k: float(v[0]) for k, v in out["terms"].items()},
+            "tire_deflection_m": float(out["outputs"][0, OUT["tire_deflection"]]),
+            "alpha_command_rad": self._last_command,
+        }
+        if truncated:
+            info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]
+        if self.render_mode == "human":
+            self.render()
+        return out["obs"][0], float(out["reward"][0]), False, truncated, info
+
+    # ------------------------------------------------------------------ rendering
+    def _frame(self) -> dict[str, Any]:
+        core = self.core
+        x = core.x[0]
+        y = self._last_y if self._last_y is not None else core._outputs(core.x, np.zeros(1))[0]
+        lift = float(core.lift_force(y[None, :])[0])
+        return {
+            "body_z": float(x[0]), "wheel_z": float(x[2]), "road_z": float(x[4]),
+            "alpha": float(y[OUT["alpha"]]), "alpha_command": self._last_command, "lift_n": lift,
+            "time_s": float(core.t[0]) / core.task.control_hz, "speed_kmh": float(core.speed_kmh[0]),
+            "tire_deflection": float(y[OUT["tire_deflection"]]),
+        }
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human' to gym.make")
+            return None
+        if self._renderer is None:
+            from aero_env.render import QuarterCarRenderer
+
+            self._renderer = QuarterCarRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        return self._renderer.render(self._frame())
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

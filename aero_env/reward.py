@@ -1,0 +1,53 @@
+"""Per-step reward: the paper's road-holding index, made additive.
+
+J_RH (eq. 10, |H|^2 reading) weighs the tyre-deflection spectrum by the inverse road
+spectrum over 0-20 Hz.  The eq. (6) road has G_zr ~ 1 / ((alpha_r V)^2 + w^2), so that
+weight is |jw + alpha_r V|^2 and, with B(s) a 4th-order 20 Hz Butterworth standing for
+the band limit,
+
+    y = (s + alpha_r V) B(s) z_def,      E[y^2] ~ int_0^20 G_zdef / G_zr df.
+
+The ``"j_rh"`` reward is -y^2 / E_passive[y^2], E_passive the passive car's stationary
+value at the current condition (Lyapunov; for profile roads, the passive twin's mean
+square over the episode's road computed at reset), so the mean reward of an episode
+estimates -J_RH.  ``"variance"`` is -z_def^2 / E_passive[z_def^2].  Optional terms:
+comfort -w_c y_c^2 / E_passive[y_c^2] (y_c the chassis motion weighted like J_C) and effort
+-w_e a^2 (a the normalised action).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aero_env.config import RewardParams
+from aero_env.dynamics import OUT
+
+
+def reward_terms(
+    y: np.ndarray,
+    action: np.ndarray,
+    rh_norm: np.ndarray,
+    comfort_norm: np.ndarray,
+    var_norm: np.ndarray,
+    params: RewardParams,
+) -> dict[str, np.ndarray]:
+    """Each reward term (N,), already signed and weighted."""
+    if params.mode == "j_rh":
+        road = -(y[:, OUT["road_holding_signal"]] ** 2) / rh_norm
+    else:
+        road = -(y[:, OUT["tire_deflection"]] ** 2) / var_norm
+    terms = {"road_holding": road}
+    if params.comfort_weight > 0:
+        terms["comfort"] = -params.comfort_weight * y[:, OUT["comfort_signal"]] ** 2 / comfort_norm
+    if params.effort_weight > 0:
+        terms["effort"] = -params.effort_weight * action**2
+    return terms
+
+
+def total_reward(terms: dict[str, np.ndarray], params: RewardParams) -> np.ndarray:
+    """Sum of the terms (N,)."""
+    it = iter(terms.values())
+    total = next(it).copy()
+    for v in it:
+        total += v
+    return total
