@@ -15,6 +15,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from aero_env.params import (
+    ISO8608_CLASSES,
+    ROAD_MODELS,
     AirfoilParams,
     QuarterCarParams,
     RoadParams,
@@ -160,6 +162,13 @@ def _params_override(cls_obj: Any, value: Any, name: str) -> Any:
     raise TypeError(f"{name} must be a {type(cls_obj).__name__} or a dict of its fields, got {type(value).__name__}")
 
 
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``; else a ValueError naming the keyword and the value."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a number, got {value!r}")
@@ -189,6 +198,7 @@ def make_config(
     car: Any = None,
     airfoil: Any = None,
     servo: Any = None,
+    **unknown: Any,
 ) -> EnvConfig:
     """Validate keyword arguments into an :class:`EnvConfig`.
 
@@ -226,6 +236,24 @@ def make_config(
     car, airfoil, servo : dataclass or dict, optional
         Overrides of :class:`QuarterCarParams`, :class:`AirfoilParams`, :class:`ServoParams`.
     """
+    if unknown:
+        import difflib
+        import inspect
+
+        known = [p for p in inspect.signature(make_config).parameters if p != "unknown"]
+        parts = []
+        for k, v in unknown.items():
+            close = difflib.get_close_matches(k, known, n=1)
+            parts.append(f"{k}={v!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        raise TypeError(f"unknown keyword argument(s) {', '.join(parts)}; known keywords: {known}")
+    road_model = _choice("road_model", road_model, ROAD_MODELS)
+    iso_class = _choice("iso_class", iso_class, ISO8608_CLASSES)
+    observation = _choice("observation", observation, OBSERVATION_SETS)
+    reward = _choice("reward", reward, REWARD_MODES)
+    metric_convention = _choice("metric_convention", metric_convention, METRIC_CONVENTIONS)
+    sensor_noise = _number("sensor_noise", sensor_noise)
+    if sensor_noise < 0 or not math.isfinite(sensor_noise):
+        raise ValueError(f"sensor_noise must be non-negative, got {sensor_noise!r}")
     speed_kmh = _number("speed_kmh", speed_kmh)
     iri = _number("iri", iri)
     airfoil_area = _number("airfoil_area", airfoil_area)
@@ -243,6 +271,9 @@ def make_config(
         speed_kmh=speed_kmh, control_hz=_number("control_hz", control_hz),
         physics_hz=_number("physics_hz", physics_hz), duration_s=_number("duration_s", duration_s),
     )
+    rand = Randomization(**_checked_randomize(randomize))
+    if rand.iri is not None and road_model != "shaped":
+        raise ValueError(f"randomize['iri'] needs road_model='shaped', got {road_model!r}")
     dist = elev = None
     if road_model == "profile":
         from aero_env import road as road_mod
@@ -256,8 +287,20 @@ def make_config(
                 dist, elev = profile
             except (TypeError, ValueError):
                 raise TypeError("profile must be a CSV path or a (distance_m, elevation_m) pair") from None
-        needed = task.speed_mps * task.duration_s
-        dist, elev = road_mod.validate_profile(dist, elev, required_length_m=needed)
+        # the fastest car of a speed randomisation (drawn on a 1 km/h grid) needs the
+        # longest stretch: check it here, not at the reset that draws it
+        top_kmh = task.speed_kmh
+        if rand.speed_kmh is not None:
+            top_kmh = max(rand.speed_kmh[1], float(np.round(rand.speed_kmh[1])))
+        needed = top_kmh / 3.6 * task.episode_steps / task.control_hz
+        dist, elev = road_mod.validate_profile(dist, elev)  # NaN, order, shape
+        try:
+            road_mod.validate_profile(dist, elev, required_length_m=needed)
+        except ValueError as e:
+            raise ValueError(
+                f"profile: {e} (an episode covers {needed:g} m: {top_kmh:g} km/h for "
+                f"duration_s={task.duration_s:g})"
+            ) from None
         dist, elev = tuple(map(float, dist)), tuple(map(float, elev))
     elif profile is not None:
         raise ValueError(f"profile is only used with road_model='profile', got road_model={road_model!r}")
@@ -265,9 +308,6 @@ def make_config(
         model=road_model, iri=iri, alpha_r=_number("alpha_r", alpha_r), iso_class=iso_class,
         profile_distance_m=dist, profile_elevation_m=elev,
     )
-    rand = Randomization(**_checked_randomize(randomize))
-    if rand.iri is not None and road_model != "shaped":
-        raise ValueError(f"randomize['iri'] needs road_model='shaped', got {road_model!r}")
     return EnvConfig(
         car=car_p, airfoil=af_p, servo=sv_p, road=road, task=task,
         reward=RewardParams(mode=reward, comfort_weight=_number("comfort_weight", comfort_weight),
@@ -285,4 +325,14 @@ def _checked_randomize(randomize: Mapping[str, Any] | None) -> dict[str, Any]:
     unknown = sorted(set(randomize) - set(RANDOMIZABLE))
     if unknown:
         raise ValueError(f"randomize has unknown key(s) {unknown}; known: {list(RANDOMIZABLE)}")
-    return {k: (None if v is None else tuple(float(x) for x in v)) for k, v in randomize.items()}
+    out: dict[str, Any] = {}
+    for k, v in randomize.items():
+        if v is None:
+            out[k] = None
+            continue
+        try:
+            pair = tuple(_number(f"randomize[{k!r}]", x) for x in v)
+        except TypeError:
+            raise ValueError(f"randomize[{k!r}] must be a (low, high) pair of numbers, got {v!r}") from None
+        out[k] = pair
+    return out

@@ -173,6 +173,9 @@ class QuarterCarBatch:
                 P_f = _stationary_factor(cfg.car, self._airfoil(self.area[i]), cfg.servo,
                                          self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
                 self.x[i] = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
+                # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
+                self.x[i, dyn.AERO] = 0.0
+                self.x[i, dyn.TWIN] = self.x[i, dyn.CAR]
         if changed:
             self._stack_models()
         self.prev_action[idx] = 0.0

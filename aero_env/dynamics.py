@@ -207,6 +207,12 @@ def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13) -> np.ndarray:
     return V[:, keep][:, order] * np.sqrt(w[keep][order])
 
 
+def _mask(n: int, blk: slice) -> np.ndarray:
+    m = np.zeros(n, dtype=bool)
+    m[blk] = True
+    return m
+
+
 def build_discrete_model(
     car: QuarterCarParams,
     airfoil: AirfoilParams,
@@ -239,6 +245,28 @@ def build_discrete_model(
     else:
         Qd = van_loan_covariance(A, cp["b_noise"], 2.0 * a_t, control_dt)
         L = covariance_factor(Qd)
+    # The twin obeys the same equations as the active car, so its blocks are copied from
+    # the active car's (equal in exact arithmetic): a passive policy then reproduces the
+    # twin bit for bit and J_RH of the passive car is exactly 1.
+    # Structural zeros are set exactly (expm leaves round-off there).
+    Ad[TWIN, TWIN] = Ad[CAR, CAR]
+    Ad[TWIN, ROAD] = Ad[CAR, ROAD]
+    L[TWIN] = L[CAR]
+    depends = np.zeros((n, n), dtype=bool)
+    for rows, cols in ((CAR, (CAR, ROAD, AERO)), (ROAD, (ROAD,)), (AERO, (AERO,)),
+                       (RH_FILTER, (RH_FILTER, CAR, ROAD, AERO)),
+                       (COMFORT_FILTER, (COMFORT_FILTER, CAR, ROAD, AERO)), (TWIN, (TWIN, ROAD))):
+        for c in cols:
+            depends[rows, c] = True
+    Ad[~depends] = 0.0
+    drives_active = np.zeros(n, dtype=bool)
+    for blk in (CAR, RH_FILTER, COMFORT_FILTER):
+        drives_active[blk] = True
+    Bu[~(drives_active | _mask(n, AERO))] = 0.0
+    G_res[:, ~drives_active] = 0.0
+    G_slope[:, _mask(n, AERO)] = 0.0
+    if not profile_road:
+        L[AERO] = 0.0
     # alpha_eff at sub-step midpoints from the chain state and the command
     ia = np.arange(AERO.start, AERO.stop)
     Aa = A[np.ix_(ia, ia)]

@@ -14,6 +14,12 @@ from aero_env.dynamics import OUT
 from aero_env.observation import observation_names
 
 
+#: Observation bound: the largest finite float32.  The observation is unbounded in
+#: principle (Gaussian road), but an infinite Box bound makes Gymnasium's ``check_env``
+#: warn; every finite float32 observation lies within this bound.
+OBS_BOUND = float(np.finfo(np.float32).max)
+
+
 def check_action(action: Any, n: int) -> np.ndarray:
     """Actions as a float64 array of n entries; NaN or infinite actions raise ValueError."""
     a = np.asarray(action, dtype=np.float64).reshape(-1)
@@ -43,11 +49,12 @@ class AeroQuarterCarEnv(gym.Env):
 
     ## Observation Space
 
-    ``Box(-inf, inf, (8,), float32)`` for ``observation="sensors"`` (default): tyre
-    deflection, suspension deflection and velocity, chassis and wheel acceleration,
-    airfoil angle and rate, previous action, each divided by a fixed scale of order one
-    (``aero_env.observation``).  ``observation="full_state"`` gives the 21 simulator states
-    and the previous action (22 entries).  ``sensor_noise`` adds Gaussian noise.
+    ``Box(-F, F, (8,), float32)`` (F the largest finite float32) for
+    ``observation="sensors"`` (default): tyre deflection, suspension deflection and
+    velocity, chassis and wheel acceleration, airfoil angle and rate, previous action,
+    each divided by a fixed scale of order one (``aero_env.observation``).
+    ``observation="full_state"`` gives the 21 simulator states and the previous action
+    (22 entries).  ``sensor_noise`` adds Gaussian noise.
 
     ## Rewards
 
@@ -101,7 +108,7 @@ class AeroQuarterCarEnv(gym.Env):
         self.core = QuarterCarBatch(config, 1)
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self._renderer = None
         self._last_y: np.ndarray | None = None

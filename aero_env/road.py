@@ -698,8 +698,8 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
             if not text or text.startswith("#"):
                 continue
             cells = [c for c in _SPLIT.split(text) if c]
-            parsed = []
-            for col, cell in zip(("distance", "elevation"), cells):
+            parsed: list[float | None] = []
+            for cell in cells:
                 try:
                     parsed.append(float(cell))
                 except ValueError:

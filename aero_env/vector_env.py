@@ -11,7 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from aero_env.config import EnvConfig, make_config
 from aero_env.core import QuarterCarBatch
-from aero_env.env import AeroQuarterCarEnv, check_action
+from aero_env.env import OBS_BOUND, AeroQuarterCarEnv, check_action
 from aero_env.observation import observation_names
 
 
@@ -58,7 +58,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.limit = self.core.max_steps if max_episode_steps is None else min(int(max_episode_steps), self.core.max_steps)
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (d,), np.float32)
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

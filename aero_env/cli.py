@@ -1,0 +1,108 @@
+"""``aero-bench``: the command-line entry point."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import Sequence
+
+TABLE_COLUMNS = (
+    ("road_holding_improvement_pct", "RH %", "{:+.2f}"),
+    ("comfort_improvement_pct", "Comfort %", "{:+.2f}"),
+    ("J_RH", "J_RH", "{:.4f}"),
+    ("J_C", "J_C", "{:.4f}"),
+    ("power_rms_w", "Power RMS W", "{:.1f}"),
+    ("tire_deflection_rms_m", "zdef RMS mm", "{:.3f}", 1e3),
+    ("chassis_accel_rms_mps2", "acc RMS m/s2", "{:.3f}"),
+    ("alpha_saturation_fraction", "sat frac", "{:.3f}"),
+    ("wheel_liftoff_fraction", "lift-off", "{:.4f}"),
+    ("mean_reward", "mean reward", "{:.4f}"),
+)
+
+
+def _format_table(rows: list[tuple[str, dict]]) -> str:
+    header = ["policy"] + [c[1] for c in TABLE_COLUMNS]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name, summ in rows:
+        cells = [name]
+        for col in TABLE_COLUMNS:
+            key, _, fmt = col[:3]
+            scale = col[3] if len(col) > 3 else 1.0
+            v = summ.get(key)
+            cells.append("n/a" if v is None else fmt.format(v * scale))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from aero_env.evaluation import evaluate_policy, summarize
+    from aero_env.provenance import atomic_write_json, provenance
+    from baselines.policies import make_policy
+
+    names = args.policy or ["passive", "random"]
+    policies = [(n, make_policy(n)) for n in names]  # unknown names fail before any work
+    env_kwargs = {
+        "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
+        "control_hz": args.control_hz, "duration_s": args.duration_s,
+        "metric_convention": args.metric_convention,
+    }
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    all_records, rows = [], []
+    t0 = time.perf_counter()
+    for name, policy in policies:
+        recs = evaluate_policy(policy, seeds, env_kwargs, policy_name=name)
+        all_records += recs
+        rows.append((name, summarize(recs)))
+    wall = time.perf_counter() - t0
+    cond = ", ".join(f"{k}={v}" for k, v in env_kwargs.items())
+    print(f"AeroQuarterCar-v0 evaluation: {cond}; road seeds {seeds[0]}..{seeds[-1]} "
+          f"(mean over {len(seeds)} episodes; |F|^2 reading: {args.metric_convention}; {wall:.1f} s wall)")
+    print(_format_table(rows))
+    if args.json:
+        atomic_write_json(args.json, {
+            "provenance": provenance(env_kwargs=env_kwargs, seeds=seeds),
+            "summary": {n: s for n, s in rows},
+            "episodes": all_records,
+        })
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="aero-bench", description="AeroQuarterCar benchmark commands")
+    sub = p.add_subparsers(dest="command", required=True)
+    ev = sub.add_parser("evaluate", help="evaluate policies on road seeds and print the paper's metrics")
+    ev.add_argument("--policy", action="append", help="policy name (repeatable); default: passive and random")
+    ev.add_argument("--speed-kmh", type=float, default=200.0)
+    ev.add_argument("--iri", type=float, default=3.5, help="road roughness, m/km")
+    ev.add_argument("--airfoil-area", type=float, default=0.1, help="m^2")
+    ev.add_argument("--control-hz", type=float, default=200.0)
+    ev.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
+    ev.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
+    ev.add_argument("--first-seed", type=int, default=1000, help="first road seed")
+    ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2")
+    ev.add_argument("--json", help="write per-episode records (with provenance) to this file")
+    ev.set_defaults(func=_evaluate)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, TypeError, KeyError) as exc:
+        print(f"aero-bench: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Reference policies behind the one policy interface.
+
+Every policy — classical or learned — is used through stable-baselines3's call::
+
+    action, state = policy.predict(observation, state=None, episode_start=None, deterministic=True)
+
+for one observation (d,) or a batch (N, d); the action is normalised to [-1, 1].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+class Policy:
+    """Base class of the classical policies (stateless by default).
+
+    Attributes
+    ----------
+    name : str
+    observation_set : str
+        The observation set the policy reads (``"sensors"`` or ``"full_state"``).
+    uses : tuple of str
+        The observation entries the policy reads (documentation, checked by the evaluator).
+    """
+
+    name = "policy"
+    observation_set = "sensors"
+    uses: tuple[str, ...] = ()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None, :] if single else obs
+        actions, state = self._act(batch, state, episode_start)
+        actions = np.asarray(actions, dtype=np.float32).reshape(batch.shape[0], 1)
+        return (actions[0] if single else actions), state
+
+    def _act(self, obs: np.ndarray, state: Any, episode_start: Any):
+        raise NotImplementedError
+
+
+class PassivePolicy(Policy):
+    """alpha = 0: the passive car (the paper's nominal case)."""
+
+    name = "passive"
+
+    def _act(self, obs, state, episode_start):
+        return np.zeros((obs.shape[0], 1)), state
+
+
+class RandomPolicy(Policy):
+    """Uniform random actions in [-1, 1], reproducible from ``seed``.
+
+    A sanity floor: white-noise angle commands.
+    """
+
+    name = "random"
+
+    def __init__(self, seed: int | None = 0) -> None:
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def reseed(self, seed: int | None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def _act(self, obs, state, episode_start):
+        return self.rng.uniform(-1.0, 1.0, size=(obs.shape[0], 1)), state
+
+
+POLICIES = {"passive": PassivePolicy, "random": RandomPolicy}
+
+
+def known_policies() -> list[str]:
+    """Names accepted by :func:`make_policy`."""
+    return sorted(POLICIES)
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """A policy by name; an unknown name lists the known ones."""
+    try:
+        cls = POLICIES[name]
+    except KeyError:
+        raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(known_policies())}") from None
+    return cls(**kwargs)
