@@ -32,7 +32,7 @@ def lift_coefficient(alpha_eff: np.ndarray, airfoil: AirfoilParams) -> np.ndarra
 
     ``"cubic"``: C_La a (1 - a^2 / (3 a_s^2)) for |a| <= a_s and +-C_L,max beyond,
     with C_La = 1.5 C_L,max / a_s (zero slope at the stall angle a_s).
-    ``"linear"``: C_La a, with C_La = C_L,max / a_s.
+    ``"linear"``: C_La a (the cubic's slope at zero, unbounded).
     """
     a = np.asarray(alpha_eff, dtype=float)
     slope = airfoil.lift_slope
@@ -82,7 +82,8 @@ def actuator_power(
     """Mechanical power the angle actuator delivers [W].
 
     P = (I alpha_ddot - M_aero) alpha_dot: the actuator torque balances the rotary inertia
-    about the pivot and the aerodynamic hinge moment.  Positive when the actuator does
+    about the pivot and the aerodynamic hinge moment.  The hinge moment is evaluated at the
+    effective (lagged) angle ``alpha_eff``, the rates at the geometric angle.  Positive when the actuator does
     work; negative when the flow drives it (no regeneration credit is assumed by the RMS).
     """
     torque = airfoil.inertia * np.asarray(alpha_accel) - hinge_moment(alpha_eff, airfoil, speed_mps)

@@ -283,8 +283,10 @@ class QuarterCarBatch:
         command = a * self.alpha_max
         noise = None
         if not self.profile_road:
-            noise = dyn.counter_normals(self.noise_keys, int(self.t[0]) if self._same_t() else 0, self.noise_rank) \
-                if self._same_t() else self._normals_per_car(self.noise_keys, self.noise_rank)
+            if self._same_t():
+                noise = dyn.counter_normals(self.noise_keys, int(self.t[0]), self.noise_rank)
+            else:
+                noise = self._normals_per_car(self.noise_keys, self.noise_rank)
             noise *= self.sigma[:, None]
         slope = None
         if self.profile_road:
@@ -367,7 +369,7 @@ class QuarterCarBatch:
 
     def _power(self, y: np.ndarray) -> np.ndarray:
         af = self.config.airfoil
-        if self._per_car or self.config.randomize.active:
+        if self._per_car:
             return np.array([
                 actuator_power(y[i, OUT["alpha_eff"]], y[i, OUT["alpha_rate"]], y[i, OUT["alpha_accel"]],
                                self._airfoil(self.area[i]), self.speed_kmh[i] / 3.6)

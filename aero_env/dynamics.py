@@ -16,7 +16,8 @@ evaluated at the sub-step's midpoint.  The airfoil chain does not depend on the 
 alpha_eff at every sub-step midpoint is a linear function of the chain's state and the
 (zero-order-held) command: one control step is a handful of matrix products, with no loop
 over sub-steps or cars.  The road noise is discretised with Van Loan's method over the
-control period; linear results do not depend on ``physics_hz``.
+control period; on the eq. (6) road, linear results do not depend on ``physics_hz``
+(profile and ISO 8608 roads are sampled, and linearly interpolated, at ``physics_hz``).
 
 Randomness: each car's road noise and sensor noise are pure functions of a 64-bit key
 (drawn from the environment's ``np_random`` at reset) and the step counter
@@ -247,7 +248,7 @@ def build_discrete_model(
         L = covariance_factor(Qd)
     # The twin obeys the same equations as the active car, so its blocks are copied from
     # the active car's (equal in exact arithmetic): a passive policy then reproduces the
-    # twin bit for bit and J_RH of the passive car is exactly 1.
+    # twin to round-off of the matrix product's summation order (~1e-15 relative).
     # Structural zeros are set exactly (expm leaves round-off there).
     Ad[TWIN, TWIN] = Ad[CAR, CAR]
     Ad[TWIN, ROAD] = Ad[CAR, ROAD]

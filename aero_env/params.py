@@ -168,10 +168,8 @@ class AirfoilParams:
 
     @property
     def lift_slope(self) -> float:
-        """C_La, slope of the static lift curve at alpha = 0 [1/rad]."""
-        if self.lift_curve == "cubic":
-            return 1.5 * self.cl_max / self.stall_angle
-        return self.cl_max / self.stall_angle
+        """C_La, slope of the static lift curve at alpha = 0 [1/rad] (both curves)."""
+        return 1.5 * self.cl_max / self.stall_angle
 
     @property
     def inertia(self) -> float:
