@@ -31,6 +31,7 @@ OBSERVATION_SETS = ("sensors", "full_state")
 REWARD_MODES = ("j_rh", "variance")
 METRIC_CONVENTIONS = ("H2", "psd_ratio_squared")
 RANDOMIZABLE = ("speed_kmh", "iri", "airfoil_area")
+DEFAULT_EPISODE_STEPS = 2000  # the registered max_episode_steps
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,7 @@ def make_config(
     airfoil_area: float = 0.1,
     control_hz: float = 200.0,
     physics_hz: float = 1000.0,
-    duration_s: float = 10.0,
+    duration_s: float | None = None,
     road_model: str = "shaped",
     iso_class: str = "C",
     profile: Any = None,
@@ -212,8 +213,9 @@ def make_config(
         Airfoil planform area S [m^2].
     control_hz, physics_hz : float
         Action rate and lift-map evaluation rate [Hz].
-    duration_s : float
-        Episode length [s].
+    duration_s : float, optional
+        Episode length [s].  Default: ``DEFAULT_EPISODE_STEPS`` (2000) control steps, i.e.
+        10 s at 200 Hz, so that the registered ``max_episode_steps`` matches at any rate.
     road_model : {"shaped", "iso8608", "profile"}
     iso_class : str
         ISO 8608 class A-H (``road_model="iso8608"``).
@@ -269,7 +271,9 @@ def make_config(
     sv_p = _params_override(ServoParams(), servo, "servo")
     task = TaskParams(
         speed_kmh=speed_kmh, control_hz=_number("control_hz", control_hz),
-        physics_hz=_number("physics_hz", physics_hz), duration_s=_number("duration_s", duration_s),
+        physics_hz=_number("physics_hz", physics_hz),
+        duration_s=(_default_duration(_number("control_hz", control_hz)) if duration_s is None
+                    else _number("duration_s", duration_s)),
     )
     rand = Randomization(**_checked_randomize(randomize))
     if rand.iri is not None and road_model != "shaped":
@@ -308,6 +312,8 @@ def make_config(
         model=road_model, iri=iri, alpha_r=_number("alpha_r", alpha_r), iso_class=iso_class,
         profile_distance_m=dist, profile_elevation_m=elev,
     )
+    if record_metrics:
+        _check_metrics_possible(task, metric_convention)
     return EnvConfig(
         car=car_p, airfoil=af_p, servo=sv_p, road=road, task=task,
         reward=RewardParams(mode=reward, comfort_weight=_number("comfort_weight", comfort_weight),
@@ -315,6 +321,34 @@ def make_config(
         observation=ObservationParams(kind=observation, noise_std=_number("sensor_noise", sensor_noise)),
         randomize=rand, metric_convention=metric_convention, record_metrics=bool(record_metrics),
     )
+
+
+def _check_metrics_possible(task: TaskParams, convention: str) -> None:
+    """Raise now, not at the end of the first episode, if its metrics cannot be computed.
+
+    The paper's indexes need a Welch estimate up to 20 Hz: enough samples and a control
+    rate above 40 Hz.  Rather than restating ``aero_env.metrics``' rules, run it once on
+    a synthetic record of the episode's length.
+    """
+    from aero_env import metrics
+    from aero_env.core import RECORDED
+
+    steps = task.episode_steps
+    rng = np.random.default_rng(0)
+    signals = {name: rng.standard_normal((1, max(steps, 1))) for name in RECORDED}
+    try:
+        metrics.episode_metrics(signals, task.control_hz, 1.0, 1.0, convention=convention)
+    except ValueError as e:
+        raise ValueError(
+            f"duration_s={task.duration_s:g} at control_hz={task.control_hz:g} ({steps} steps) "
+            f"cannot give the episode-end metrics: {e}; use a longer duration_s, a faster "
+            f"control_hz, or record_metrics=False"
+        ) from None
+
+
+def _default_duration(control_hz: float) -> float:
+    # a non-positive rate is rejected by TaskParams with its own message
+    return DEFAULT_EPISODE_STEPS / control_hz if control_hz > 0 else 1.0
 
 
 def _checked_randomize(randomize: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -112,7 +112,7 @@ class QuarterCarBatch:
 
     def _stack_models(self) -> None:
         ms = self.models
-        if len(ms) == 1:
+        if not self._per_car:
             m = ms[0]
             self.Ad_T, self.Bu, self.G_res, self.L_T = m.Ad.T, m.Bu, m.G_res, m.noise_factor.T
             self.E_mid_T, self.G_slope, self.C_T, self.D_u = m.E_mid.T, m.G_slope, m.C_out.T, m.D_u

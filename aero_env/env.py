@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from aero_env.config import EnvConfig, make_config
+from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, make_config
 from aero_env.core import QuarterCarBatch
 from aero_env.dynamics import OUT
 from aero_env.observation import observation_names
@@ -87,7 +87,8 @@ class AeroQuarterCarEnv(gym.Env):
     see :func:`aero_env.config.make_config`.  When ``control_hz`` or ``duration_s``
     change the episode length, pass ``max_episode_steps`` to ``gym.make`` too (the
     registered 2000 is the default 10 s at 200 Hz); the environment also truncates by
-    itself at ``duration_s``.
+    itself at ``duration_s``.  By default ``duration_s`` is 2000 control steps at any
+    ``control_hz``, so the two agree; the environment warns when they cannot.
 
     ## Version History
 
@@ -106,6 +107,13 @@ class AeroQuarterCarEnv(gym.Env):
         self.config = config
         self.render_mode = render_mode
         self.core = QuarterCarBatch(config, 1)
+        if self.core.max_steps > DEFAULT_EPISODE_STEPS:
+            gym.logger.warn(
+                f"this episode is {self.core.max_steps} steps (duration_s={config.task.duration_s:g} at "
+                f"control_hz={config.task.control_hz:g}); gym.make's TimeLimit is the registered "
+                f"{DEFAULT_EPISODE_STEPS}: pass max_episode_steps={self.core.max_steps} to gym.make so that "
+                "the episode ends by the environment and info['metrics'] is reported"
+            )
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
@@ -134,8 +142,7 @@ class AeroQuarterCarEnv(gym.Env):
         self._last_y = out["outputs"][0]
         self._last_command = float(out["command"][0])
         steps = int(self.core.t[0])
-        limit = self.spec.max_episode_steps if self.spec is not None else None
-        truncated = bool(out["truncated"][0]) or (limit is not None and steps >= limit)
+        truncated = bool(out["truncated"][0])
         info: dict[str, Any] = {
             "reward_terms": {k: float(v[0]) for k, v in out["terms"].items()},
             "tire_deflection_m": float(out["outputs"][0, OUT["tire_deflection"]]),
