@@ -19,4 +19,15 @@ if ENV_ID not in registry:
         max_episode_steps=2000,
     )
 
-__all__ = ["ENV_ID", "__version__"]
+DAMPER_ENV_ID = "AeroQuarterCarDamper-v0"
+
+if DAMPER_ENV_ID not in registry:
+    # the same car with a semi-active damper instead of the airfoil (aero_env.semi_active)
+    register(
+        id=DAMPER_ENV_ID,
+        entry_point="aero_env.semi_active:AeroQuarterCarDamperEnv",
+        vector_entry_point="aero_env.semi_active:AeroQuarterCarDamperVectorEnv",
+        max_episode_steps=2000,
+    )
+
+__all__ = ["ENV_ID", "DAMPER_ENV_ID", "__version__"]

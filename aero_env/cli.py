@@ -38,10 +38,11 @@ def _format_table(rows: list[tuple[str, dict]]) -> str:
 def _evaluate(args: argparse.Namespace) -> int:
     from aero_env.evaluation import evaluate_policy, summarize
     from aero_env.provenance import atomic_write_json, provenance
-    from baselines.policies import make_policy
+    from baselines.policies import make_policy, policy_kwargs_for
 
     names = args.policy or ["passive", "random"]
-    policies = [(n, make_policy(n)) for n in names]  # unknown names fail before any work
+    # unknown names fail before any work; rate-specific controllers are built for --control-hz
+    policies = [(n, make_policy(n, **policy_kwargs_for(n, args.control_hz))) for n in names]
     env_kwargs = {
         "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
         "control_hz": args.control_hz, "duration_s": args.duration_s,
@@ -91,7 +92,63 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2")
     ev.add_argument("--json", help="write per-episode records (with provenance) to this file")
     ev.set_defaults(func=_evaluate)
+    _add_train(sub)
+    _add_leaderboard(sub)
+    _add_baselines(sub)
     return p
+
+
+def _add_train(sub) -> None:
+    """``aero-bench train``: options and work live in :mod:`agents.train` (SB3 is imported only when it runs)."""
+    from agents.train import add_arguments, run_cli
+
+    tr = sub.add_parser("train", help="train a PPO/SAC/TD3 agent from an rl_zoo3-format config (agents/train.py)")
+    add_arguments(tr)
+    tr.set_defaults(func=run_cli)
+
+
+def _add_leaderboard(sub) -> None:
+    """``aero-bench leaderboard``: delegated to :mod:`aero_env.leaderboard` (imported only when used)."""
+    lb = sub.add_parser("leaderboard", help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)")
+    try:
+        from aero_env.leaderboard import add_arguments
+    except ImportError as exc:  # e.g. pyyaml missing
+        lb.set_defaults(func=lambda args: (_ for _ in ()).throw(ValueError(f"leaderboard unavailable: {exc}")))
+        return
+    add_arguments(lb)
+
+    def run(args: argparse.Namespace) -> int:
+        from aero_env.leaderboard import cli
+
+        return cli(args)
+
+    lb.set_defaults(func=run)
+
+
+def _add_baselines(sub) -> None:
+    """``aero-bench synthesize`` and ``aero-bench figures`` (issue 3, :mod:`baselines`)."""
+    sy = sub.add_parser("synthesize", help="re-synthesise the stored H-infinity controllers (needs slycot)")
+    sy.add_argument("--design", action="append", help="design name (repeatable); default: all")
+    sy.add_argument("--check", action="store_true", help="compare a fresh synthesis with the stored files")
+
+    def run_synth(args: argparse.Namespace) -> int:
+        from baselines.synthesize import run
+
+        return run(args.design, args.check)
+
+    sy.set_defaults(func=run_synth)
+    fg = sub.add_parser("figures", help="the paper's analysis figures + docs/baselines.md (classical baselines)")
+    fg.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
+    fg.add_argument("--first-seed", type=int, default=1000, help="first road seed")
+    fg.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
+
+    def run_figs(args: argparse.Namespace) -> int:
+        from baselines.figures import main as figures_main
+
+        return figures_main(["--seeds", str(args.seeds), "--first-seed", str(args.first_seed),
+                             "--duration-s", str(args.duration_s)])
+
+    fg.set_defaults(func=run_figs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,26 +1,44 @@
 """The batched simulation core shared by the single and the vector environment.
 
-:class:`QuarterCarBatch` holds N cars (state arrays with a leading batch axis), their
-passive twins and roads, and wires the plain functions of :mod:`aero_env.dynamics`
-(physics), :mod:`aero_env.observation` and :mod:`aero_env.reward`.  The single
-environment is the case N = 1.  Per-car randomness comes from per-car
+:class:`QuarterCarBatch` holds N cars (state arrays with a trailing batch axis: one column
+per car), their passive twins and roads, and wires the plain functions of
+:mod:`aero_env.dynamics` (physics), :mod:`aero_env.observation` and :mod:`aero_env.reward`.
+The single environment is the case N = 1.  Per-car randomness comes from per-car
 ``numpy.random.Generator`` objects at reset only; in the step it is a pure function of a
 per-car key and the step counter (:func:`aero_env.dynamics.counter_normals`).
+
+The step itself is one call of :mod:`aero_env.kernels` (numba, or the numpy fallback) on
+preallocated arrays: everything a car needs between steps lives in the columns of ``F``
+(float64: state, outputs, action, command, road sigma, reward normalisers, reward terms,
+streaming-metric sums) and ``I`` (int64: step counter, noise keys, model row).  The familiar
+``x`` (N, 21), ``t``, ``noise_keys`` ... are views of those arrays.
+
+Episode metrics (``metrics=``):
+
+``"welch"`` (default)
+    The eight signals of ``RECORDED`` are recorded (float64, ``buf``, 8 x T x 8 bytes per
+    car) and :func:`aero_env.metrics.episode_metrics` computes the paper's Welch indexes at
+    the end of the episode.
+``"streaming"``
+    Nothing is recorded.  ``J_RH`` and ``J_C`` are the ratios of the mean squares of the
+    weighted, band-limited signals of the car and of its twin (the reward's filters, exact
+    in the state; the twin's come from two extra difference filters, ``dynamics.streaming_model``);
+    the RMS values and the saturation / lift-off fractions are running sums, equal to the
+    Welch mode's to round-off.  See ``docs/model.md`` (3, streaming metrics).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from aero_env import dynamics as dyn
+from aero_env import kernels as kn
 from aero_env import observation as obs_mod
-from aero_env import reward as reward_mod
-from aero_env.airfoil import actuator_power, lift_coefficient
+from aero_env.airfoil import dynamic_pressure_area, lift_coefficient
 from aero_env.config import EnvConfig
 from aero_env.dynamics import OUT
 from aero_env.params import replace_checked
@@ -29,7 +47,9 @@ RECORDED = (
     "tire_deflection", "passive_tire_deflection", "chassis_accel", "passive_chassis_accel",
     "road_height", "alpha", "alpha_command", "power",
 )
+METRIC_MODES = ("welch", "streaming")
 _KEY_MAX = np.iinfo(np.uint64).max
+_P0 = len(dyn.OUTPUT_NAMES)
 
 
 @functools.lru_cache(maxsize=512)
@@ -37,6 +57,12 @@ def _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps,
     return dyn.build_discrete_model(
         car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz
     )
+
+
+@functools.lru_cache(maxsize=512)
+def _cached_streaming_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
+    m = _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
+    return dyn.streaming_model(m, car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
 
 
 @functools.lru_cache(maxsize=512)
@@ -60,11 +86,25 @@ class QuarterCarBatch:
     ----------
     config : EnvConfig
     num_cars : int
+    backend : {"auto", "numba", "numpy"}, optional
+        Step implementation (:func:`aero_env.kernels.select_backend`).
+    threads : int, optional
+        Threads of the numba kernel (:func:`aero_env.kernels.select_threads`; default 1: the
+        kernel is SIMD-vectorised on one core, and more threads only pay on an idle machine
+        for thousands of cars).
+    metrics : {"welch", "streaming"}
+        How episode metrics are computed (module docstring).
     """
 
-    def __init__(self, config: EnvConfig, num_cars: int) -> None:
+    def __init__(self, config: EnvConfig, num_cars: int, backend: str | None = None, metrics: str = "welch",
+                 threads: int | None = None) -> None:
         if num_cars < 1:
             raise ValueError(f"num_cars must be >= 1, got {num_cars!r}")
+        if metrics not in METRIC_MODES:
+            raise ValueError(f"metrics must be one of {list(METRIC_MODES)}, got {metrics!r}")
+        self.backend = kn.select_backend(backend)
+        self.threads = kn.select_threads(threads)
+        self.metrics_mode = metrics
         self.config = config
         self.n = num_cars
         self.task = config.task
@@ -73,36 +113,105 @@ class QuarterCarBatch:
         self.obs_kind = config.observation.kind
         self.obs_dim = obs_mod.observation_dim(self.obs_kind)
         self.alpha_max = config.airfoil.stall_angle
-        self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
+        self.record = config.record_metrics
+        self.streaming = self.record and metrics == "streaming"
         self._per_car = config.randomize.changes_model
+        self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
         n = num_cars
-        self.x = np.zeros((n, dyn.N_STATES))
-        self.prev_action = np.zeros(n)
-        self.t = np.zeros(n, dtype=np.int64)
-        self.noise_keys = np.zeros(n, dtype=np.uint64)
-        self.sensor_keys = np.zeros(n, dtype=np.uint64)
-        self.sigma = np.full(n, self._sigma(config.road.iri))
         self.speed_kmh = np.full(n, config.task.speed_kmh)
         self.area = np.full(n, config.airfoil.area)
         self.iri = np.full(n, config.road.iri)
-        self.rh_norm = np.ones(n)
-        self.comfort_norm = np.ones(n)
-        self.var_norm = np.ones(n)
         self.models: list[dyn.DiscreteModel] = [self._nominal] * (n if self._per_car else 1)
-        self._stack_models()
         self.scales = obs_mod.observation_scales(self.obs_kind)
+        self.S = dyn.N_STREAM_STATES if self.streaming else dyn.N_STATES
+        self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
+        self.F = np.zeros((kn.n_rows_F(self.S, self.P), n))
+        self.I = np.zeros((4, n), dtype=np.int64)
+        self._ab = self.S + self.P
+        self._sb = self._ab + kn.N_AUX
+        self.F[self._ab + kn.A_SIGMA] = self._sigma(config.road.iri)
+        self.F[self._ab + kn.A_RHN: self._ab + kn.A_VN + 1] = 1.0
+        T = self.max_steps
+        self._rec = np.zeros((len(RECORDED), T, n)) if (self.record and not self.streaming) else np.zeros((1, 1, 1))
         self.slopes: np.ndarray | None = None
-        self.record = config.record_metrics
-        if self.record:
-            self.buf = np.zeros((len(RECORDED), n, self.max_steps))
+        self._slopes_arg = np.zeros((1, 1, 1))
+        self._table_keys: list[tuple[float, float]] = []
+        self._build_table([(config.task.speed_kmh, config.airfoil.area)])
         self._set_norms(np.arange(n))
+
+    # ------------------------------------------------------------------ views
+    @property
+    def x(self) -> np.ndarray:
+        """States (N, 21) (a view)."""
+        return self.F[:dyn.N_STATES].T
+
+    @property
+    def t(self) -> np.ndarray:
+        """Steps taken in the current episode (N,) int64 (a view)."""
+        return self.I[kn.I_T]
+
+    @property
+    def noise_keys(self) -> np.ndarray:
+        return self.I[kn.I_NKEY].view(np.uint64)
+
+    @property
+    def sensor_keys(self) -> np.ndarray:
+        return self.I[kn.I_SKEY].view(np.uint64)
+
+    @property
+    def prev_action(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_PREV]
+
+    @property
+    def sigma(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_SIGMA]
+
+    @property
+    def rh_norm(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_RHN]
+
+    @property
+    def comfort_norm(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_CN]
+
+    @property
+    def var_norm(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_VN]
+
+    @property
+    def buf(self) -> np.ndarray:
+        """Welch records (len(RECORDED), N, T) (a view of the time-major store)."""
+        return self._rec.transpose(0, 2, 1)
+
+    @property
+    def kv(self) -> np.ndarray:
+        if not self._per_car:
+            return np.full(self.n, self._nominal.kv)
+        return np.array([m.kv for m in self.models])
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d.pop("_step_fn", None)
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+        self._select_step_fn()
 
     # ------------------------------------------------------------------ models
     def _condition_model(self, speed_kmh: float, area: float) -> dyn.DiscreteModel:
         cfg = self.config
-        af = cfg.airfoil if area == cfg.airfoil.area else replace_checked(cfg.airfoil, {"area": area})
         return _cached_model(
-            cfg.car, af, cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
+            cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
+            cfg.task.substeps, self.profile_road, cfg.reward.band_hz,
+        )
+
+    def _kernel_model(self, speed_kmh: float, area: float) -> dyn.DiscreteModel:
+        if not self.streaming:
+            return self._condition_model(speed_kmh, area)
+        cfg = self.config
+        return _cached_streaming_model(
+            cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
             cfg.task.substeps, self.profile_road, cfg.reward.band_hz,
         )
 
@@ -110,25 +219,71 @@ class QuarterCarBatch:
         cfg = self.config
         return cfg.airfoil if area == cfg.airfoil.area else replace_checked(cfg.airfoil, {"area": area})
 
-    def _stack_models(self) -> None:
-        ms = self.models
-        if not self._per_car:
-            m = ms[0]
-            self.Ad_T, self.Bu, self.G_res, self.L_T = m.Ad.T, m.Bu, m.G_res, m.noise_factor.T
-            self.E_mid_T, self.G_slope, self.C_T, self.D_u = m.E_mid.T, m.G_slope, m.C_out.T, m.D_u
-            self.kv = np.full(self.n, m.kv)
+    def _constants(self, speed_kmh: float, area: float, model: dyn.DiscreteModel) -> dict:
+        cfg = self.config
+        af = self._airfoil(area)
+        speed = speed_kmh / 3.6 if self._per_car else cfg.task.speed_mps
+        arm = af.aero_center_chord_fraction - af.pivot_chord_fraction
+        a_s = cfg.airfoil.stall_angle
+        return {
+            "kv": model.kv, "cla": cfg.airfoil.lift_slope, "a_s": a_s, "amax": self.alpha_max,
+            "three_as2": 3.0 * a_s * a_s, "m_u": cfg.car.unsprung_mass, "inertia": af.inertia,
+            "hk": dynamic_pressure_area(af, speed) * af.chord * arm, "cd0": af.cd0,
+            "cd_den": math.pi * af.oswald_efficiency * af.aspect_ratio,
+            "static": cfg.car.static_tire_compression, "noise_std": cfg.observation.noise_std,
+            "wc": cfg.reward.comfort_weight, "we": cfg.reward.effort_weight,
+            "sat": self.alpha_max * (1.0 - 1e-9),
+        }
+
+    def _build_table(self, keys: list[tuple[float, float]]) -> None:
+        """Pack the distinct models ``keys`` (speed, area) for the kernel."""
+        cfg = self.config
+        models = [self._kernel_model(*k) for k in keys]
+        R = 0 if self.profile_road else max(m.noise_factor.shape[1] for m in models)
+        lay = kn.make_layout(models, self.obs_dim, R)
+        self._layout = lay
+        self.mtab = np.stack([kn.pack_model(lay, m, self.scales, self._constants(k[0], k[1], m))
+                              for k, m in zip(keys, models)])
+        rec_mode = kn.RECORD_NONE if not self.record else (kn.RECORD_STREAMING if self.streaming else kn.RECORD_WELCH)
+        self.meta = kn.make_meta(
+            lay, obs_full=self.obs_kind == "full_state", cubic=cfg.airfoil.lift_curve != "linear",
+            reward_variance=cfg.reward.mode != "j_rh", comfort=cfg.reward.comfort_weight > 0,
+            effort=cfg.reward.effort_weight > 0, sensor_noise=cfg.observation.noise_std > 0, record=rec_mode,
+            T=self.max_steps, profile=self.profile_road,
+        )
+        self._table_keys = list(keys)
+        self._table_index = {k: i for i, k in enumerate(keys)}
+        self._unpacked = [kn._unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
+        self._select_step_fn()
+
+    def _select_step_fn(self) -> None:
+        if self.backend == "numpy":
+            lay = self._layout
+            unpacked = self._unpacked
+
+            def fn(mtab, meta, F, I, obs, rec, slopes):
+                return kn.step_numpy(lay, unpacked, meta, F, I, obs, rec, slopes)
+
+            self._step_fn = fn
+        elif self.threads > 1 and self.n >= kn.PARALLEL_MIN_CARS:
+            self._step_fn = kn.threaded(kn.step_parallel, self.threads)
         else:
-            self.Ad_T = np.stack([m.Ad.T for m in ms])
-            self.Bu = np.stack([m.Bu for m in ms])
-            self.G_res = np.stack([m.G_res for m in ms])
-            r = max(m.noise_factor.shape[1] for m in ms)
-            self.L_T = np.stack([np.pad(m.noise_factor, ((0, 0), (0, r - m.noise_factor.shape[1]))).T for m in ms])
-            self.E_mid_T = np.stack([m.E_mid.T for m in ms])
-            self.G_slope = np.stack([m.G_slope for m in ms])
-            self.C_T = np.stack([m.C_out.T for m in ms])
-            self.D_u = np.stack([m.D_u for m in ms])
-            self.kv = np.array([m.kv for m in ms])
-        self.noise_rank = self.L_T.shape[-2]
+            self._step_fn = kn.step_serial
+
+    def _assign_models(self, idx) -> None:
+        """Point the kernel's model row of cars ``idx`` at their (speed, area) model."""
+        keys = [(float(self.speed_kmh[i]), float(self.area[i])) for i in idx]
+        missing = [k for k in dict.fromkeys(keys) if k not in self._table_index]
+        if missing:
+            used = {(float(self.speed_kmh[i]), float(self.area[i])) for i in range(self.n)}
+            keep = [k for k in self._table_keys if k in used]  # prune rows no car uses
+            self._build_table(keep + missing)
+            rows = np.array([self._table_index[(float(self.speed_kmh[i]), float(self.area[i]))]
+                             for i in range(self.n)], dtype=np.int64)
+            self.I[kn.I_MODEL] = rows
+        else:
+            for i, k in zip(idx, keys):
+                self.I[kn.I_MODEL, i] = self._table_index[k]
 
     def _sigma(self, iri: float) -> float:
         if self.profile_road:
@@ -153,11 +308,13 @@ class QuarterCarBatch:
         """Reset the cars ``idx``, each drawing from its own generator ``rngs[k]``."""
         cfg = self.config
         rnd = cfg.randomize
-        changed = False
+        idx = np.asarray(idx)
+        F = self.F
+        nk, sk = self.noise_keys, self.sensor_keys
         for k, i in enumerate(idx):
             rng = rngs[k]
-            self.noise_keys[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
-            self.sensor_keys[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
+            nk[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
+            sk[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
             if rnd.speed_kmh is not None:
                 self.speed_kmh[i] = float(np.round(rng.uniform(*rnd.speed_kmh)))
             if rnd.airfoil_area is not None:
@@ -167,24 +324,25 @@ class QuarterCarBatch:
                 self.sigma[i] = self._sigma(self.iri[i])
             if self._per_car:
                 self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
-                changed = True
-            self.x[i] = 0.0
+            F[:self.S, i] = 0.0
             if not self.profile_road:
                 P_f = _stationary_factor(cfg.car, self._airfoil(self.area[i]), cfg.servo,
                                          self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
-                self.x[i] = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
+                xi = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
                 # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
-                self.x[i, dyn.AERO] = 0.0
-                self.x[i, dyn.TWIN] = self.x[i, dyn.CAR]
-        if changed:
-            self._stack_models()
+                xi[dyn.AERO] = 0.0
+                xi[dyn.TWIN] = xi[dyn.CAR]
+                F[:dyn.N_STATES, i] = xi
+        if self._per_car:
+            self._assign_models(idx)
         self.prev_action[idx] = 0.0
         self.t[idx] = 0
+        F[self._sb:self._sb + kn.N_STREAM, idx] = 0.0
         if self.profile_road:
             self._reset_profiles(idx, rngs)
         self._set_norms(idx)
-        if self.record:
-            self.buf[:, idx, :] = 0.0
+        if self.record and not self.streaming:
+            self._rec[:, :, idx] = 0.0
 
     def _reset_profiles(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
         from aero_env import road as road_mod
@@ -194,6 +352,7 @@ class QuarterCarBatch:
         n_pts = self.max_steps * M + 1
         if self.slopes is None:
             self.slopes = np.zeros((self.n, self.max_steps, M))
+            self._slopes_arg = self.slopes
             self.road_z0 = np.zeros(self.n)
         for k, i in enumerate(idx):
             v = self.speed_kmh[i] / 3.6
@@ -210,59 +369,66 @@ class QuarterCarBatch:
             self.slopes[i] = (np.diff(z) * cfg.task.physics_hz).reshape(self.max_steps, M)
             self.road_z0[i] = z[0]
             # start at static equilibrium on the local road height
-            self.x[i, [0, 2, 4, 17, 19]] = z[0]
+            self.F[[0, 2, 4, 17, 19], i] = z[0]
         self._profile_norms(idx)
 
     def _profile_norms(self, idx: np.ndarray) -> None:
         """Normalisers of profile roads: the passive car's mean squares over its own road."""
-        x = self.x[idx].copy()
         sub = np.asarray(idx)
-        acc = np.zeros((len(sub), 3))
-        for t in range(self.max_steps):
-            x = self._advance(x, np.zeros(len(sub)), None, self.slopes[sub, t], sub)
-            y = self._outputs(x, np.zeros(len(sub)), sub)
-            acc[:, 0] += y[:, OUT["road_holding_signal"]] ** 2
-            acc[:, 1] += y[:, OUT["comfort_signal"]] ** 2
-            acc[:, 2] += y[:, OUT["tire_deflection"]] ** 2
-        acc /= self.max_steps
-        self.rh_norm[sub] = np.maximum(acc[:, 0], 1e-300)
-        self.comfort_norm[sub] = np.maximum(acc[:, 1], 1e-300)
-        self.var_norm[sub] = np.maximum(acc[:, 2], 1e-300)
+        groups = [sub] if not self._per_car else [
+            sub[[self.models[i] is m for i in sub]] for m in {id(self.models[i]): self.models[i] for i in sub}.values()
+        ]
+        for g in groups:
+            m = self.models[g[0]] if self._per_car else self._nominal
+            x = self.x[g].copy()
+            Ad_T, C_T = m.Ad.T, m.C_out.T
+            acc = np.zeros((len(g), 3))
+            for t in range(self.max_steps):
+                x = x @ Ad_T + self.slopes[g, t] @ m.G_slope
+                y = x @ C_T
+                acc[:, 0] += y[:, OUT["road_holding_signal"]] ** 2
+                acc[:, 1] += y[:, OUT["comfort_signal"]] ** 2
+                acc[:, 2] += y[:, OUT["tire_deflection"]] ** 2
+            acc /= self.max_steps
+            self.rh_norm[g] = np.maximum(acc[:, 0], 1e-300)
+            self.comfort_norm[g] = np.maximum(acc[:, 1], 1e-300)
+            self.var_norm[g] = np.maximum(acc[:, 2], 1e-300)
 
     # ------------------------------------------------------------------ step
-    def _advance(self, x, command, noise, slope, sub=None):
-        if not self._per_car:
-            x_next = x @ self.Ad_T
-            x_next += command[:, None] * self.Bu
-            if self.config.airfoil.lift_curve != "linear":
-                chain = np.concatenate([x[:, dyn.AERO], command[:, None]], axis=1)
-                a_mid = chain @ self.E_mid_T
-                res = self.kv[0] * (lift_coefficient(a_mid, self.config.airfoil) - self.config.airfoil.lift_slope * a_mid)
-                x_next += res @ self.G_res
-            if noise is not None:
-                x_next += noise @ self.L_T
-            if slope is not None:
-                x_next += slope @ self.G_slope
-            return x_next
-        s = slice(None) if sub is None else sub
-        x_next = np.einsum("ni,nij->nj", x, self.Ad_T[s])
-        x_next += command[:, None] * self.Bu[s]
-        if self.config.airfoil.lift_curve != "linear":
-            chain = np.concatenate([x[:, dyn.AERO], command[:, None]], axis=1)
-            a_mid = np.einsum("ni,nij->nj", chain, self.E_mid_T[s])
-            res = self.kv[s][:, None] * (lift_coefficient(a_mid, self.config.airfoil) - self.config.airfoil.lift_slope * a_mid)
-            x_next += np.einsum("nj,nji->ni", res, self.G_res[s])
-        if noise is not None:
-            x_next += np.einsum("nr,nri->ni", noise, self.L_T[s])
-        if slope is not None:
-            x_next += np.einsum("nj,nji->ni", slope, self.G_slope[s])
-        return x_next
+    def advance(self, obs: np.ndarray) -> tuple:
+        """One kernel step of every car with the actions already in ``F[A_ACT]``.
 
-    def _outputs(self, x, command, sub=None):
-        if not self._per_car:
-            return x @ self.C_T + command[:, None] * self.D_u
-        s = slice(None) if sub is None else sub
-        return np.einsum("ni,nij->nj", x, self.C_T[s]) + command[:, None] * self.D_u[s]
+        Writes the observations into ``obs`` (N, d) float32 and returns car 0's
+        ``(reward, road term, comfort term, effort term, tyre deflection, command, steps)``.
+        """
+        return self._step_fn(self.mtab, self.meta, self.F, self.I, obs, self._rec, self._slopes_arg)
+
+    def set_actions(self, action) -> None:
+        self.F[self._ab + kn.A_ACT] = action
+
+    @property
+    def reward(self) -> np.ndarray:
+        """Rewards of the last step (N,) (a view)."""
+        return self.F[self._ab + kn.A_REW]
+
+    @property
+    def command(self) -> np.ndarray:
+        return self.F[self._ab + kn.A_CMD]
+
+    def outputs(self) -> np.ndarray:
+        """Outputs ``dynamics.OUTPUT_NAMES`` of the last step (N, 17) (a copy)."""
+        return self.F[self.S:self.S + _P0].T.copy()
+
+    def terms(self) -> dict[str, np.ndarray]:
+        """Reward terms of the last step (copies)."""
+        ab = self._ab
+        out = {"road_holding": self.F[ab + kn.A_TROAD].copy()}
+        r = self.config.reward
+        if r.comfort_weight > 0:
+            out["comfort"] = self.F[ab + kn.A_TCOMF].copy()
+        if r.effort_weight > 0:
+            out["effort"] = self.F[ab + kn.A_TEFF].copy()
+        return out
 
     def step(self, action: np.ndarray) -> dict[str, Any]:
         """Advance every car by one control period.
@@ -279,29 +445,11 @@ class QuarterCarBatch:
             ``obs`` (N, d) float32, ``reward`` (N,), ``terms`` (dict of (N,) arrays),
             ``truncated`` (N,) bool, ``outputs`` (N, p), ``command`` (N,) [rad].
         """
-        a = np.clip(action, -1.0, 1.0)
-        command = a * self.alpha_max
-        noise = None
-        if not self.profile_road:
-            if self._same_t():
-                noise = dyn.counter_normals(self.noise_keys, int(self.t[0]), self.noise_rank)
-            else:
-                noise = self._normals_per_car(self.noise_keys, self.noise_rank)
-            noise *= self.sigma[:, None]
-        slope = None
-        if self.profile_road:
-            slope = self.slopes[np.arange(self.n), np.minimum(self.t, self.max_steps - 1)]
-        self.x = self._advance(self.x, command, noise, slope)
-        y = self._outputs(self.x, command)
-        terms = reward_mod.reward_terms(y, a, self.rh_norm, self.comfort_norm, self.var_norm, self.config.reward)
-        reward = reward_mod.total_reward(terms, self.config.reward)
-        obs = self._observe(y, a)
-        if self.record:
-            self._record(y, command)
-        self.t += 1
-        self.prev_action = a
-        truncated = self.t >= self.max_steps
-        return {"obs": obs, "reward": reward, "terms": terms, "truncated": truncated, "outputs": y, "command": command}
+        self.set_actions(action)
+        obs = np.empty((self.n, self.obs_dim), dtype=np.float32)
+        self.advance(obs)
+        return {"obs": obs, "reward": self.reward.copy(), "terms": self.terms(), "truncated": self.t >= self.max_steps,
+                "outputs": self.outputs(), "command": self.command.copy()}
 
     def reward_term_names(self) -> list[str]:
         """Names of the reward terms this configuration reports."""
@@ -313,16 +461,13 @@ class QuarterCarBatch:
             names.append("effort")
         return names
 
-    def _same_t(self) -> bool:
-        t = self.t
-        return bool(t.size == 1 or (t[0] == t).all())
-
-    def _normals_per_car(self, keys: np.ndarray, r: int) -> np.ndarray:
-        out = np.empty((self.n, r))
-        for tv in np.unique(self.t):
-            sel = self.t == tv
-            out[sel] = dyn.counter_normals(keys[sel], int(tv), r)
-        return out
+    def _outputs(self, x, command, sub=None):
+        """Outputs (numpy) of states ``x`` (N, 21) under ``command``."""
+        if not self._per_car:
+            m = self._nominal
+            return x @ m.C_out.T + command[:, None] * m.D_u
+        s = range(self.n) if sub is None else sub
+        return np.stack([x[j] @ self.models[i].C_out.T + command[j] * self.models[i].D_u for j, i in enumerate(s)])
 
     def lift_force(self, y: np.ndarray, sub=None) -> np.ndarray:
         """Lift force [N] at the sampling instants (static map of alpha_eff)."""
@@ -330,53 +475,25 @@ class QuarterCarBatch:
         kv = self.kv if sub is None else self.kv[sub]
         return kv * lift_coefficient(y[:, OUT["alpha_eff"]], af)
 
-    def wheel_accel(self, y: np.ndarray) -> np.ndarray:
+    def wheel_accel(self, y: np.ndarray, sub=None) -> np.ndarray:
         """Wheel acceleration [m/s^2] including the nonlinear lift residual."""
         af = self.config.airfoil
         ae = y[:, OUT["alpha_eff"]]
-        res = self.kv * (lift_coefficient(ae, af) - af.lift_slope * ae)
+        kv = self.kv if sub is None else self.kv[sub]
+        res = kv * (lift_coefficient(ae, af) - af.lift_slope * ae)
         return y[:, OUT["wheel_accel_linear"]] + res / self.config.car.unsprung_mass
 
-    def _observe(self, y: np.ndarray, a: np.ndarray) -> np.ndarray:
+    def observe_reset(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """Observation right after reset (zero command, zero previous action) of cars ``idx`` (all)."""
+        sub = np.arange(self.n) if idx is None else np.asarray(idx)
+        zeros = np.zeros(sub.size)
+        x = self.x[sub]
+        y = self._outputs(x, zeros, sub)
         noise = None
         if self.config.observation.noise_std > 0:
-            noise = self._sensor_normals() * self.config.observation.noise_std
-        return obs_mod.build_observation(self.obs_kind, y, self.x, self.wheel_accel(y), a, self.scales, noise)
-
-    def _sensor_normals(self) -> np.ndarray:
-        if self._same_t():
-            return dyn.counter_normals(self.sensor_keys, int(self.t[0]), self.obs_dim)
-        return self._normals_per_car(self.sensor_keys, self.obs_dim)
-
-    def observe_reset(self) -> np.ndarray:
-        """Observation right after reset (zero command, zero previous action)."""
-        zeros = np.zeros(self.n)
-        y = self._outputs(self.x, zeros)
-        return self._observe(y, zeros)
-
-    def _record(self, y: np.ndarray, command: np.ndarray) -> None:
-        rows = np.arange(self.n)
-        t = np.minimum(self.t, self.max_steps - 1)
-        b = self.buf
-        b[0, rows, t] = y[:, OUT["tire_deflection"]]
-        b[1, rows, t] = y[:, OUT["passive_tire_deflection"]]
-        b[2, rows, t] = y[:, OUT["chassis_accel"]]
-        b[3, rows, t] = y[:, OUT["passive_chassis_accel"]]
-        b[4, rows, t] = y[:, OUT["road_height"]]
-        b[5, rows, t] = y[:, OUT["alpha"]]
-        b[6, rows, t] = command
-        b[7, rows, t] = self._power(y)
-
-    def _power(self, y: np.ndarray) -> np.ndarray:
-        af = self.config.airfoil
-        if self._per_car:
-            return np.array([
-                actuator_power(y[i, OUT["alpha_eff"]], y[i, OUT["alpha_rate"]], y[i, OUT["alpha_accel"]],
-                               self._airfoil(self.area[i]), self.speed_kmh[i] / 3.6)
-                for i in range(self.n)
-            ])
-        return actuator_power(y[:, OUT["alpha_eff"]], y[:, OUT["alpha_rate"]], y[:, OUT["alpha_accel"]],
-                              af, self.task.speed_mps)
+            noise = kn.counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.obs_dim)
+            noise = noise * self.config.observation.noise_std
+        return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), zeros, self.scales, noise)
 
     def episode_metrics(self, idx: np.ndarray, length: int | None = None) -> list[dict[str, Any]]:
         """The paper's metrics of the finished episodes of cars ``idx`` (one dict per car).
@@ -385,20 +502,47 @@ class QuarterCarBatch:
         """
         from aero_env import metrics
 
+        idx = np.asarray(idx)
         if not self.record:
             return [dict(self._condition(i)) for i in idx]
         T = self.max_steps if length is None else int(length)
-        sig = {name: self.buf[k, idx, :T] for k, name in enumerate(RECORDED)}
-        m = metrics.episode_metrics(
-            sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
-            convention=self.config.metric_convention,
-        )
+        if self.streaming:
+            m = self._streaming_metrics(idx, T)
+        else:
+            rec = self._rec
+            sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(RECORDED)}
+            m = metrics.episode_metrics(
+                sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
+                convention=self.config.metric_convention,
+            )
         out = []
         for j, i in enumerate(idx):
             d = {k: (float(v[j]) if isinstance(v, np.ndarray) else v) for k, v in m.items()}
             d.update(self._condition(i))
             out.append(d)
         return out
+
+    def _streaming_metrics(self, idx: np.ndarray, T: int) -> dict[str, Any]:
+        s = self.F[self._sb:self._sb + kn.N_STREAM][:, idx]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            j_rh = np.where(s[kn.ST_RHP] > 0, s[kn.ST_RH] / s[kn.ST_RHP], np.nan)
+            j_c = np.where(s[kn.ST_CP] > 0, s[kn.ST_C] / s[kn.ST_CP], np.nan)
+        if self.config.metric_convention != "H2":
+            # the weighted-signal ratio estimates the |H|^2 reading only
+            j_rh = np.full(idx.size, np.nan)
+            j_c = np.full(idx.size, np.nan)
+        rms = lambda row: np.sqrt(s[row] / T)  # noqa: E731
+        return {
+            "J_RH": j_rh, "J_C": j_c,
+            "road_holding_improvement_pct": 100.0 * (1.0 - j_rh), "comfort_improvement_pct": 100.0 * (1.0 - j_c),
+            "power_rms_w": rms(kn.ST_PW), "tire_deflection_rms_m": rms(kn.ST_TD),
+            "passive_tire_deflection_rms_m": rms(kn.ST_PTD), "chassis_accel_rms_mps2": rms(kn.ST_CA),
+            "passive_chassis_accel_rms_mps2": rms(kn.ST_PCA), "road_height_rms_m": rms(kn.ST_ZR),
+            "alpha_saturation_fraction": s[kn.ST_SAT] / T, "wheel_liftoff_fraction": s[kn.ST_LIFT] / T,
+            "passive_wheel_liftoff_fraction": s[kn.ST_PLIFT] / T,
+            "metric_convention": self.config.metric_convention,
+            "metrics_mode": "streaming",
+        }
 
     def _condition(self, i: int) -> dict[str, Any]:
         cfg = self.config

@@ -387,3 +387,94 @@ def step_batch(
     if slope_rate is not None:
         x_next += slope_rate @ model.G_slope
     return x_next
+
+
+# ---------------------------------------------------------------------------------------
+# twin weight filters for streaming metrics
+
+#: States of the streaming-metrics extension (after the 21 of the augmented plant):
+#: 21-24 the road-holding weight filter driven by z_t - z_t^twin, 25-28 the comfort weight
+#: filter driven by z - z^twin.  Subtracted from the active car's filters they give the
+#: passive twin's weighted signals (the weight filters are linear), without new noise.
+N_STREAM_STATES = 29
+DELTA_RH_FILTER = slice(21, 25)
+DELTA_COMFORT_FILTER = slice(25, 29)
+STREAM_OUTPUT_NAMES = OUTPUT_NAMES + ("passive_road_holding_signal", "passive_comfort_signal")
+
+
+def streaming_model(
+    model: DiscreteModel,
+    car: QuarterCarParams,
+    airfoil: AirfoilParams,
+    servo: ServoParams,
+    speed_mps: float,
+    alpha_r: float,
+    control_dt: float,
+    substeps: int,
+    profile_road: bool = False,
+    band_hz: float = 20.0,
+) -> DiscreteModel:
+    """``model`` extended by the two difference weight filters (29 states, 19 outputs).
+
+    Rows and columns 0-20 are ``model``'s, unchanged (bit for bit), so the car, its twin and
+    every earlier output evolve exactly as without the extension.  The extra rows are the
+    exact discretisation (same method as :func:`build_discrete_model`) of
+
+        d/dt f_rh = A_f f_rh + b_f (z_t - z_t^twin),   d/dt f_c = A_f f_c + b_f (z - z^twin).
+
+    Car and twin see the same road, so these filters do not depend on the road: their
+    road-noise and slope responses and their road-state column are zero exactly, and their
+    twin columns are the negatives of their car columns (set so, exactly; a passive policy then
+    keeps them at 0).  The outputs ``passive_road_holding_signal`` and
+    ``passive_comfort_signal`` are c_w (f - f_delta): the twin's weighted signals.
+    """
+    a_t = alpha_r * speed_mps
+    cp = continuous_plant(car, airfoil, servo, speed_mps, 0.0 if profile_road else a_t, a_t, band_hz)
+    n0, n = N_STATES, N_STREAM_STATES
+    A = np.zeros((n, n))
+    A[:n0, :n0] = cp["A"]
+    Af, bf, cw = band_weight_filter(a_t, band_hz)
+    A[DELTA_RH_FILTER, DELTA_RH_FILTER] = Af
+    A[DELTA_RH_FILTER, 2] = bf
+    A[DELTA_RH_FILTER, 19] = -bf
+    A[DELTA_COMFORT_FILTER, DELTA_COMFORT_FILTER] = Af
+    A[DELTA_COMFORT_FILTER, 0] = bf
+    A[DELTA_COMFORT_FILTER, 17] = -bf
+    h = control_dt / substeps
+    pad = np.zeros(n - n0)
+    Bcols = np.stack([np.concatenate([cp["b_u"], pad]), np.concatenate([cp["b_res"], pad])], axis=1)
+    Phi_h, Gam_h = _zoh(A, Bcols, h)
+    powers = [np.eye(n)]
+    for _ in range(substeps):
+        powers.append(Phi_h @ powers[-1])
+    ext = slice(n0, n)
+    Ad_e = powers[substeps][ext]
+    Bu_e = sum(powers[substeps - 1 - j] @ Gam_h[:, 0] for j in range(substeps))[ext]
+    G_res_e = np.stack([(powers[substeps - 1 - j] @ Gam_h[:, 1])[ext] for j in range(substeps)])
+    # structure, exactly: no road, no active filters, each filter only its own block
+    Ad_e[:, ROAD] = 0.0
+    Ad_e[:, RH_FILTER] = 0.0
+    Ad_e[:, COMFORT_FILTER] = 0.0
+    Ad_e[0:4, DELTA_COMFORT_FILTER] = 0.0
+    Ad_e[4:8, DELTA_RH_FILTER] = 0.0
+    Ad_e[:, TWIN] = -Ad_e[:, CAR]
+    Ad = np.zeros((n, n))
+    Ad[:n0, :n0] = model.Ad
+    Ad[ext] = Ad_e
+    Bu = np.concatenate([model.Bu, Bu_e])
+    G_res = np.concatenate([model.G_res, G_res_e], axis=1)
+    G_slope = np.concatenate([model.G_slope, np.zeros((substeps, n - n0))], axis=1)
+    L = np.concatenate([model.noise_factor, np.zeros((n - n0, model.noise_factor.shape[1]))], axis=0)
+    p0 = model.C_out.shape[0]
+    C = np.zeros((p0 + 2, n))
+    C[:p0, :n0] = model.C_out
+    rh, cs = OUT["road_holding_signal"], OUT["comfort_signal"]
+    C[p0, :n0] = model.C_out[rh]
+    C[p0, DELTA_RH_FILTER] = -model.C_out[rh, RH_FILTER]
+    C[p0 + 1, :n0] = model.C_out[cs]
+    C[p0 + 1, DELTA_COMFORT_FILTER] = -model.C_out[cs, COMFORT_FILTER]
+    D_u = np.concatenate([model.D_u, np.zeros(2)])
+    return DiscreteModel(
+        Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=model.E_mid,
+        C_out=C, D_u=D_u, kv=model.kv, rh_norm=model.rh_norm, comfort_norm=model.comfort_norm,
+    )

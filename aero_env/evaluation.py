@@ -43,8 +43,23 @@ def evaluate_policy(
     """
     seeds = [int(s) for s in seeds]
     env_kwargs = dict(env_kwargs or {})
-    config = make_config(**env_kwargs)
-    env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config)
+    # a policy may declare the observation set and the environment it needs (classical
+    # baselines: ``observation_set``, ``env_id``, ``env_kwargs()``, ``check_config``)
+    obs_set = getattr(policy, "observation_set", None)
+    if isinstance(obs_set, str) and "observation" not in env_kwargs:
+        env_kwargs["observation"] = obs_set
+    env_id = getattr(policy, "env_id", None)
+    if env_id == "AeroQuarterCarDamper-v0":
+        from aero_env.semi_active import AeroQuarterCarDamperVectorEnv, make_damper_config
+
+        extra = policy.env_kwargs() if hasattr(policy, "env_kwargs") else {}
+        config = make_damper_config(**{**extra, **env_kwargs})
+        env = AeroQuarterCarDamperVectorEnv(num_envs=len(seeds), config=config)
+    else:
+        config = make_config(**env_kwargs)
+        env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config)
+    if hasattr(policy, "check_config"):
+        policy.check_config(config)  # e.g. refuses a controller discretised for another rate
     if hasattr(policy, "reseed"):
         policy.reseed(seeds[0])
     obs, _ = env.reset(seed=seeds)
@@ -68,6 +83,7 @@ def evaluate_policy(
         for k, v in metrics.items():
             rec[k] = float(v[i])
         rec["mean_reward"] = float(total[i] / steps)
+        rec["env_id"] = env_id or "AeroQuarterCar-v0"
         rec["iri"] = config.road.iri if config.road.model == "shaped" else None
         rec["road_model"] = config.road.model
         rec["metric_convention"] = config.metric_convention

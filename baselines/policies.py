@@ -73,13 +73,71 @@ class RandomPolicy(Policy):
 POLICIES = {"passive": PassivePolicy, "random": RandomPolicy}
 
 
+class _LazyPolicyClass:
+    """A registry entry that imports its class on first use (the classical baselines import
+    this module for :class:`Policy`, so they cannot be imported here eagerly)."""
+
+    def __init__(self, module: str, attr: str) -> None:
+        self.module, self.attr = module, attr
+
+    def resolve(self) -> type:
+        import importlib
+
+        return getattr(importlib.import_module(self.module), self.attr)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Policy:
+        return self.resolve()(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("module", "attr"):
+            raise AttributeError(name)
+        return getattr(self.resolve(), name)
+
+    def __repr__(self) -> str:
+        return f"<policy class {self.module}.{self.attr}>"
+
+
+# the classical references of issue 3: H-infinity, LQ and semi-active (damper) policies
+for _name, _module, _attr in (
+    ("hinf-paper", "baselines.hinf", "HinfPaperPolicy"),
+    ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
+    ("lqr", "baselines.lqg", "LQRPolicy"),
+    ("lqg", "baselines.lqg", "LQGPolicy"),
+    ("damper-passive", "baselines.semi_active", "PassiveDamperPolicy"),
+    ("sky-hook", "baselines.semi_active", "SkyHookPolicy"),
+    ("ground-hook", "baselines.semi_active", "GroundHookPolicy"),
+):
+    POLICIES.setdefault(_name, _LazyPolicyClass(_module, _attr))
+
+
+def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, Any]:
+    """Constructor keywords that adapt policy ``name`` to an environment's control rate.
+
+    Controllers designed or discretised for one rate (``control_hz`` attribute) are built
+    for ``control_hz``; other policies get no keywords.
+    """
+    cls = POLICIES.get(name)
+    if cls is None or control_hz is None or not getattr(cls, "rate_specific", False):
+        return {}
+    return {"control_hz": float(control_hz)}
+
+
 def known_policies() -> list[str]:
     """Names accepted by :func:`make_policy`."""
     return sorted(POLICIES)
 
 
 def make_policy(name: str, **kwargs: Any) -> Policy:
-    """A policy by name; an unknown name lists the known ones."""
+    """A policy by name; an unknown name lists the known ones.
+
+    Learned agents resolve through :func:`agents.zoo.load_agent`: ``ppo``, ``sac``, ``td3`` (the
+    shipped agents in ``zoo/``) or a path to a training run, a model directory or a model .zip.
+    """
+    if name not in POLICIES:
+        from agents.zoo import is_agent_reference, load_agent
+
+        if is_agent_reference(name):
+            return load_agent(name, **{k: v for k, v in kwargs.items() if k == "device"})
     try:
         cls = POLICIES[name]
     except KeyError:

@@ -1,0 +1,980 @@
+"""The whole control step of N cars in one call: a numba kernel and a pure-numpy fallback.
+
+Both backends implement one contract on preallocated arrays (built by
+:class:`aero_env.core.QuarterCarBatch`):
+
+``mtab`` (n_models, K) float64
+    One packed row per distinct discrete model (:func:`pack_model`): the transition matrix
+    (dense, stride ``NS``), held-input response, outputs, observation scales and scalar
+    constants at fixed offsets (``O_*``), then the residual-lift and slope responses, the
+    midpoint map of alpha_eff and the noise factor (offsets in ``meta``).
+``meta`` (k,) int64
+    Sizes and switches (``M_*``).
+``F`` (NF, N) float64, structure of arrays (one column per car)
+    rows ``[0, S)`` the state (S = 21, or 29 with the streaming-metric filters), ``[S, S + P)``
+    the outputs at the end of the last step (``dynamics.STREAM_OUTPUT_NAMES`` order), then the
+    per-car rows ``A_*`` (action in, clipped action, command, road sigma, reward normalisers,
+    reward and its terms) and the streaming-metric sums ``ST_*``.
+``I`` (4, N) int64
+    step counter, road-noise key, sensor-noise key (uint64 bit patterns), model row.
+``obs`` (N, D) float32 (fresh for each step), ``rec`` (8, T, N) float64 (Welch records,
+time-major so that a step writes one contiguous row per signal), ``slopes`` (N, T, M)
+(profile roads).
+
+One step: clip the action, draw the road noise (counter-based normals: the same function of
+key and counter as :func:`aero_env.dynamics.counter_normals`), advance the state over the
+structural non-zeros of the transition matrix (the block pattern of
+:func:`aero_env.dynamics.build_discrete_model`, fixed at compile time and checked against
+every packed model), add the lift residual evaluated at the sub-step midpoints and the noise,
+form the outputs, the observation, the reward, the records and the streaming sums, and count
+the step.
+
+The numba kernel works on chunks of ``CHUNK`` cars copied into a scratch array of fixed layout;
+every inner loop runs over the chunk's cars with a body of fixed structure, which LLVM turns
+into SIMD code (hence also the branch-free, vectorisable ``log``, ``sin`` and ``cos`` below:
+fdlibm's polynomials, within an ulp or two of libm / numpy).  There is no fused multiply-add
+and no reassociation (no fastmath), so every car goes through the same sequence of IEEE
+operations whatever N and its position: a batch of N cars reproduces N single environments
+bit for bit.  ``step_parallel`` spreads blocks of chunks over numba's threads (opt-in, see
+:func:`aero_env.core.QuarterCarBatch`).  Cars whose models differ (speed / area
+randomisation) are processed in runs of equal model.
+
+The numpy backend does the same with dense matrix products (the pre-kernel implementation);
+the two agree to round-off (``tests/test_speed.py``).
+
+Backend selection (explicit): :func:`select_backend` takes ``"numba"``, ``"numpy"`` or
+``"auto"`` (default: the environment variable ``AERO_ENV_BACKEND``, else ``"auto"``, which is
+numba when it imports and numpy otherwise).  ``QuarterCarBatch(..., backend=...)`` and the
+environments' ``backend=`` keyword override it per instance.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # numba is the optional "speed" extra
+    if os.environ.get("AERO_ENV_NO_NUMBA"):
+        raise ImportError("AERO_ENV_NO_NUMBA is set")
+    import numba
+    from llvmlite import ir as _llir
+    from numba import njit, prange, types as _nbtypes
+    from numba.extending import intrinsic
+
+    HAVE_NUMBA = True
+except ImportError:
+    numba = None
+    HAVE_NUMBA = False
+
+BACKENDS = ("auto", "numba", "numpy")
+
+#: Cars per chunk of the numba kernel (the trip count of its SIMD loops).
+CHUNK = 64
+#: Chunks per block of the parallel kernel (a block is one task for a thread).
+PARALLEL_BLOCK_CHUNKS = 8
+
+# ---------------------------------------------------------------- fixed structure
+NS = 29  # largest state (21 + the 8 streaming-metric filter states)
+NP = 19  # largest output vector
+DMAX = 22  # largest observation
+RMAX = 8  # largest noise rank the kernel supports
+
+# model row: fixed part
+O_AD = 0
+O_BU = O_AD + NS * NS
+O_C = O_BU + NS
+O_DU = O_C + NP * NS
+O_SC = O_DU + NP
+O_K = O_SC + DMAX
+(K_KV, K_CLA, K_AS, K_AMAX, K_3AS2, K_MU, K_INERTIA, K_HK, K_CD0, K_CDDEN, K_STATIC, K_NSTD,
+ K_WC, K_WE, K_SAT) = range(15)
+N_K = 15
+O_VAR = O_K + N_K
+
+# meta
+(M_S, M_M, M_R, M_P, M_D, M_OBS_FULL, M_CUBIC, M_REWARD_VAR, M_COMFORT, M_EFFORT, M_SENSOR_NOISE,
+ M_RECORD, M_T, M_PROFILE, M_YBASE, M_ABASE, M_STBASE, M_O_GRES, M_O_GS, M_O_E, M_O_L, M_K,
+ M_HEADER) = range(23)
+
+RECORD_NONE, RECORD_WELCH, RECORD_STREAMING = 0, 1, 2
+
+# per-car rows of F after the outputs (offsets from meta[M_ABASE])
+A_ACT, A_PREV, A_CMD, A_SIGMA, A_RHN, A_CN, A_VN, A_REW, A_TROAD, A_TCOMF, A_TEFF = range(11)
+N_AUX = 11
+# streaming sums (offsets from meta[M_STBASE])
+(ST_RH, ST_RHP, ST_C, ST_CP, ST_TD, ST_PTD, ST_CA, ST_PCA, ST_ZR, ST_PW, ST_SAT, ST_LIFT,
+ ST_PLIFT) = range(13)
+N_STREAM = 13
+# rows of I
+I_T, I_NKEY, I_SKEY, I_MODEL = range(4)
+
+# outputs (dynamics.STREAM_OUTPUT_NAMES order)
+(Y_TD, Y_PTD, Y_SD, Y_SV, Y_CA, Y_PCA, Y_WAL, Y_ZR, Y_ALPHA, Y_ARATE, Y_AEFF, Y_AACC, Y_RH, Y_CS,
+ Y_WV, Y_CV, Y_PSD, Y_PRH, Y_PCS) = range(19)
+
+#: Column ranges of each state row's non-zeros in the transition matrix (block structure of
+#: ``dynamics.build_discrete_model`` and ``dynamics.streaming_model``).
+AD_SUPPORT = (
+    [((0, 9),)] * 4 + [((4, 5),)] + [((5, 9),)] * 4 + [((0, 13),)] * 4 + [((0, 9), (13, 17))] * 4
+    + [((4, 5), (17, 21))] * 4 + [((0, 4), (5, 9), (17, 25))] * 4 + [((0, 4), (5, 9), (17, 21), (25, 29))] * 4
+)
+#: Rows reached by the command, the residual lift force, the road noise and the slope.
+BU_ROWS = tuple(range(0, 4)) + tuple(range(5, 17)) + tuple(range(21, 29))
+GRES_ROWS = tuple(range(0, 4)) + tuple(range(9, 17)) + tuple(range(21, 29))
+L_ROWS = tuple(range(0, 5)) + tuple(range(9, 21))
+GS_ROWS = L_ROWS
+#: Column ranges of each output's non-zeros.
+C_SUPPORT = (
+    ((2, 3), (4, 5)), ((4, 5), (19, 20)), ((0, 1), (2, 3)), ((1, 2), (3, 4)), ((0, 4),), ((17, 21),),
+    ((0, 9),), ((4, 5),), ((5, 9),), ((5, 9),), ((5, 9),), ((5, 9),), ((9, 13),), ((13, 17),),
+    ((3, 4),), ((1, 2),), ((17, 18), (19, 20)), ((9, 13), (21, 25)), ((13, 17), (25, 29)),
+)
+DU_ROWS = (Y_AACC,)
+
+# scratch rows (W is 1-D: row r, car k at r * CHUNK + k)
+WX = 0  # state at the start of the step (NS rows)
+WN = WX + NS  # new state
+WY = WN + NS  # outputs
+WZ = WY + NP  # road normals (RMAX + 1 rows)
+WSN = WZ + RMAX + 1  # sensor normals (DMAX rows)
+WA = WSN + DMAX
+(W_ACT, W_CMD, W_SIG, W_RHN, W_CN, W_VN, W_REW, W_TROAD, W_TCOMF, W_TEFF, W_PW, W_SAME) = range(WA, WA + 12)
+WO = WA + 12  # observation entries (DMAX rows)
+W_ROWS = WO + DMAX
+
+_GOLDEN_I = 0x9E3779B97F4A7C15
+_M1_I = 0xBF58476D1CE4E5B9
+_M2_I = 0x94D049BB133111EB
+_TWO_M53 = 1.0 / 9007199254740992.0
+_TWO_PI = 2.0 * math.pi
+# fdlibm e_log.c, k_sin.c, k_cos.c, e_rem_pio2.c
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_LG1 = 6.666666666666735130e-01
+_LG2 = 3.999999999940941908e-01
+_LG3 = 2.857142874366239149e-01
+_LG4 = 2.222219843214978396e-01
+_LG5 = 1.818357216161805012e-01
+_LG6 = 1.531383769920937332e-01
+_LG7 = 1.479819860511658591e-01
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e+00
+_PIO2_1T = 6.07710050650619224932e-11
+
+
+def select_backend(requested: str | None = None) -> str:
+    """The backend to use: ``"numba"`` or ``"numpy"``.
+
+    Parameters
+    ----------
+    requested : {"auto", "numba", "numpy"} or None
+        None reads ``AERO_ENV_BACKEND`` (default ``"auto"``).  ``"auto"`` is numba when it
+        imports (``AERO_ENV_NO_NUMBA=1`` hides it), else numpy; ``"numba"`` without numba
+        raises ``ImportError``.
+    """
+    if requested is None:
+        requested = os.environ.get("AERO_ENV_BACKEND", "auto") or "auto"
+    if requested not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {requested!r}")
+    if requested == "auto":
+        return "numba" if HAVE_NUMBA else "numpy"
+    if requested == "numba" and not HAVE_NUMBA:
+        raise ImportError("backend='numba' needs numba (pip install 'aero-env[speed]')")
+    return requested
+
+
+#: Below this many cars a multi-threaded batch still runs the serial kernel.
+PARALLEL_MIN_CARS = 1024
+
+
+def select_threads(requested: int | None = None) -> int:
+    """Threads of the numba kernel: ``requested``, else ``AERO_ENV_THREADS``, else 1.
+
+    0 means all of numba's threads.  The default is 1 because the machine is usually shared
+    (RL training runs torch on the same cores): a parallel region whose second thread has
+    to wait for a busy core costs far more than it saves.
+    """
+    if requested is None:
+        env = os.environ.get("AERO_ENV_THREADS", "")
+        requested = int(env) if env.strip() else 1
+    requested = int(requested)
+    if requested < 0:
+        raise ValueError(f"threads must be >= 0, got {requested!r}")
+    if not HAVE_NUMBA:
+        return 1
+    return numba.config.NUMBA_NUM_THREADS if requested == 0 else min(requested, numba.config.NUMBA_NUM_THREADS)
+
+
+def threaded(fn, threads: int):
+    """``fn`` run with numba's thread count set to ``threads`` (restored afterwards)."""
+
+    def call(*args):
+        prev = numba.get_num_threads()
+        if prev != threads:
+            numba.set_num_threads(threads)
+            try:
+                return fn(*args)
+            finally:
+                numba.set_num_threads(prev)
+        return fn(*args)
+
+    return call
+
+
+# ---------------------------------------------------------------- packing
+def _mask(supports, n_rows: int) -> np.ndarray:
+    m = np.zeros((n_rows, NS), dtype=bool)
+    for r, ranges in enumerate(supports[:n_rows]):
+        for a, b in ranges:
+            m[r, a:b] = True
+    return m
+
+
+def _row_mask(rows, n: int) -> np.ndarray:
+    m = np.zeros(n, dtype=bool)
+    m[[r for r in rows if r < n]] = True
+    return m
+
+
+def check_structure(m) -> None:
+    """Raise if model ``m`` has a non-zero outside the kernel's fixed block structure."""
+    S, P = m.Ad.shape[0], m.C_out.shape[0]
+    problems = []
+    if S not in (21, NS) or P not in (17, NP):
+        problems.append(f"sizes S={S}, P={P}")
+    else:
+        if np.any(m.Ad[~_mask(AD_SUPPORT, S)[:, :S]] != 0):
+            problems.append("transition matrix")
+        if np.any(m.C_out[~_mask(C_SUPPORT, P)[:, :S]] != 0):
+            problems.append("output matrix")
+        if np.any(m.Bu[~_row_mask(BU_ROWS, S)] != 0):
+            problems.append("command response")
+        if np.any(m.G_res[:, ~_row_mask(GRES_ROWS, S)] != 0):
+            problems.append("residual response")
+        if np.any(m.noise_factor[~_row_mask(L_ROWS, S)] != 0):
+            problems.append("noise factor")
+        if np.any(m.G_slope[:, ~_row_mask(GS_ROWS, S)] != 0):
+            problems.append("slope response")
+        if np.any(m.D_u[~_row_mask(DU_ROWS, P)] != 0):
+            problems.append("output feed-through")
+        if m.noise_factor.shape[1] > RMAX:
+            problems.append(f"noise rank {m.noise_factor.shape[1]} > {RMAX}")
+    if problems:
+        raise ValueError("model does not fit the kernel's block structure: " + ", ".join(problems)
+                         + " (update aero_env.kernels' supports)")
+
+
+class Layout:
+    """Sizes and offsets shared by every packed model of one batch."""
+
+    def __init__(self, S: int, M: int, R: int, P: int, D: int) -> None:
+        self.S, self.M, self.R, self.P, self.D = S, M, R, P, D
+        self.o_gres = O_VAR
+        self.o_gs = self.o_gres + M * NS
+        self.o_e = self.o_gs + M * NS
+        self.o_l = self.o_e + M * 5
+        self.K = self.o_l + NS * max(R, 1)
+
+
+def make_layout(models, D: int, R: int) -> Layout:
+    m0 = models[0]
+    return Layout(m0.Ad.shape[0], m0.G_res.shape[0], R, m0.C_out.shape[0], D)
+
+
+def pack_model(lay: Layout, m, scales: np.ndarray, k: dict) -> np.ndarray:
+    """One packed row of model ``m`` (a DiscreteModel, 21 or 29 states) for layout ``lay``."""
+    check_structure(m)
+    S, P, M, R = lay.S, lay.P, lay.M, lay.R
+    row = np.zeros(lay.K)
+    ad = np.zeros((NS, NS))
+    ad[:S, :S] = m.Ad
+    row[O_AD:O_AD + NS * NS] = ad.reshape(-1)
+    row[O_BU:O_BU + S] = m.Bu
+    c = np.zeros((NP, NS))
+    c[:P, :S] = m.C_out
+    row[O_C:O_C + NP * NS] = c.reshape(-1)
+    row[O_DU:O_DU + P] = m.D_u
+    row[O_SC:O_SC + lay.D] = scales
+    ks = np.zeros(N_K)
+    for name, idx in (("kv", K_KV), ("cla", K_CLA), ("a_s", K_AS), ("amax", K_AMAX), ("three_as2", K_3AS2),
+                      ("m_u", K_MU), ("inertia", K_INERTIA), ("hk", K_HK), ("cd0", K_CD0),
+                      ("cd_den", K_CDDEN), ("static", K_STATIC), ("noise_std", K_NSTD), ("wc", K_WC),
+                      ("we", K_WE), ("sat", K_SAT)):
+        ks[idx] = k[name]
+    row[O_K:O_K + N_K] = ks
+    g = np.zeros((M, NS))
+    g[:, :S] = m.G_res
+    row[lay.o_gres:lay.o_gres + M * NS] = g.reshape(-1)
+    g = np.zeros((M, NS))
+    g[:, :S] = m.G_slope
+    row[lay.o_gs:lay.o_gs + M * NS] = g.reshape(-1)
+    row[lay.o_e:lay.o_e + M * 5] = m.E_mid.reshape(-1)
+    L = np.zeros((NS, max(R, 1)))
+    r = min(R, m.noise_factor.shape[1])
+    L[:S, :r] = m.noise_factor[:, :r]
+    row[lay.o_l:lay.o_l + NS * max(R, 1)] = L.reshape(-1)
+    return row
+
+
+def make_meta(lay: Layout, *, obs_full: bool, cubic: bool, reward_variance: bool, comfort: bool,
+              effort: bool, sensor_noise: bool, record: int, T: int, profile: bool) -> np.ndarray:
+    meta = np.zeros(M_HEADER, dtype=np.int64)
+    meta[[M_S, M_M, M_R, M_P, M_D]] = lay.S, lay.M, lay.R, lay.P, lay.D
+    meta[M_OBS_FULL] = obs_full
+    meta[M_CUBIC] = cubic
+    meta[M_REWARD_VAR] = reward_variance
+    meta[M_COMFORT] = comfort
+    meta[M_EFFORT] = effort
+    meta[M_SENSOR_NOISE] = sensor_noise
+    meta[M_RECORD] = record
+    meta[M_T] = T
+    meta[M_PROFILE] = profile
+    meta[M_YBASE] = lay.S
+    meta[M_ABASE] = lay.S + lay.P
+    meta[M_STBASE] = lay.S + lay.P + N_AUX
+    meta[[M_O_GRES, M_O_GS, M_O_E, M_O_L]] = lay.o_gres, lay.o_gs, lay.o_e, lay.o_l
+    meta[M_K] = lay.K
+    return meta
+
+
+def n_rows_F(S: int, P: int) -> int:
+    return S + P + N_AUX + N_STREAM
+
+
+# ---------------------------------------------------------------- numba kernel
+if HAVE_NUMBA:
+    U = np.uint64
+    _U11 = np.uint64(11)
+    _U27 = np.uint64(27)
+    _U30 = np.uint64(30)
+    _U31 = np.uint64(31)
+    _GOLDEN = np.uint64(_GOLDEN_I)
+    _M1 = np.uint64(_M1_I)
+    _M2 = np.uint64(_M2_I)
+    _ONE = np.uint64(1)
+    _REC_ROWS = (WY + Y_TD, WY + Y_PTD, WY + Y_CA, WY + Y_PCA, WY + Y_ZR, WY + Y_ALPHA, W_CMD, W_PW)
+
+    @intrinsic
+    def _f2i(typingctx, x):
+        sig = _nbtypes.int64(_nbtypes.float64)
+
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], _llir.IntType(64))
+
+        return sig, codegen
+
+    @intrinsic
+    def _i2f(typingctx, x):
+        sig = _nbtypes.float64(_nbtypes.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.bitcast(args[0], _llir.DoubleType())
+
+        return sig, codegen
+
+    @njit(inline="always")
+    def _uniform(z):
+        z = (z ^ (z >> _U30)) * _M1
+        z = (z ^ (z >> _U27)) * _M2
+        z = z ^ (z >> _U31)
+        return (np.float64(z >> _U11) + 0.5) * _TWO_M53
+
+    @njit(inline="always")
+    def _log(x):
+        """Natural log of a positive normal double (fdlibm e_log.c, main path; < 1 ulp)."""
+        hx = _f2i(x)
+        k = (hx >> 52) - 1023
+        mant = hx & 0x000FFFFFFFFFFFFF
+        i = (mant + 0x00095F6400000000) & 0x0010000000000000
+        f = _i2f(mant | (i ^ 0x3FF0000000000000)) - 1.0
+        dk = np.float64(k + (i >> 52))
+        s = f / (2.0 + f)
+        z = s * s
+        w = z * z
+        t1 = w * (_LG2 + w * (_LG4 + w * _LG6))
+        t2 = z * (_LG1 + w * (_LG3 + w * (_LG5 + w * _LG7)))
+        r = t2 + t1
+        hfsq = 0.5 * f * f
+        return dk * _LN2_HI - ((hfsq - (s * (hfsq + r) + dk * _LN2_LO)) - f)
+
+    @njit(inline="always")
+    def _kernel_sincos(x):
+        """sin and cos for |x| <= pi/4 (fdlibm k_sin.c, k_cos.c)."""
+        z = x * x
+        v = z * x
+        sn = x + v * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+        rc = z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * _C6)))))
+        ax = abs(x)
+        qx = _i2f((_f2i(ax) - 0x0020000000000000) & -4294967296)
+        qx = 0.0 if ax < 0.3 else (0.28125 if ax > 0.78125 else qx)
+        cs = (1.0 - qx) - ((0.5 * z - qx) - z * rc)
+        return sn, cs
+
+    @njit(inline="always")
+    def _quadrant(n, sn, cs):
+        """(cos, sin) of x + n pi/2 from sin x, cos x."""
+        n = n & 3
+        c = cs if n == 0 else (-sn if n == 1 else (-cs if n == 2 else sn))
+        s = sn if n == 0 else (cs if n == 1 else (-sn if n == 2 else -cs))
+        return c, s
+
+    @njit(inline="always")
+    def _cossin_2pi(u):
+        """(cos 2 pi u, sin 2 pi u) for u in (0, 1); the reduction u - n/4 is exact."""
+        q = math.floor(4.0 * u + 0.5)
+        sn, cs = _kernel_sincos((u - 0.25 * q) * _TWO_PI)
+        return _quadrant(np.int64(q), sn, cs)
+
+    @njit(inline="always")
+    def _cossin(x):
+        """(cos x, sin x) with a two-part Cody-Waite reduction (accurate for |x| < 1e5)."""
+        q = math.floor(x * _INV_PIO2 + 0.5)
+        fq = np.float64(q)
+        sn, cs = _kernel_sincos((x - fq * _PIO2_1) - fq * _PIO2_1T)
+        return _quadrant(np.int64(q), sn, cs)
+
+    @njit(inline="always")
+    def _cl(a, cla, a_s, three_as2, cubic):
+        if not cubic:
+            return cla * a
+        c = min(max(a, -a_s), a_s)
+        return cla * c * (1.0 - c * c / three_as2)
+
+    @njit(inline="always")
+    def _normals(W, I, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
+        """Counter normals (``dynamics.counter_normals``) of cars k0..k1 into W[wrow:wrow + r]."""
+        half = (r + 1) // 2
+        for j in range(half):
+            for k in range(k0, k1):
+                b = U(lo + k)
+                key = U(I[U(keyrow), b])
+                base = U(2 * half) * U(I[I_T, b])
+                u1 = _uniform(key + (base + U(j) + _ONE) * _GOLDEN)
+                u2 = _uniform(key + (base + U(half + j) + _ONE) * _GOLDEN)
+                rad = math.sqrt(-2.0 * _log(u1))
+                c, s = _cossin_2pi(u2)
+                sc = W[U(scale_row * CHUNK + k)] if scale_row >= 0 else scale
+                W[U((wrow + j) * CHUNK + k)] = rad * c * sc
+                W[U((wrow + half + j) * CHUNK + k)] = rad * s * sc
+
+    @njit(cache=True)
+    def _dot(mtab, um, off, W, wrow, c0, c1, k, s):
+        for c in range(c0, c1):
+            s += W[U((wrow + c) * CHUNK + k)] * mtab[um, U(off + c)]
+        return s
+
+    @njit(cache=True)
+    def _run(mtab, m, meta, W, I, slopes, lo, k0, k1):
+        """One step of the chunk's cars k0..k1 (scratch columns), which share model row m."""
+        S = meta[M_S]
+        M = meta[M_M]
+        R = meta[M_R]
+        D = meta[M_D]
+        T = meta[M_T]
+        cubic = meta[M_CUBIC] != 0
+        ext = S == NS
+        um = U(m)
+        kv = mtab[um, U(O_K + K_KV)]
+        cla = mtab[um, U(O_K + K_CLA)]
+        a_s = mtab[um, U(O_K + K_AS)]
+        three_as2 = mtab[um, U(O_K + K_3AS2)]
+        amax = mtab[um, U(O_K + K_AMAX)]
+        # action -> command
+        for k in range(k0, k1):
+            a = min(max(W[U(W_ACT * CHUNK + k)], -1.0), 1.0)
+            W[U(W_ACT * CHUNK + k)] = a
+            W[U(W_CMD * CHUNK + k)] = a * amax
+        # road normals, times sigma
+        if R > 0:
+            _normals(W, I, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
+        # transition over the block structure, plus the held command
+        for k in range(k0, k1):
+            cmd = W[U(W_CMD * CHUNK + k)]
+            for r in range(0, 4):
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 9, k, 0.0)
+                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+            W[U((WN + 4) * CHUNK + k)] = W[U((WX + 4) * CHUNK + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
+            for r in range(5, 9):
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, 0.0)
+                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+            for r in range(9, 13):
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 13, k, 0.0)
+                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+            for r in range(13, 17):
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 9, k, 0.0)
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 13, 17, k, s)
+                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+            for r in range(17, 21):
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 4, 5, k, 0.0)
+                s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 21, k, s)
+                W[U((WN + r) * CHUNK + k)] = s
+        if ext:
+            for k in range(k0, k1):
+                cmd = W[U(W_CMD * CHUNK + k)]
+                for r in range(21, 25):
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 4, k, 0.0)
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, s)
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 25, k, s)
+                    W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                for r in range(25, 29):
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 4, k, 0.0)
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, s)
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 21, k, s)
+                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 25, 29, k, s)
+                    W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+        # lift residual held over each sub-step, evaluated at its midpoint (start-of-step chain)
+        if cubic:
+            oe = meta[M_O_E]
+            og = meta[M_O_GRES]
+            for j in range(M):
+                e0 = mtab[um, U(oe + 5 * j)]
+                e1 = mtab[um, U(oe + 5 * j + 1)]
+                e2 = mtab[um, U(oe + 5 * j + 2)]
+                e3 = mtab[um, U(oe + 5 * j + 3)]
+                e4 = mtab[um, U(oe + 5 * j + 4)]
+                gj = og + j * NS
+                for k in range(k0, k1):
+                    am = (e0 * W[U((WX + 5) * CHUNK + k)] + e1 * W[U((WX + 6) * CHUNK + k)]
+                          + e2 * W[U((WX + 7) * CHUNK + k)] + e3 * W[U((WX + 8) * CHUNK + k)]
+                          + e4 * W[U(W_CMD * CHUNK + k)])
+                    res = kv * (_cl(am, cla, a_s, three_as2, True) - cla * am)
+                    W[U(W_PW * CHUNK + k)] = res
+                    for r in range(0, 4):
+                        W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+                    for r in range(9, 17):
+                        W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+                if ext:
+                    for k in range(k0, k1):
+                        res = W[U(W_PW * CHUNK + k)]
+                        for r in range(21, 29):
+                            W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+        # road noise
+        ol = meta[M_O_L]
+        for q in range(R):
+            for k in range(k0, k1):
+                z = W[U((WZ + q) * CHUNK + k)]
+                for r in range(0, 5):
+                    W[U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + r * R + q)]
+                for r in range(9, 21):
+                    W[U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + r * R + q)]
+        # road slope (profile roads)
+        if meta[M_PROFILE] != 0:
+            ogs = meta[M_O_GS]
+            for j in range(M):
+                gj = ogs + j * NS
+                for k in range(k0, k1):
+                    b = lo + k
+                    sl = slopes[U(b), U(min(I[I_T, U(b)], T - 1)), U(j)]
+                    for r in range(0, 5):
+                        W[U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+                    for r in range(9, 21):
+                        W[U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+        # outputs of the new state
+        for k in range(k0, k1):
+            W[U((WY + Y_TD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_TD * NS, W, WN, 4, 5, k,
+                                                 _dot(mtab, um, O_C + Y_TD * NS, W, WN, 2, 3, k, 0.0))
+            W[U((WY + Y_PTD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PTD * NS, W, WN, 19, 20, k,
+                                                  _dot(mtab, um, O_C + Y_PTD * NS, W, WN, 4, 5, k, 0.0))
+            W[U((WY + Y_SD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SD * NS, W, WN, 2, 3, k,
+                                                 _dot(mtab, um, O_C + Y_SD * NS, W, WN, 0, 1, k, 0.0))
+            W[U((WY + Y_SV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SV * NS, W, WN, 3, 4, k,
+                                                 _dot(mtab, um, O_C + Y_SV * NS, W, WN, 1, 2, k, 0.0))
+            W[U((WY + Y_CA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CA * NS, W, WN, 0, 4, k, 0.0)
+            W[U((WY + Y_PCA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCA * NS, W, WN, 17, 21, k, 0.0)
+            W[U((WY + Y_WAL) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WAL * NS, W, WN, 0, 9, k, 0.0)
+            W[U((WY + Y_ZR) * CHUNK + k)] = _dot(mtab, um, O_C + Y_ZR * NS, W, WN, 4, 5, k, 0.0)
+            for q in range(Y_ALPHA, Y_AACC + 1):
+                W[U((WY + q) * CHUNK + k)] = _dot(mtab, um, O_C + q * NS, W, WN, 5, 9, k, 0.0)
+            W[U((WY + Y_AACC) * CHUNK + k)] += W[U(W_CMD * CHUNK + k)] * mtab[um, U(O_DU + Y_AACC)]
+            W[U((WY + Y_RH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_RH * NS, W, WN, 9, 13, k, 0.0)
+            W[U((WY + Y_CS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CS * NS, W, WN, 13, 17, k, 0.0)
+            W[U((WY + Y_WV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WV * NS, W, WN, 3, 4, k, 0.0)
+            W[U((WY + Y_CV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CV * NS, W, WN, 1, 2, k, 0.0)
+            W[U((WY + Y_PSD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PSD * NS, W, WN, 19, 20, k,
+                                                  _dot(mtab, um, O_C + Y_PSD * NS, W, WN, 17, 18, k, 0.0))
+        if ext:
+            for k in range(k0, k1):
+                W[U((WY + Y_PRH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PRH * NS, W, WN, 21, 25, k,
+                                                      _dot(mtab, um, O_C + Y_PRH * NS, W, WN, 9, 13, k, 0.0))
+                W[U((WY + Y_PCS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCS * NS, W, WN, 25, 29, k,
+                                                      _dot(mtab, um, O_C + Y_PCS * NS, W, WN, 13, 17, k, 0.0))
+        # observation
+        sensor_noise = meta[M_SENSOR_NOISE] != 0
+        if sensor_noise:
+            _normals(W, I, I_SKEY, lo, k0, k1, D, WSN, -1, mtab[um, U(O_K + K_NSTD)])
+        if meta[M_OBS_FULL] != 0:
+            for i in range(D - 1):
+                sc = mtab[um, U(O_SC + i)]
+                for k in range(k0, k1):
+                    W[U((WO + i) * CHUNK + k)] = W[U((WN + i) * CHUNK + k)] / sc
+            sc = mtab[um, U(O_SC + D - 1)]
+            for k in range(k0, k1):
+                W[U((WO + D - 1) * CHUNK + k)] = W[U(W_ACT * CHUNK + k)] / sc
+        else:
+            m_u = mtab[um, U(O_K + K_MU)]
+            s0 = mtab[um, U(O_SC)]
+            s1 = mtab[um, U(O_SC + 1)]
+            s2 = mtab[um, U(O_SC + 2)]
+            s3 = mtab[um, U(O_SC + 3)]
+            s4 = mtab[um, U(O_SC + 4)]
+            s5 = mtab[um, U(O_SC + 5)]
+            s6 = mtab[um, U(O_SC + 6)]
+            s7 = mtab[um, U(O_SC + 7)]
+            for k in range(k0, k1):
+                ae = W[U((WY + Y_AEFF) * CHUNK + k)]
+                res = kv * (_cl(ae, cla, a_s, three_as2, cubic) - cla * ae)
+                W[U(WO * CHUNK + k)] = W[U((WY + Y_TD) * CHUNK + k)] / s0
+                W[U((WO + 1) * CHUNK + k)] = W[U((WY + Y_SD) * CHUNK + k)] / s1
+                W[U((WO + 2) * CHUNK + k)] = W[U((WY + Y_SV) * CHUNK + k)] / s2
+                W[U((WO + 3) * CHUNK + k)] = W[U((WY + Y_CA) * CHUNK + k)] / s3
+                W[U((WO + 4) * CHUNK + k)] = (W[U((WY + Y_WAL) * CHUNK + k)] + res / m_u) / s4
+                W[U((WO + 5) * CHUNK + k)] = W[U((WY + Y_ALPHA) * CHUNK + k)] / s5
+                W[U((WO + 6) * CHUNK + k)] = W[U((WY + Y_ARATE) * CHUNK + k)] / s6
+                W[U((WO + 7) * CHUNK + k)] = W[U(W_ACT * CHUNK + k)] / s7
+        if sensor_noise:
+            for i in range(D):
+                for k in range(k0, k1):
+                    W[U((WO + i) * CHUNK + k)] = W[U((WO + i) * CHUNK + k)] + W[U((WSN + i) * CHUNK + k)]
+        # reward
+        for k in range(k0, k1):
+            if meta[M_REWARD_VAR] != 0:
+                y = W[U((WY + Y_TD) * CHUNK + k)]
+                road = -(y * y) / W[U(W_VN * CHUNK + k)]
+            else:
+                y = W[U((WY + Y_RH) * CHUNK + k)]
+                road = -(y * y) / W[U(W_RHN * CHUNK + k)]
+            W[U(W_TROAD * CHUNK + k)] = road
+            W[U(W_REW * CHUNK + k)] = road
+        if meta[M_COMFORT] != 0:
+            wc = mtab[um, U(O_K + K_WC)]
+            for k in range(k0, k1):
+                y = W[U((WY + Y_CS) * CHUNK + k)]
+                c = -wc * (y * y) / W[U(W_CN * CHUNK + k)]
+                W[U(W_TCOMF * CHUNK + k)] = c
+                W[U(W_REW * CHUNK + k)] = W[U(W_REW * CHUNK + k)] + c
+        if meta[M_EFFORT] != 0:
+            we = mtab[um, U(O_K + K_WE)]
+            for k in range(k0, k1):
+                a = W[U(W_ACT * CHUNK + k)]
+                e = -we * (a * a)
+                W[U(W_TEFF * CHUNK + k)] = e
+                W[U(W_REW * CHUNK + k)] = W[U(W_REW * CHUNK + k)] + e
+        # actuator power (recorded signals only)
+        if meta[M_RECORD] != RECORD_NONE:
+            inertia = mtab[um, U(O_K + K_INERTIA)]
+            hk = mtab[um, U(O_K + K_HK)]
+            cd0 = mtab[um, U(O_K + K_CD0)]
+            cd_den = mtab[um, U(O_K + K_CDDEN)]
+            for k in range(k0, k1):
+                ae = W[U((WY + Y_AEFF) * CHUNK + k)]
+                cl = _cl(ae, cla, a_s, three_as2, cubic)
+                cd = cd0 + cl * cl / cd_den
+                cs, sn = _cossin(ae)
+                cn = cl * cs + cd * sn
+                W[U(W_PW * CHUNK + k)] = (inertia * W[U((WY + Y_AACC) * CHUNK + k)] - hk * cn) \
+                    * W[U((WY + Y_ARATE) * CHUNK + k)]
+
+    @njit(cache=True)
+    def _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, hi):
+        n = hi - lo
+        S = meta[M_S]
+        P = meta[M_P]
+        D = meta[M_D]
+        T = meta[M_T]
+        ab = meta[M_ABASE]
+        yb = meta[M_YBASE]
+        sb = meta[M_STBASE]
+        mode = meta[M_RECORD]
+        # load
+        for r in range(S):
+            for k in range(n):
+                W[U((WX + r) * CHUNK + k)] = F[U(r), U(lo + k)]
+        for k in range(n):
+            W[U(W_ACT * CHUNK + k)] = F[U(ab + A_ACT), U(lo + k)]
+        for k in range(n):
+            W[U(W_SIG * CHUNK + k)] = F[U(ab + A_SIGMA), U(lo + k)]
+        for k in range(n):
+            W[U(W_RHN * CHUNK + k)] = F[U(ab + A_RHN), U(lo + k)]
+        for k in range(n):
+            W[U(W_CN * CHUNK + k)] = F[U(ab + A_CN), U(lo + k)]
+        for k in range(n):
+            W[U(W_VN * CHUNK + k)] = F[U(ab + A_VN), U(lo + k)]
+        # runs of equal model
+        k0 = 0
+        while k0 < n:
+            m = I[I_MODEL, U(lo + k0)]
+            k1 = k0 + 1
+            while k1 < n and I[I_MODEL, U(lo + k1)] == m:
+                k1 += 1
+            _run(mtab, m, meta, W, I, slopes, lo, k0, k1)
+            k0 = k1
+        # store
+        for r in range(S):
+            for k in range(n):
+                F[U(r), U(lo + k)] = W[U((WN + r) * CHUNK + k)]
+        for q in range(P):
+            for k in range(n):
+                F[U(yb + q), U(lo + k)] = W[U((WY + q) * CHUNK + k)]
+        for k in range(n):
+            F[U(ab + A_PREV), U(lo + k)] = W[U(W_ACT * CHUNK + k)]
+        for k in range(n):
+            F[U(ab + A_CMD), U(lo + k)] = W[U(W_CMD * CHUNK + k)]
+        for k in range(n):
+            F[U(ab + A_REW), U(lo + k)] = W[U(W_REW * CHUNK + k)]
+        for k in range(n):
+            F[U(ab + A_TROAD), U(lo + k)] = W[U(W_TROAD * CHUNK + k)]
+        if meta[M_COMFORT] != 0:
+            for k in range(n):
+                F[U(ab + A_TCOMF), U(lo + k)] = W[U(W_TCOMF * CHUNK + k)]
+        if meta[M_EFFORT] != 0:
+            for k in range(n):
+                F[U(ab + A_TEFF), U(lo + k)] = W[U(W_TEFF * CHUNK + k)]
+        for k in range(n):
+            for i in range(D):
+                obs[U(lo + k), U(i)] = np.float32(W[U((WO + i) * CHUNK + k)])
+        if mode == RECORD_WELCH:
+            t0 = I[I_T, U(lo)]
+            same = True
+            for k in range(n):
+                same = same and I[I_T, U(lo + k)] == t0
+            if same:
+                ti = U(min(t0, T - 1))
+                for s in range(8):
+                    row = _REC_ROWS[s]
+                    for k in range(n):
+                        rec[U(s), ti, U(lo + k)] = W[U(row * CHUNK + k)]
+            else:
+                for k in range(n):
+                    ti = U(min(I[I_T, U(lo + k)], T - 1))
+                    for s in range(8):
+                        rec[U(s), ti, U(lo + k)] = W[U(_REC_ROWS[s] * CHUNK + k)]
+        elif mode == RECORD_STREAMING:
+            mu = mtab[0, U(O_K + K_STATIC)]
+            sat = mtab[0, U(O_K + K_SAT)]
+            for k in range(n):
+                b = U(lo + k)
+                y = W[U((WY + Y_RH) * CHUNK + k)]
+                F[U(sb + ST_RH), b] += y * y
+                y = W[U((WY + Y_PRH) * CHUNK + k)]
+                F[U(sb + ST_RHP), b] += y * y
+                y = W[U((WY + Y_CS) * CHUNK + k)]
+                F[U(sb + ST_C), b] += y * y
+                y = W[U((WY + Y_PCS) * CHUNK + k)]
+                F[U(sb + ST_CP), b] += y * y
+                td = W[U((WY + Y_TD) * CHUNK + k)]
+                F[U(sb + ST_TD), b] += td * td
+                ptd = W[U((WY + Y_PTD) * CHUNK + k)]
+                F[U(sb + ST_PTD), b] += ptd * ptd
+                y = W[U((WY + Y_CA) * CHUNK + k)]
+                F[U(sb + ST_CA), b] += y * y
+                y = W[U((WY + Y_PCA) * CHUNK + k)]
+                F[U(sb + ST_PCA), b] += y * y
+                y = W[U((WY + Y_ZR) * CHUNK + k)]
+                F[U(sb + ST_ZR), b] += y * y
+                y = W[U(W_PW * CHUNK + k)]
+                F[U(sb + ST_PW), b] += y * y
+                F[U(sb + ST_SAT), b] += 1.0 if abs(W[U(W_CMD * CHUNK + k)]) >= sat else 0.0
+                F[U(sb + ST_LIFT), b] += 1.0 if td >= mu else 0.0
+                F[U(sb + ST_PLIFT), b] += 1.0 if ptd >= mu else 0.0
+        for k in range(n):
+            I[I_T, U(lo + k)] += 1
+
+    @njit(inline="always")
+    def _car0(meta, F, I):
+        ab = meta[M_ABASE]
+        yb = meta[M_YBASE]
+        return (F[ab + A_REW, 0], F[ab + A_TROAD, 0], F[ab + A_TCOMF, 0], F[ab + A_TEFF, 0],
+                F[yb + Y_TD, 0], F[ab + A_CMD, 0], I[I_T, 0])
+
+    @njit(cache=True)
+    def step_serial(mtab, meta, F, I, obs, rec, slopes):
+        """One step of every car on the calling thread; returns car 0's
+        (reward, road term, comfort term, effort term, tyre deflection, command, steps)."""
+        N = F.shape[1]
+        W = np.empty(W_ROWS * CHUNK)
+        for lo in range(0, N, CHUNK):
+            _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, min(lo + CHUNK, N))
+        return _car0(meta, F, I)
+
+    @njit(cache=True, parallel=True)
+    def step_parallel(mtab, meta, F, I, obs, rec, slopes):
+        """As :func:`step_serial`, blocks of chunks spread over numba's threads."""
+        N = F.shape[1]
+        nch = (N + CHUNK - 1) // CHUNK
+        nblk = (nch + PARALLEL_BLOCK_CHUNKS - 1) // PARALLEL_BLOCK_CHUNKS
+        for bi in prange(nblk):
+            W = np.empty(W_ROWS * CHUNK)
+            for c in range(bi * PARALLEL_BLOCK_CHUNKS, min((bi + 1) * PARALLEL_BLOCK_CHUNKS, nch)):
+                lo = c * CHUNK
+                _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, min(lo + CHUNK, N))
+        return _car0(meta, F, I)
+
+    @njit(cache=True)
+    def normals_kernel(keys, t, r):
+        """Kernel normals of (key, counter) pairs, (len(keys), r): for tests against numpy."""
+        n = keys.size
+        out = np.empty((n, r))
+        W = np.empty(W_ROWS * CHUNK)
+        I = np.zeros((4, n), dtype=np.int64)
+        for i in range(n):
+            I[I_NKEY, i] = keys[i]
+            I[I_T, i] = t[i]
+        for lo in range(0, n, CHUNK):
+            hi = min(lo + CHUNK, n)
+            _normals(W, I, I_NKEY, lo, 0, hi - lo, r, WZ, -1, 1.0)
+            for j in range(r):
+                for k in range(hi - lo):
+                    out[lo + k, j] = W[(WZ + j) * CHUNK + k]
+        return out
+
+
+# ---------------------------------------------------------------- numpy backend
+def _unpack(lay: Layout, row: np.ndarray) -> dict:
+    """Dense matrices of a packed model row (numpy backend)."""
+    S, M, R, P = lay.S, lay.M, lay.R, lay.P
+    Rp = max(R, 1)
+    return {
+        "Ad_T": row[O_AD:O_AD + NS * NS].reshape(NS, NS)[:S, :S].T.copy(), "Bu": row[O_BU:O_BU + S].copy(),
+        "G_res": row[lay.o_gres:lay.o_gres + M * NS].reshape(M, NS)[:, :S].copy(),
+        "G_slope": row[lay.o_gs:lay.o_gs + M * NS].reshape(M, NS)[:, :S].copy(),
+        "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(NS, Rp)[:S, :R].T.copy(),
+        "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
+        "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
+        "scales": row[O_SC:O_SC + lay.D].copy(), "k": row[O_K:O_K + N_K].copy(),
+    }
+
+
+def counter_normals_rows(keys: np.ndarray, t: np.ndarray, r: int) -> np.ndarray:
+    """:func:`aero_env.dynamics.counter_normals` with a per-car counter, shape (N, r)."""
+    from aero_env.dynamics import counter_normals
+
+    out = np.empty((keys.size, r))
+    for tv in np.unique(t):
+        sel = t == tv
+        out[sel] = counter_normals(keys[sel], int(tv), r)
+    return out
+
+
+def _lift_coef_np(a, cla, a_s, cubic):
+    if not cubic:
+        return cla * a
+    c = np.clip(a, -a_s, a_s)
+    return cla * c * (1.0 - c * c / (3.0 * a_s * a_s))
+
+
+def step_numpy(lay: Layout, unpacked: list, meta, F, I, obs, rec, slopes):
+    """The numpy implementation of the kernel contract (dense matrix products)."""
+    models = I[I_MODEL]
+    groups = [np.arange(F.shape[1])] if len(unpacked) == 1 else [np.flatnonzero(models == m) for m in np.unique(models)]
+    for g in groups:
+        u = unpacked[int(models[g[0]])] if len(unpacked) > 1 else unpacked[0]
+        _step_numpy_group(lay, u, meta, F, I, obs, rec, slopes, g)
+    ab = int(meta[M_ABASE])
+    yb = int(meta[M_YBASE])
+    return (F[ab + A_REW, 0], F[ab + A_TROAD, 0], F[ab + A_TCOMF, 0], F[ab + A_TEFF, 0],
+            F[yb + Y_TD, 0], F[ab + A_CMD, 0], I[I_T, 0])
+
+
+def _step_numpy_group(lay, u, meta, F, I, obs, rec, slopes, g):
+    S, M, R, P, D = lay.S, lay.M, lay.R, lay.P, lay.D
+    ab, yb, sb = int(meta[M_ABASE]), int(meta[M_YBASE]), int(meta[M_STBASE])
+    cubic = bool(meta[M_CUBIC])
+    k = u["k"]
+    kv, cla, a_s = k[K_KV], k[K_CLA], k[K_AS]
+    t = I[I_T, g]
+    x = F[:S, g].T
+    a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
+    command = a * k[K_AMAX]
+    x_next = x @ u["Ad_T"]
+    x_next += command[:, None] * u["Bu"]
+    if cubic:
+        chain = np.concatenate([x[:, 5:9], command[:, None]], axis=1)
+        a_mid = chain @ u["E_mid_T"]
+        res = kv * (_lift_coef_np(a_mid, cla, a_s, True) - cla * a_mid)
+        x_next += res @ u["G_res"]
+    if R > 0:
+        noise = counter_normals_rows(I[I_NKEY, g].view(np.uint64), t, R)
+        noise *= F[ab + A_SIGMA, g][:, None]
+        x_next += noise @ u["L_T"]
+    T = int(meta[M_T])
+    if meta[M_PROFILE]:
+        x_next += slopes[g, np.minimum(t, T - 1)] @ u["G_slope"]
+    y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
+    F[:S, g] = x_next.T
+    F[yb:yb + P, g] = y.T
+    F[ab + A_PREV, g] = a
+    F[ab + A_CMD, g] = command
+    ae = y[:, Y_AEFF]
+    wa = y[:, Y_WAL] + kv * (_lift_coef_np(ae, cla, a_s, cubic) - cla * ae) / k[K_MU]
+    if meta[M_OBS_FULL]:
+        raw = np.concatenate([x_next[:, :D - 1], a[:, None]], axis=1)
+    else:
+        raw = np.stack([y[:, Y_TD], y[:, Y_SD], y[:, Y_SV], y[:, Y_CA], wa, y[:, Y_ALPHA], y[:, Y_ARATE], a], axis=1)
+    o = raw / u["scales"]
+    if meta[M_SENSOR_NOISE]:
+        o = o + counter_normals_rows(I[I_SKEY, g].view(np.uint64), t, D) * k[K_NSTD]
+    obs[g] = o.astype(np.float32)
+    if meta[M_REWARD_VAR]:
+        road = -(y[:, Y_TD] ** 2) / F[ab + A_VN, g]
+    else:
+        road = -(y[:, Y_RH] ** 2) / F[ab + A_RHN, g]
+    total = road.copy()
+    F[ab + A_TROAD, g] = road
+    if meta[M_COMFORT]:
+        c = -k[K_WC] * y[:, Y_CS] ** 2 / F[ab + A_CN, g]
+        F[ab + A_TCOMF, g] = c
+        total += c
+    if meta[M_EFFORT]:
+        e = -k[K_WE] * a**2
+        F[ab + A_TEFF, g] = e
+        total += e
+    F[ab + A_REW, g] = total
+    mode = int(meta[M_RECORD])
+    if mode != RECORD_NONE:
+        cl = _lift_coef_np(ae, cla, a_s, cubic)
+        cd = k[K_CD0] + cl * cl / k[K_CDDEN]
+        cn = cl * np.cos(ae) + cd * np.sin(ae)
+        pw = (k[K_INERTIA] * y[:, Y_AACC] - k[K_HK] * cn) * y[:, Y_ARATE]
+        if mode == RECORD_WELCH:
+            ti = np.minimum(t, T - 1)
+            for j, sig in enumerate((y[:, Y_TD], y[:, Y_PTD], y[:, Y_CA], y[:, Y_PCA], y[:, Y_ZR], y[:, Y_ALPHA],
+                                     command, pw)):
+                rec[j, ti, g] = sig
+        else:
+            for row, sig in ((ST_RH, y[:, Y_RH]), (ST_RHP, y[:, Y_PRH]), (ST_C, y[:, Y_CS]), (ST_CP, y[:, Y_PCS]),
+                             (ST_TD, y[:, Y_TD]), (ST_PTD, y[:, Y_PTD]), (ST_CA, y[:, Y_CA]),
+                             (ST_PCA, y[:, Y_PCA]), (ST_ZR, y[:, Y_ZR]), (ST_PW, pw)):
+                F[sb + row, g] += sig * sig
+            F[sb + ST_SAT, g] += np.abs(command) >= k[K_SAT]
+            F[sb + ST_LIFT, g] += y[:, Y_TD] >= k[K_STATIC]
+            F[sb + ST_PLIFT, g] += y[:, Y_PTD] >= k[K_STATIC]
+    I[I_T, g] += 1
+
+
+def warm_up(parallel: bool = False) -> float:
+    """Compile (or load from numba's on-disk cache) the kernels; returns the seconds it took."""
+    import time
+
+    t0 = time.perf_counter()
+    if HAVE_NUMBA:
+        from aero_env.config import make_config
+        from aero_env.core import QuarterCarBatch
+
+        core = QuarterCarBatch(make_config(duration_s=0.5), 2, backend="numba", threads=2 if parallel else 1)
+        core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
+        core.step(np.zeros(2))
+    return time.perf_counter() - t0

@@ -1,0 +1,673 @@
+"""Training configs: rl-baselines3-zoo hyperparameter files validated into typed, frozen objects.
+
+File format (``configs/ppo.yml``; the same file works with ``aero-bench train`` and with
+``python -m rl_zoo3.train --algo ppo --env AeroQuarterCar-v0 --gym-packages aero_env --conf-file ...``)::
+
+    AeroQuarterCar-v0:            # one section per environment id (rl_zoo3's layout)
+      n_timesteps: !!float 1e6    # required
+      policy: 'MlpPolicy'         # required
+      n_envs: 8
+      normalize: true             # or "dict(norm_obs=True, norm_reward=False)" or a mapping
+      env_kwargs:                 # keyword arguments of gym.make (aero_env.config.make_config)
+        speed_kmh: 200
+      policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"   # a string, as in rl_zoo3
+      learning_rate: lin_3e-4     # a number or rl_zoo3's "lin_<initial>" schedule
+      ...                         # the algorithm's constructor arguments
+    aero-bench:                   # optional; read by aero-bench train only (rl_zoo3 ignores it)
+      eval_freq: 50000            # env steps between evaluations by J_RH on held-out roads
+      ...
+
+Every key is checked before anything trains: an unknown key, a wrong type or value, or a
+missing file raises :class:`ConfigError` naming the file and the field (``configs/ppo.yml:
+AeroQuarterCar-v0.n_steps: expected an integer >= 2, got '64'``).  ``env_kwargs`` is validated by
+:func:`aero_env.config.make_config` itself.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import difflib
+import inspect
+import math
+import re
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from aero_env import ENV_ID
+
+ALGOS = ("ppo", "sac", "td3")
+RUN_SECTION = "aero-bench"
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
+# rl_zoo3 keys that aero-bench train does not implement (kept out of the shipped configs)
+ZOO_ONLY_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "monitor_kwargs",
+                 "replay_buffer_class", "replay_buffer_kwargs", "normalize_kwargs")
+ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Identity")
+OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
+
+
+class ConfigError(ValueError):
+    """A training config is invalid; the message names the file and the field."""
+
+
+# ---------------------------------------------------------------------- value checkers
+class _Bad(Exception):
+    """Raised by a checker: ``expected`` describes what the field accepts."""
+
+    def __init__(self, expected: str) -> None:
+        super().__init__(expected)
+        self.expected = expected
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def c_int(lo: int | None = None, hi: int | None = None, also: tuple[int, ...] = ()) -> Callable[[Any], int]:
+    desc = "an integer" + (f" >= {lo}" if lo is not None else "") + (f" <= {hi}" if hi is not None else "")
+    if also:
+        desc += " or " + " or ".join(map(str, also))
+
+    def check(v: Any) -> int:
+        if _is_num(v) and float(v).is_integer() and not _is_int(v) and isinstance(v, float):
+            v = int(v)  # 1e5 written as !!float
+        if not _is_int(v):
+            raise _Bad(desc)
+        if v in also:
+            return v
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise _Bad(desc)
+        return v
+
+    check.desc = desc  # type: ignore[attr-defined]
+    return check
+
+
+def c_float(lo: float | None = None, hi: float | None = None, lo_open: bool = False) -> Callable[[Any], float]:
+    parts = []
+    if lo is not None:
+        parts.append(f"{'>' if lo_open else '>='} {lo:g}")
+    if hi is not None:
+        parts.append(f"<= {hi:g}")
+    desc = "a number" + (" " + " and ".join(parts) if parts else "")
+
+    def check(v: Any) -> float:
+        if not _is_num(v):
+            raise _Bad(desc)
+        v = float(v)
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise _Bad(desc)
+        if hi is not None and v > hi:
+            raise _Bad(desc)
+        return v
+
+    return check
+
+
+def c_bool(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise _Bad("true or false")
+    return v
+
+
+def c_choice(*choices: str) -> Callable[[Any], str]:
+    def check(v: Any) -> str:
+        if v not in choices:
+            raise _Bad(f"one of {list(choices)}")
+        return v
+
+    return check
+
+
+def c_optional(inner: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    def check(v: Any) -> Any:
+        if v is None:
+            return None
+        try:
+            return inner(v)
+        except _Bad as e:
+            raise _Bad(e.expected + " or null") from None
+
+    return check
+
+
+_LIN = re.compile(r"^lin_([0-9.eE+-]+)$")
+
+
+def c_schedule(lo_open: bool = True) -> Callable[[Any], float | str]:
+    """A positive number or rl_zoo3's linear schedule string ``lin_<initial value>``."""
+    desc = "a positive number or 'lin_<initial value>'"
+
+    def check(v: Any) -> float | str:
+        if isinstance(v, str):
+            m = _LIN.match(v.strip())
+            try:
+                ok = m is not None and float(m.group(1)) > 0
+            except ValueError:
+                ok = False
+            if not ok:
+                raise _Bad(desc)
+            return v.strip()
+        if not _is_num(v) or v <= 0:
+            raise _Bad(desc)
+        return float(v)
+
+    return check
+
+
+def c_train_freq(v: Any) -> int | tuple[int, str]:
+    desc = "a positive integer or [n, 'step' | 'episode']"
+    if _is_int(v) and v >= 1:
+        return v
+    if isinstance(v, (list, tuple)) and len(v) == 2 and _is_int(v[0]) and v[0] >= 1 and v[1] in ("step", "episode"):
+        return (int(v[0]), str(v[1]))
+    raise _Bad(desc)
+
+
+def c_ent_coef(v: Any) -> float | str:
+    desc = "a non-negative number, 'auto' or 'auto_<initial value>'"
+    if isinstance(v, str):
+        if v == "auto":
+            return v
+        if v.startswith("auto_"):
+            try:
+                if float(v[5:]) > 0:
+                    return v
+            except ValueError:
+                pass
+        raise _Bad(desc)
+    if _is_num(v) and v >= 0:
+        return float(v)
+    raise _Bad(desc)
+
+
+def c_target_entropy(v: Any) -> float | str:
+    if v == "auto":
+        return v
+    if _is_num(v):
+        return float(v)
+    raise _Bad("'auto' or a number")
+
+
+# ---------------------------------------------------------------------- algorithm hyperparameters
+_GAMMA = c_float(0.0, 1.0, lo_open=True)
+_SCHED = c_schedule()
+_OFF_POLICY_COMMON = {
+    "learning_rate": _SCHED,
+    "buffer_size": c_int(1),
+    "learning_starts": c_int(0),
+    "batch_size": c_int(1),
+    "tau": c_float(0.0, 1.0, lo_open=True),
+    "gamma": _GAMMA,
+    "train_freq": c_train_freq,
+    "gradient_steps": c_int(1, also=(-1,)),
+    "optimize_memory_usage": c_bool,
+    "stats_window_size": c_int(1),
+    "noise_type": c_optional(c_choice(*NOISE_TYPES)),   # rl_zoo3's action-noise keys
+    "noise_std": c_float(0.0),
+}
+ALGO_KEYS: dict[str, dict[str, Callable[[Any], Any]]] = {
+    "ppo": {
+        "learning_rate": _SCHED,
+        "n_steps": c_int(2),
+        "batch_size": c_int(2),
+        "n_epochs": c_int(1),
+        "gamma": _GAMMA,
+        "gae_lambda": c_float(0.0, 1.0),
+        "clip_range": _SCHED,
+        "clip_range_vf": c_optional(_SCHED),
+        "normalize_advantage": c_bool,
+        "ent_coef": c_float(0.0),
+        "vf_coef": c_float(0.0),
+        "max_grad_norm": c_float(0.0, lo_open=True),
+        "use_sde": c_bool,
+        "sde_sample_freq": c_int(-1),
+        "target_kl": c_optional(c_float(0.0, lo_open=True)),
+        "stats_window_size": c_int(1),
+    },
+    "sac": {
+        **_OFF_POLICY_COMMON,
+        "ent_coef": c_ent_coef,
+        "target_update_interval": c_int(1),
+        "target_entropy": c_target_entropy,
+        "use_sde": c_bool,
+        "sde_sample_freq": c_int(-1),
+        "use_sde_at_warmup": c_bool,
+    },
+    "td3": {
+        **_OFF_POLICY_COMMON,
+        "policy_delay": c_int(1),
+        "target_policy_noise": c_float(0.0),
+        "target_noise_clip": c_float(0.0),
+    },
+}
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
+
+
+# ---------------------------------------------------------------------- typed objects
+@dataclass(frozen=True)
+class NormalizeConfig:
+    """``VecNormalize`` settings (rl_zoo3's ``normalize``); ``gamma`` follows the algorithm's."""
+
+    norm_obs: bool = True
+    norm_reward: bool = True
+    clip_obs: float = 10.0
+    clip_reward: float = 10.0
+    epsilon: float = 1e-8
+
+    def kwargs(self, gamma: float) -> dict[str, Any]:
+        return {**asdict(self), "gamma": gamma}
+
+
+_NORMALIZE_KEYS = {
+    "norm_obs": c_bool, "norm_reward": c_bool, "clip_obs": c_float(0.0, lo_open=True),
+    "clip_reward": c_float(0.0, lo_open=True), "epsilon": c_float(0.0, lo_open=True),
+    "gamma": _GAMMA,
+}
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Action noise of TD3/SAC (rl_zoo3's ``noise_type`` / ``noise_std``)."""
+
+    kind: str
+    std: float
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The ``aero-bench`` section: how ``aero-bench train`` runs (rl_zoo3 ignores it).
+
+    Attributes
+    ----------
+    eval_freq : int
+        Environment steps between periodic evaluations (J_RH on held-out road seeds).
+    n_eval_episodes : int
+        Held-out road seeds per evaluation (``agents.seeds.eval_seeds``).
+    eval_duration_s : float
+        Episode length of the evaluation episodes [s].
+    checkpoint_freq : int
+        Environment steps between checkpoints.
+    keep_checkpoints : int
+        Checkpoints kept (older ones are deleted once a newer one is complete).
+    save_replay_buffer : bool
+        Save the replay buffer with each checkpoint (off-policy algorithms: exact resume).
+    torch_threads : int
+        ``torch.set_num_threads`` (1 is fastest for these small networks on 2 cores).
+    device : str
+        Torch device.
+    backend : {"dummy", "native"}
+        Vector-env backend of :func:`agents.envs.make_training_vec_env`.
+    """
+
+    eval_freq: int = 50_000
+    n_eval_episodes: int = 10
+    eval_duration_s: float = 10.0
+    checkpoint_freq: int = 100_000
+    keep_checkpoints: int = 2
+    save_replay_buffer: bool = True
+    torch_threads: int = 1
+    device: str = "cpu"
+    backend: str = "dummy"
+
+
+_RUN_KEYS = {
+    "eval_freq": c_int(1), "n_eval_episodes": c_int(1, 10_000), "eval_duration_s": c_float(0.0, lo_open=True),
+    "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
+    "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A validated training config (one environment section of one file, plus the run section).
+
+    ``hyperparams`` holds the algorithm's constructor arguments as written (numbers, schedule
+    strings); :meth:`sb3_kwargs` turns them into stable-baselines3 objects.  ``section`` is the
+    resolved environment section in rl_zoo3's format (what ``config.yml`` of a run holds).
+    """
+
+    algo: str
+    env_id: str
+    source: str
+    n_timesteps: int
+    policy: str
+    n_envs: int
+    normalize: NormalizeConfig | None
+    env_kwargs: dict[str, Any]
+    policy_kwargs_text: str | None
+    hyperparams: dict[str, Any]
+    noise: NoiseConfig | None
+    run: RunSettings = field(default_factory=RunSettings)
+    section: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def gamma(self) -> float:
+        return float(self.hyperparams.get("gamma", 0.99))
+
+    def env_config(self):
+        from aero_env.config import make_config
+
+        return make_config(**self.env_kwargs)
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}
+
+    def sb3_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the SB3 algorithm constructor (without policy, env, seed)."""
+        from stable_baselines3.common.utils import ConstantSchedule, LinearSchedule
+
+        kw: dict[str, Any] = {}
+        for k, v in self.hyperparams.items():
+            if k in ("noise_type", "noise_std"):
+                continue
+            if k in SCHEDULE_KEYS and v is not None:
+                if isinstance(v, str):
+                    v = LinearSchedule(float(_LIN.match(v).group(1)), 0.0, 1.0)  # type: ignore[union-attr]
+                elif k != "learning_rate":
+                    v = ConstantSchedule(float(v))
+            kw[k] = v
+        if self.policy_kwargs_text:
+            kw["policy_kwargs"] = self.policy_kwargs()
+        if self.noise is not None and self.noise.std > 0:
+            import numpy as np
+            from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+            cls = NormalActionNoise if self.noise.kind == "normal" else OrnsteinUhlenbeckActionNoise
+            kw["action_noise"] = cls(mean=np.zeros(1), sigma=self.noise.std * np.ones(1))
+        return kw
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """The resolved config as a file of the same format (``n_timesteps`` as trained)."""
+        return {self.env_id: copy.deepcopy(self.section), RUN_SECTION: asdict(self.run)}
+
+    def summary(self) -> dict[str, Any]:
+        return {"algo": self.algo, "env_id": self.env_id, "source": self.source, **self.to_yaml_dict()}
+
+
+# ---------------------------------------------------------------------- safe evaluation of strings
+def _safe_eval(text: str, where: str, allow_names: bool) -> Any:
+    """Evaluate a Python literal that may use ``dict(...)`` and ``nn.<Activation>`` (rl_zoo3 evals it)."""
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as e:
+        raise _Bad(f"a Python expression such as \"dict(net_arch=[64, 64])\" ({e.msg})") from None
+
+    def ev(node: ast.AST) -> Any:
+        if isinstance(node, ast.Constant):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            v = ev(node.operand)
+            if _is_num(v):
+                return -v if isinstance(node.op, ast.USub) else v
+        if isinstance(node, (ast.List, ast.Tuple)):
+            vals = [ev(e) for e in node.elts]
+            return vals if isinstance(node, ast.List) else tuple(vals)
+        if isinstance(node, ast.Dict):
+            return {ev(k): ev(v) for k, v in zip(node.keys, node.values) if k is not None}
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+            return {kw.arg: ev(kw.value) for kw in node.keywords if kw.arg is not None}
+        if allow_names and isinstance(node, ast.Attribute):
+            dotted = ast.unparse(node)
+            return _resolve_torch_name(dotted)
+        raise _Bad(f"a literal (numbers, strings, lists, dict(...), nn.<activation>); "
+                   f"{ast.unparse(node)!r} is not allowed")
+
+    return ev(tree.body)
+
+
+def _resolve_torch_name(dotted: str) -> Any:
+    import torch
+
+    parts = dotted.split(".")
+    if parts[0] in ("th", "torch"):
+        parts = parts[1:]
+    if len(parts) == 2 and parts[0] == "nn" and parts[1] in ACTIVATIONS:
+        return getattr(torch.nn, parts[1])
+    if len(parts) == 2 and parts[0] == "optim" and parts[1] in OPTIMIZERS:
+        return getattr(torch.optim, parts[1])
+    raise _Bad(f"nn.<one of {list(ACTIVATIONS)}> or th.optim.<one of {list(OPTIMIZERS)}>, not {dotted!r}")
+
+
+def parse_policy_kwargs(text: str) -> dict[str, Any]:
+    v = _safe_eval(text, "policy_kwargs", allow_names=True)
+    if not isinstance(v, dict):
+        raise _Bad("a dict, e.g. \"dict(net_arch=[64, 64])\"")
+    return v
+
+
+def _check_policy_kwargs(algo: str, policy: str, kw: dict[str, Any]) -> None:
+    """Keys against the SB3 policy class's constructor; light type checks of the common ones."""
+    from agents.algos import algo_class
+
+    cls = algo_class(algo).policy_aliases[policy]
+    params = [p for p in inspect.signature(cls.__init__).parameters
+              if p not in ("self", "observation_space", "action_space", "lr_schedule", "use_sde")]
+    for k, v in kw.items():
+        if k not in params:
+            raise _Bad(f"keys among {params}; unknown key {k!r}" + _did_you_mean(k, params))
+        if k == "net_arch":
+            ok = isinstance(v, list) and all(_is_int(x) and x > 0 for x in v)
+            ok = ok or (isinstance(v, dict) and set(v) <= {"pi", "vf", "qf"}
+                        and all(isinstance(x, list) and all(_is_int(y) and y > 0 for y in x) for x in v.values()))
+            if not ok:
+                raise _Bad("net_arch as a list of layer sizes or dict(pi=[...], vf=[...]/qf=[...])")
+        elif k in ("log_std_init",) and not _is_num(v):
+            raise _Bad(f"{k} as a number")
+        elif k in ("ortho_init", "squash_output", "share_features_extractor", "full_std", "use_expln") \
+                and not isinstance(v, bool):
+            raise _Bad(f"{k} as True or False")
+        elif k == "n_critics" and not (_is_int(v) and v >= 1):
+            raise _Bad("n_critics as a positive integer")
+        elif k in ("optimizer_kwargs", "features_extractor_kwargs") and not isinstance(v, dict):
+            raise _Bad(f"{k} as dict(...)")
+        elif k == "activation_fn" and not (isinstance(v, type)):
+            raise _Bad("activation_fn as nn.<activation>")
+        elif k == "features_extractor_class":
+            raise _Bad("no features_extractor_class (not supported by aero-bench train)")
+
+
+def _did_you_mean(name: str, known: list[str] | tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+# ---------------------------------------------------------------------- loading
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    import yaml
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"config file not found: {str(path)!r}" + ("" if not p.exists() else " (not a file)"))
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of environment ids to hyperparameters, "
+                          f"got {type(data).__name__}")
+    return data
+
+
+def load_config(path: str | Path, algo: str, env_id: str = ENV_ID, n_timesteps: int | None = None) -> TrainConfig:
+    """Read and validate ``path`` for ``algo`` and ``env_id``; :class:`ConfigError` names any bad field."""
+    if algo not in ALGOS:
+        raise ConfigError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+    data = load_yaml(path)
+    return config_from_dict(data, algo, env_id, source=str(path), n_timesteps=n_timesteps)
+
+
+def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, source: str = "<dict>",
+                     n_timesteps: int | None = None) -> TrainConfig:
+    import gymnasium as gym
+
+    import aero_env  # noqa: F401
+
+    def err(where: str, msg: str) -> ConfigError:
+        return ConfigError(f"{source}: {where}: {msg}")
+
+    def bad(where: str, expected: str, value: Any) -> ConfigError:
+        return err(where, f"expected {expected}, got {value!r}")
+
+    for top in data:
+        if top == env_id or top == RUN_SECTION or top in ("default", "atari"):
+            continue
+        if not isinstance(top, str) or top not in gym.registry:
+            raise err(str(top), "unknown top-level key: neither a registered environment id nor "
+                      f"{RUN_SECTION!r}" + _did_you_mean(str(top), [env_id, RUN_SECTION]))
+    if env_id not in data:
+        raise err(env_id, f"missing section for environment {env_id!r} (top-level keys: {list(data)})")
+    section = data[env_id]
+    if not isinstance(section, dict):
+        raise bad(env_id, "a mapping of hyperparameters", section)
+    sec = copy.deepcopy(dict(section))
+    p = env_id + "."
+
+    common = {"n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "policy_kwargs"}
+    algo_keys = ALGO_KEYS[algo]
+    known = sorted(common | set(algo_keys))
+    for k in sec:
+        if k in ZOO_ONLY_KEYS:
+            raise err(p + str(k), "an rl_zoo3 key that aero-bench train does not support; remove it")
+        if k not in common and k not in algo_keys:
+            other = [a for a in ALGOS if a != algo and k in ALGO_KEYS[a]]
+            hint = f" (it is a {'/'.join(other)} hyperparameter)" if other else _did_you_mean(str(k), known)
+            raise err(p + str(k), f"unknown key for {algo}{hint}; known keys: {known}")
+
+    for req in ("n_timesteps", "policy"):
+        if req not in sec:
+            raise err(p + req, "missing (required)")
+    try:
+        steps = c_int(1)(sec["n_timesteps"])
+    except _Bad as e:
+        raise bad(p + "n_timesteps", e.expected, sec["n_timesteps"]) from None
+    if n_timesteps is not None:
+        if not _is_int(n_timesteps) or n_timesteps < 1:
+            raise ConfigError(f"--timesteps must be a positive integer, got {n_timesteps!r}")
+        steps = int(n_timesteps)
+    sec["n_timesteps"] = steps
+    from agents.algos import algo_class
+
+    policies = sorted(k for k in algo_class(algo).policy_aliases if k == "MlpPolicy")
+    if sec["policy"] not in policies:
+        raise bad(p + "policy", f"one of {policies}", sec["policy"])
+    try:
+        n_envs = c_int(1, 256)(sec.get("n_envs", 1))
+    except _Bad as e:
+        raise bad(p + "n_envs", e.expected, sec.get("n_envs")) from None
+
+    hyper: dict[str, Any] = {}
+    for k, check in algo_keys.items():
+        if k in sec:
+            try:
+                hyper[k] = check(sec[k])
+            except _Bad as e:
+                raise bad(p + k, e.expected, sec[k]) from None
+            if isinstance(hyper[k], tuple):
+                sec[k] = list(hyper[k])
+
+    noise = None
+    if "noise_type" in hyper or "noise_std" in hyper:
+        if hyper.get("noise_type") is None or "noise_std" not in hyper:
+            raise err(p + ("noise_std" if "noise_type" in hyper else "noise_type"),
+                      "noise_type and noise_std go together")
+        noise = NoiseConfig(hyper["noise_type"], hyper["noise_std"])
+
+    if algo == "ppo":
+        rollout = hyper.get("n_steps", 2048) * n_envs
+        if hyper.get("batch_size", 64) > rollout:
+            raise err(p + "batch_size", f"{hyper.get('batch_size', 64)} exceeds n_steps * n_envs = {rollout}")
+
+    normalize = None
+    if "normalize" in sec:
+        normalize = _normalize(sec["normalize"], p + "normalize", bad)
+
+    pk_text = None
+    if "policy_kwargs" in sec and sec["policy_kwargs"] is not None:
+        v = sec["policy_kwargs"]
+        if isinstance(v, dict):
+            v = "dict(" + ", ".join(f"{k}={val!r}" for k, val in v.items()) + ")"
+            sec["policy_kwargs"] = v
+        if not isinstance(v, str):
+            raise bad(p + "policy_kwargs", "a string such as \"dict(net_arch=[64, 64])\" (rl_zoo3's format)", v)
+        try:
+            kw = parse_policy_kwargs(v)
+            _check_policy_kwargs(algo, sec["policy"], kw)
+        except _Bad as e:
+            raise bad(p + "policy_kwargs", e.expected, v) from None
+        pk_text = v
+
+    env_kwargs = sec.get("env_kwargs", {}) or {}
+    if not isinstance(env_kwargs, dict):
+        raise bad(p + "env_kwargs", "a mapping of environment keyword arguments", env_kwargs)
+    _check_env_kwargs(env_kwargs, p + "env_kwargs", err)
+
+    run = RunSettings()
+    if RUN_SECTION in data:
+        run = _run_settings(data[RUN_SECTION], err, bad)
+
+    return TrainConfig(
+        algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,
+        normalize=normalize, env_kwargs=copy.deepcopy(env_kwargs), policy_kwargs_text=pk_text,
+        hyperparams=hyper, noise=noise, run=run, section=sec,
+    )
+
+
+def _normalize(v: Any, where: str, bad) -> NormalizeConfig | None:
+    if isinstance(v, bool):
+        return NormalizeConfig() if v else None
+    if isinstance(v, str):
+        try:
+            v = _safe_eval(v, where, allow_names=False)
+        except _Bad as e:
+            raise bad(where, "true, false, a mapping or \"dict(norm_obs=..., norm_reward=...)\"; " + e.expected,
+                      v) from None
+    if not isinstance(v, dict):
+        raise bad(where, "true, false, a mapping or \"dict(norm_obs=..., norm_reward=...)\"", v)
+    out = {}
+    for k, val in v.items():
+        if k not in _NORMALIZE_KEYS:
+            raise bad(f"{where}.{k}", f"a key among {sorted(_NORMALIZE_KEYS)}" + _did_you_mean(str(k), list(_NORMALIZE_KEYS)),
+                      k)
+        try:
+            out[k] = _NORMALIZE_KEYS[k](val)
+        except _Bad as e:
+            raise bad(f"{where}.{k}", e.expected, val) from None
+    out.pop("gamma", None)  # rl_zoo3 overrides it with the algorithm's gamma; so do we
+    return NormalizeConfig(**out)
+
+
+def _check_env_kwargs(env_kwargs: dict[str, Any], where: str, err) -> None:
+    from aero_env.config import make_config
+
+    prof = env_kwargs.get("profile")
+    if isinstance(prof, str) and not Path(prof).is_file():
+        raise err(where + ".profile", f"file not found: {prof!r}")
+    if "render_mode" in env_kwargs:
+        raise err(where + ".render_mode", "training environments do not render")
+    try:
+        make_config(**env_kwargs)
+    except (TypeError, ValueError, OSError) as e:
+        raise err(where, str(e)) from None
+
+
+def _run_settings(v: Any, err, bad) -> RunSettings:
+    if v is None:
+        return RunSettings()
+    if not isinstance(v, dict):
+        raise bad(RUN_SECTION, "a mapping", v)
+    names = [f.name for f in fields(RunSettings)]
+    out = {}
+    for k, val in v.items():
+        if k not in _RUN_KEYS:
+            raise err(f"{RUN_SECTION}.{k}", f"unknown key{_did_you_mean(str(k), names)}; known keys: {names}")
+        try:
+            out[k] = _RUN_KEYS[k](val)
+        except _Bad as e:
+            raise bad(f"{RUN_SECTION}.{k}", e.expected, val) from None
+    return RunSettings(**out)

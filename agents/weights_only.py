@@ -1,0 +1,683 @@
+"""The weights-only agent format: an agent file is data, never code.
+
+A stable-baselines3 ``.zip`` (and a ``VecNormalize`` ``.pkl``) can carry pickled objects, and
+unpickling runs whatever the file says.  The leaderboard therefore accepts agents only as a
+pair of plain-data files:
+
+``NAME.json`` (the manifest, parsed with :mod:`json`)::
+
+    {"format": "aero-env/weights-only-policy", "format_version": 1,
+     "name": "ppo", "algo": "PPO",
+     "observation": "sensors", "observation_dim": 8, "action_dim": 1,
+     "action_low": [-1.0], "action_high": [1.0],
+     "hidden_sizes": [64, 64], "activation": "tanh",
+     "output": "clip",                  # "clip": Gaussian mean clipped to the bounds (PPO, A2C)
+                                        # "tanh": tanh-squashed, rescaled to the bounds (SAC, TD3)
+     "obs_normalization": {"clip_obs": 10.0, "epsilon": 1e-08},   # or null
+     "weights_file": "ppo.safetensors", "weights_sha256": "<sha256 of that file>",
+     "source": {...}}                   # free-form provenance (not interpreted)
+
+``NAME.safetensors`` (parsed by :mod:`safetensors`, which has no code path that unpickles):
+``hidden.{i}.weight`` ``(h_i, h_{i-1})`` and ``hidden.{i}.bias`` for each hidden layer,
+``out.weight`` ``(action_dim, h_last)``, ``out.bias``, and with normalisation ``obs_mean``,
+``obs_var`` ``(observation_dim,)`` (float64, VecNormalize's running statistics).
+
+The deterministic actor it describes is exactly SB3's (``deterministic=True``)::
+
+    x = clip((obs - obs_mean) / sqrt(obs_var + epsilon), -clip_obs, clip_obs)   # float64 -> float32
+    h = act(W_i h + b_i) ...;  u = W_out h + b_out
+    action = clip(u, low, high)                      # output "clip" (PPO/A2C: the Gaussian's mean)
+    action = low + (tanh(u) + 1) (high - low) / 2    # output "tanh" (SAC/TD3)
+
+:class:`WeightsOnlyPolicy` runs it behind SB3's ``predict(obs, state, episode_start,
+deterministic)`` (stochastic sampling is not part of the format: ``deterministic=False`` returns
+the deterministic action too).  :func:`export_sb3` writes the pair from a trained SB3 model and
+its VecNormalize and checks that both give the same actions (max |diff| <= 1e-5, typically
+~1e-7).  :func:`load_agent` is the leaderboard's only loader: anything but a ``.json`` /
+``.safetensors`` pair (``.zip``, ``.pkl``, ``.pt``, ...) is refused *before the file is opened*
+unless ``trust_pickle=True``.
+
+Command line (exporting unpickles the model: do it only for files you trust)::
+
+    python -m agents.weights_only export zoo/ppo            # -> zoo/ppo/policy.json + policy.safetensors
+    python -m agents.weights_only export runs/x/model.zip --vecnormalize runs/x/vecnormalize.pkl --out my.json
+    python -m agents.weights_only inspect zoo/ppo.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT = "aero-env/weights-only-policy"
+FORMAT_VERSION = 1
+ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "silu", "gelu")
+OUTPUTS = ("clip", "tanh")
+SAFE_SUFFIXES = (".json", ".safetensors")
+# Files that are (or may be) pickles; refused unless the user says they trust them.
+PICKLE_SUFFIXES = (".zip", ".pkl", ".pickle", ".pt", ".pth", ".ckpt", ".joblib", ".bin", ".npy", ".npz")
+MANIFEST_KEYS = {
+    "format": str, "format_version": int, "name": str, "algo": str, "observation": str,
+    "observation_dim": int, "action_dim": int, "action_low": list, "action_high": list,
+    "hidden_sizes": list, "activation": str, "output": str, "obs_normalization": (dict, type(None)),
+    "weights_file": str, "weights_sha256": str, "source": dict,
+}
+REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k != "source")
+
+
+class UnsafeAgentFile(ValueError):
+    """An agent file that is not in the weights-only format (and was not opened)."""
+
+
+class AgentFormatError(ValueError):
+    """A weights-only agent whose manifest or weights are malformed."""
+
+
+# --------------------------------------------------------------------------- helpers
+def sha256_file(path: str | os.PathLike) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Binary twin of :func:`aero_env.provenance.atomic_write_text` (temporary file + rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def manifest_path(path: str | os.PathLike) -> Path:
+    """The manifest of an agent given as ``NAME.json`` or ``NAME.safetensors``.
+
+    Raises :class:`UnsafeAgentFile` for any other suffix, without opening the file.
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix == ".json":
+        return p
+    if suffix == ".safetensors":
+        return p.with_suffix(".json")
+    kind = "a pickle-based file" if suffix in PICKLE_SUFFIXES else "not a weights-only agent"
+    raise UnsafeAgentFile(
+        f"refusing {str(p)!r}: {kind} (suffix {suffix or '(none)'!r}); loading it could unpickle arbitrary "
+        f"objects and run code. The leaderboard loads agents only in the weights-only format "
+        f"(NAME.json + NAME.safetensors, see agents/weights_only.py); convert a model you trust with "
+        f"`python -m agents.weights_only export MODEL.zip --vecnormalize VECNORMALIZE.pkl --out NAME.json`, "
+        f"or pass --trust-pickle if you trust this file."
+    )
+
+
+def agent_files_hash(path: str | os.PathLike) -> str:
+    """sha256 over the manifest and weights bytes (the identity of a weights-only agent)."""
+    mpath = manifest_path(path)
+    manifest = _read_manifest(mpath)
+    h = hashlib.sha256()
+    h.update(mpath.read_bytes())
+    h.update(b"\0")
+    h.update((mpath.parent / manifest["weights_file"]).read_bytes())
+    return h.hexdigest()
+
+
+def _fail(mpath: Path, msg: str) -> AgentFormatError:
+    return AgentFormatError(f"{mpath}: {msg}")
+
+
+def _read_manifest(mpath: Path) -> dict[str, Any]:
+    try:
+        text = mpath.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise AgentFormatError(f"{mpath}: manifest not found (a weights-only agent is NAME.json + NAME.safetensors)") from None
+    try:
+        m = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise _fail(mpath, f"not valid JSON ({exc})") from None
+    if not isinstance(m, dict):
+        raise _fail(mpath, "the manifest must be a JSON object")
+    if m.get("format") != FORMAT:
+        raise _fail(mpath, f"format must be {FORMAT!r}, got {m.get('format')!r}")
+    unknown = sorted(set(m) - set(MANIFEST_KEYS))
+    if unknown:
+        raise _fail(mpath, f"unknown manifest key(s) {unknown}; known: {sorted(MANIFEST_KEYS)}")
+    for k in REQUIRED_KEYS:
+        if k not in m:
+            raise _fail(mpath, f"missing manifest key {k!r}")
+    for k, typ in MANIFEST_KEYS.items():
+        if k in m and (not isinstance(m[k], typ) or (typ is int and isinstance(m[k], bool))):
+            raise _fail(mpath, f"manifest key {k!r} has the wrong type {type(m[k]).__name__}")
+    if m["format_version"] != FORMAT_VERSION:
+        raise _fail(mpath, f"format_version {m['format_version']} is not supported (this loader reads {FORMAT_VERSION})")
+    if m["activation"] not in ACTIVATIONS:
+        raise _fail(mpath, f"activation must be one of {list(ACTIVATIONS)}, got {m['activation']!r}")
+    if m["output"] not in OUTPUTS:
+        raise _fail(mpath, f"output must be one of {list(OUTPUTS)}, got {m['output']!r}")
+    if m["observation"] not in ("sensors", "full_state"):
+        raise _fail(mpath, f"observation must be 'sensors' or 'full_state', got {m['observation']!r}")
+    if m["observation_dim"] < 1 or m["action_dim"] < 1:
+        raise _fail(mpath, "observation_dim and action_dim must be positive")
+    if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in m["hidden_sizes"]):
+        raise _fail(mpath, f"hidden_sizes must be positive integers, got {m['hidden_sizes']!r}")
+    for k in ("action_low", "action_high"):
+        v = m[k]
+        if len(v) != m["action_dim"] or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v):
+            raise _fail(mpath, f"{k} must be {m['action_dim']} finite numbers, got {v!r}")
+    if any(lo >= hi for lo, hi in zip(m["action_low"], m["action_high"])):
+        raise _fail(mpath, "action_low must be below action_high")
+    norm = m["obs_normalization"]
+    if norm is not None:
+        if set(norm) != {"clip_obs", "epsilon"} or not all(
+                isinstance(norm[k], (int, float)) and not isinstance(norm[k], bool) and norm[k] > 0 for k in norm):
+            raise _fail(mpath, f"obs_normalization must be {{'clip_obs': >0, 'epsilon': >0}} or null, got {norm!r}")
+    wf = m["weights_file"]
+    if Path(wf).name != wf or not wf.endswith(".safetensors"):
+        raise _fail(mpath, f"weights_file must be a plain NAME.safetensors next to the manifest, got {wf!r}")
+    return m
+
+
+def _expected_shapes(m: dict[str, Any]) -> dict[str, tuple[int, ...]]:
+    shapes: dict[str, tuple[int, ...]] = {}
+    prev = m["observation_dim"]
+    for i, h in enumerate(m["hidden_sizes"]):
+        shapes[f"hidden.{i}.weight"] = (h, prev)
+        shapes[f"hidden.{i}.bias"] = (h,)
+        prev = h
+    shapes["out.weight"] = (m["action_dim"], prev)
+    shapes["out.bias"] = (m["action_dim"],)
+    if m["obs_normalization"] is not None:
+        shapes["obs_mean"] = (m["observation_dim"],)
+        shapes["obs_var"] = (m["observation_dim"],)
+    return shapes
+
+
+# --------------------------------------------------------------------------- the policy
+def _activation_module(name: str):
+    import torch.nn as nn
+
+    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU,
+            "silu": nn.SiLU, "gelu": nn.GELU}[name]()
+
+
+class WeightsOnlyPolicy:
+    """A deterministic MLP actor (+ observation normalisation) behind SB3's ``predict``.
+
+    Attributes
+    ----------
+    name : str
+    observation_set : str
+        The observation set the agent was trained on (``"sensors"`` or ``"full_state"``).
+    manifest : dict
+    files_sha256 : str or None
+        sha256 over manifest + weights bytes (None for an in-memory conversion).
+    """
+
+    def __init__(self, manifest: dict[str, Any], tensors: dict[str, np.ndarray], files_sha256: str | None = None,
+                 path: str | None = None) -> None:
+        import torch
+        import torch.nn as nn
+
+        self.manifest = manifest
+        self.name = manifest["name"]
+        self.algo = manifest["algo"]
+        self.observation_set = manifest["observation"]
+        self.files_sha256 = files_sha256
+        self.path = path
+        self.obs_dim = int(manifest["observation_dim"])
+        self.action_dim = int(manifest["action_dim"])
+        self.low = np.asarray(manifest["action_low"], dtype=np.float32)
+        self.high = np.asarray(manifest["action_high"], dtype=np.float32)
+        norm = manifest["obs_normalization"]
+        if norm is not None:
+            self.obs_mean = np.asarray(tensors["obs_mean"], dtype=np.float64)
+            self.obs_var = np.asarray(tensors["obs_var"], dtype=np.float64)
+            self.clip_obs = float(norm["clip_obs"])
+            self.epsilon = float(norm["epsilon"])
+        layers: list[Any] = []
+        prev = self.obs_dim
+        for i, h in enumerate(manifest["hidden_sizes"]):
+            lin = nn.Linear(prev, h)
+            lin.weight.data = torch.as_tensor(np.asarray(tensors[f"hidden.{i}.weight"], dtype=np.float32))
+            lin.bias.data = torch.as_tensor(np.asarray(tensors[f"hidden.{i}.bias"], dtype=np.float32))
+            layers += [lin, _activation_module(manifest["activation"])]
+            prev = h
+        out = nn.Linear(prev, self.action_dim)
+        out.weight.data = torch.as_tensor(np.asarray(tensors["out.weight"], dtype=np.float32))
+        out.bias.data = torch.as_tensor(np.asarray(tensors["out.bias"], dtype=np.float32))
+        layers.append(out)
+        self.net = nn.Sequential(*layers).eval()
+        for p in self.net.parameters():
+            p.requires_grad_(False)
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """VecNormalize's ``normalize_obs`` (float64 arithmetic, float32 result)."""
+        if self.manifest["obs_normalization"] is None:
+            return np.asarray(obs, dtype=np.float32)
+        x = np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon), -self.clip_obs, self.clip_obs)
+        return x.astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """SB3's ``predict``: one observation (d,) or a batch (N, d); returns ``(action, state)``."""
+        import torch
+
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        batch = obs.reshape(1, -1) if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.obs_dim:
+            raise ValueError(f"agent {self.name!r} expects observations of size {self.obs_dim} "
+                             f"(observation={self.observation_set!r}), got shape {obs.shape}")
+        x = torch.as_tensor(self.normalize(batch))
+        with torch.no_grad():
+            u = self.net(x).numpy()
+        if self.manifest["output"] == "tanh":
+            a = np.tanh(u)
+            actions = self.low + 0.5 * (a + 1.0) * (self.high - self.low)
+        else:
+            actions = np.clip(u, self.low, self.high)
+        actions = actions.astype(np.float32)
+        return (actions[0] if single else actions), state
+
+    def check_config(self, config) -> None:
+        """Refuse an environment whose observation set is not the agent's."""
+        if config.observation.kind != self.observation_set:
+            raise ValueError(f"agent {self.name!r} needs observation={self.observation_set!r}, "
+                             f"the environment gives {config.observation.kind!r}")
+
+
+def load_weights_only(path: str | os.PathLike) -> WeightsOnlyPolicy:
+    """Load a ``NAME.json`` + ``NAME.safetensors`` agent.  Nothing is unpickled.
+
+    Raises :class:`UnsafeAgentFile` for another suffix (before opening it) and
+    :class:`AgentFormatError` for a malformed manifest, a weights hash mismatch, a file that is
+    not safetensors, or missing / extra / mis-shaped tensors.
+    """
+    from safetensors import SafetensorError
+    from safetensors.numpy import load as st_load
+
+    mpath = manifest_path(path)
+    manifest = _read_manifest(mpath)
+    wpath = mpath.parent / manifest["weights_file"]
+    try:
+        raw = wpath.read_bytes()
+    except FileNotFoundError:
+        raise _fail(mpath, f"weights file {manifest['weights_file']!r} not found") from None
+    digest = hashlib.sha256(raw).hexdigest()
+    if digest != manifest["weights_sha256"]:
+        raise _fail(mpath, f"weights_sha256 mismatch: the manifest says {manifest['weights_sha256']}, "
+                           f"{wpath.name} hashes to {digest}")
+    try:
+        tensors = st_load(raw)
+    except (SafetensorError, ValueError, OSError) as exc:
+        raise _fail(mpath, f"{wpath.name} is not a valid safetensors file ({exc})") from None
+    expected = _expected_shapes(manifest)
+    if set(tensors) != set(expected):
+        raise _fail(mpath, f"tensors {sorted(tensors)} do not match the architecture, which needs {sorted(expected)}")
+    for k, shape in expected.items():
+        if tuple(tensors[k].shape) != shape:
+            raise _fail(mpath, f"tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {shape}")
+        if not np.all(np.isfinite(tensors[k])):
+            raise _fail(mpath, f"tensor {k!r} has non-finite values")
+    if "obs_var" in tensors and np.any(tensors["obs_var"] < 0):
+        raise _fail(mpath, "obs_var must be non-negative")
+    h = hashlib.sha256(mpath.read_bytes() + b"\0" + raw).hexdigest()
+    return WeightsOnlyPolicy(manifest, tensors, files_sha256=h, path=str(mpath))
+
+
+# --------------------------------------------------------------------------- export from SB3
+def _activation_name(module) -> str:
+    import torch.nn as nn
+
+    table = [(nn.Tanh, "tanh"), (nn.ReLU, "relu"), (nn.ELU, "elu"), (nn.LeakyReLU, "leaky_relu"),
+             (nn.SiLU, "silu"), (nn.GELU, "gelu")]
+    for cls, name in table:
+        if type(module) is cls:
+            if isinstance(module, nn.ELU) and module.alpha != 1.0:
+                break
+            if isinstance(module, nn.LeakyReLU) and module.negative_slope != 0.01:
+                break
+            if isinstance(module, nn.GELU) and module.approximate != "none":
+                break
+            return name
+    raise AgentFormatError(f"unsupported activation {module!r}; supported: {list(ACTIVATIONS)} with default parameters")
+
+
+def _parse_mlp(seq, final_tanh: bool = False) -> tuple[list[tuple[np.ndarray, np.ndarray]], str | None]:
+    """(weight, bias) of each Linear of an ``nn.Sequential`` of Linear + one activation type."""
+    import torch.nn as nn
+
+    modules = list(seq) if isinstance(seq, nn.Sequential) else [seq]
+    if final_tanh:
+        if not modules or not isinstance(modules[-1], nn.Tanh):
+            raise AgentFormatError("expected the actor to end with Tanh")
+        modules = modules[:-1]
+    linears, act = [], None
+    for i, mod in enumerate(modules):
+        if isinstance(mod, nn.Linear):
+            linears.append((mod.weight.detach().cpu().double().numpy().astype(np.float32),
+                            mod.bias.detach().cpu().double().numpy().astype(np.float32)))
+        elif isinstance(mod, (nn.Identity, nn.Flatten)):
+            continue
+        else:
+            name = _activation_name(mod)
+            if act is not None and name != act:
+                raise AgentFormatError(f"mixed activations {act!r} and {name!r} are not supported")
+            if i == 0 or not isinstance(modules[i - 1], nn.Linear):
+                raise AgentFormatError("an activation must follow a Linear layer")
+            act = name
+    return linears, act
+
+
+def _check_flatten(extractor) -> None:
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    if not isinstance(extractor, FlattenExtractor):
+        raise AgentFormatError(f"only MLP policies on flat Box observations are supported "
+                               f"(features extractor {type(extractor).__name__})")
+
+
+def sb3_actor(model) -> dict[str, Any]:
+    """Architecture and weights of the deterministic actor of an SB3 PPO / A2C / SAC / TD3 model."""
+    from gymnasium import spaces
+
+    policy = model.policy
+    if not isinstance(model.observation_space, spaces.Box) or len(model.observation_space.shape) != 1:
+        raise AgentFormatError(f"observations must be a flat Box, got {model.observation_space}")
+    if not isinstance(model.action_space, spaces.Box) or len(model.action_space.shape) != 1:
+        raise AgentFormatError(f"actions must be a flat Box, got {model.action_space}")
+    algo = type(model).__name__
+    if getattr(policy, "use_sde", False) or getattr(getattr(policy, "actor", None), "use_sde", False):
+        raise AgentFormatError("gSDE policies are not supported by the weights-only format")
+    if hasattr(policy, "mlp_extractor") and hasattr(policy, "action_net"):  # ActorCriticPolicy (PPO, A2C)
+        _check_flatten(policy.features_extractor)
+        if not getattr(policy, "share_features_extractor", True):
+            _check_flatten(policy.pi_features_extractor)
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+        if not isinstance(policy.action_dist, DiagGaussianDistribution):
+            raise AgentFormatError(f"unsupported action distribution {type(policy.action_dist).__name__}")
+        hidden, act = _parse_mlp(policy.mlp_extractor.policy_net)
+        out, _ = _parse_mlp(policy.action_net)
+        output = "tanh" if policy.squash_output else "clip"
+    elif hasattr(policy, "actor") and hasattr(policy.actor, "latent_pi"):  # SAC
+        actor = policy.actor
+        _check_flatten(actor.features_extractor)
+        hidden, act = _parse_mlp(actor.latent_pi)
+        out, _ = _parse_mlp(actor.mu)
+        output = "tanh"
+    elif hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # TD3 / DDPG
+        actor = policy.actor
+        _check_flatten(actor.features_extractor)
+        layers, act = _parse_mlp(actor.mu, final_tanh=True)
+        hidden, out = layers[:-1], layers[-1:]
+        output = "tanh"
+    else:
+        raise AgentFormatError(f"unsupported model {algo} / policy {type(policy).__name__}")
+    if len(out) != 1:
+        raise AgentFormatError("the action head must be a single Linear layer")
+    if hidden and act is None:
+        act = "relu"  # unreachable for SB3 MLPs; keeps the manifest valid
+    return {
+        "algo": algo, "hidden": hidden, "out": out[0], "activation": act or "tanh", "output": output,
+        "observation_dim": int(model.observation_space.shape[0]), "action_dim": int(model.action_space.shape[0]),
+        "action_low": [float(v) for v in model.action_space.low], "action_high": [float(v) for v in model.action_space.high],
+    }
+
+
+def to_weights_only(model, vec_normalize=None, name: str | None = None, observation: str = "sensors",
+                    source: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(manifest without weights hash/file, tensors) of an SB3 model and its VecNormalize (or None)."""
+    a = sb3_actor(model)
+    tensors: dict[str, np.ndarray] = {}
+    for i, (w, b) in enumerate(a["hidden"]):
+        tensors[f"hidden.{i}.weight"], tensors[f"hidden.{i}.bias"] = w, b
+    tensors["out.weight"], tensors["out.bias"] = a["out"]
+    norm = None
+    if vec_normalize is not None and getattr(vec_normalize, "norm_obs", False):
+        rms = vec_normalize.obs_rms
+        if isinstance(rms, dict):
+            raise AgentFormatError("dict observations are not supported")
+        tensors["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
+        tensors["obs_var"] = np.asarray(rms.var, dtype=np.float64)
+        norm = {"clip_obs": float(vec_normalize.clip_obs), "epsilon": float(vec_normalize.epsilon)}
+    manifest = {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "name": name or a["algo"].lower(), "algo": a["algo"],
+        "observation": observation, "observation_dim": a["observation_dim"], "action_dim": a["action_dim"],
+        "action_low": a["action_low"], "action_high": a["action_high"],
+        "hidden_sizes": [int(w.shape[0]) for w, _ in a["hidden"]], "activation": a["activation"],
+        "output": a["output"], "obs_normalization": norm,
+        "weights_file": "", "weights_sha256": "", "source": dict(source or {}),
+    }
+    return manifest, tensors
+
+
+def policy_from_sb3(model, vec_normalize=None, name: str | None = None, observation: str = "sensors") -> WeightsOnlyPolicy:
+    """In-memory weights-only policy of an SB3 model (what the exported files load as)."""
+    manifest, tensors = to_weights_only(model, vec_normalize, name=name, observation=observation)
+    return WeightsOnlyPolicy(manifest, tensors)
+
+
+def sb3_reference_actions(model, vec_normalize, obs: np.ndarray) -> np.ndarray:
+    """SB3's own deterministic actions for raw observations ``obs`` (N, d)."""
+    x = vec_normalize.normalize_obs(obs) if (vec_normalize is not None and vec_normalize.norm_obs) else obs
+    actions, _ = model.predict(x, deterministic=True)
+    return np.asarray(actions)
+
+
+def verify_against_sb3(policy: WeightsOnlyPolicy, model, vec_normalize=None, n: int = 512, seed: int = 0) -> float:
+    """Max |action difference| between ``policy`` and the SB3 model on ``n`` random observations.
+
+    Observations are drawn around the normalisation statistics (mean + N(0, 3^2) sd, and some
+    beyond ``clip_obs`` sd, so the clip is exercised) or from N(0, 2^2) without normalisation.
+    """
+    rng = np.random.default_rng(seed)
+    d = policy.obs_dim
+    if policy.manifest["obs_normalization"] is not None:
+        sd = np.sqrt(policy.obs_var + policy.epsilon)
+        z = rng.normal(0.0, 3.0, size=(n, d))
+        z[: n // 16] = np.sign(z[: n // 16]) * (policy.clip_obs + 2.0)  # beyond the clip
+        obs = policy.obs_mean + sd * z
+    else:
+        obs = rng.normal(0.0, 2.0, size=(n, d))
+    obs = obs.astype(np.float32)
+    ours, _ = policy.predict(obs, deterministic=True)
+    ref = sb3_reference_actions(model, vec_normalize, obs)
+    return float(np.max(np.abs(np.asarray(ours, dtype=np.float64) - np.asarray(ref, dtype=np.float64).reshape(ours.shape))))
+
+
+def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | None = None,
+               observation: str = "sensors", source: dict[str, Any] | None = None,
+               atol: float = 1e-5) -> Path:
+    """Write ``NAME.json`` + ``NAME.safetensors`` for an SB3 model; verify the actions; return the manifest path."""
+    from safetensors.numpy import save as st_save
+
+    mpath = Path(path)
+    if mpath.suffix.lower() != ".json":
+        mpath = mpath.with_suffix(".json")
+    from aero_env.provenance import atomic_write_json, package_versions
+
+    src = {"stable_baselines3": package_versions().get("stable-baselines3"), **(source or {})}
+    manifest, tensors = to_weights_only(model, vec_normalize, name=name or mpath.stem, observation=observation,
+                                        source=src)
+    policy = WeightsOnlyPolicy(manifest, tensors)
+    err = verify_against_sb3(policy, model, vec_normalize)
+    if not err <= atol:
+        raise AgentFormatError(f"exported actor differs from the SB3 model by {err:.3g} > {atol:g}; not written")
+    raw = st_save({k: np.ascontiguousarray(v) for k, v in tensors.items()})
+    wpath = mpath.with_suffix(".safetensors")
+    manifest["weights_file"] = wpath.name
+    manifest["weights_sha256"] = hashlib.sha256(raw).hexdigest()
+    manifest["source"]["max_abs_action_diff_vs_sb3"] = err
+    _atomic_write_bytes(wpath, raw)
+    atomic_write_json(mpath, manifest)
+    loaded = load_weights_only(mpath)
+    err2 = verify_against_sb3(loaded, model, vec_normalize, seed=1)
+    if not err2 <= atol:
+        raise AgentFormatError(f"re-loaded actor differs from the SB3 model by {err2:.3g} > {atol:g}")
+    return mpath
+
+
+# --------------------------------------------------------------------------- trusted pickles
+SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
+
+
+def find_vecnormalize(model_path: Path) -> Path | None:
+    """The VecNormalize statistics next to an SB3 zip, by the usual names."""
+    for cand in (model_path.with_name(model_path.stem + "_vecnormalize.pkl"),
+                 model_path.with_name(model_path.stem + ".vecnormalize.pkl"),
+                 model_path.with_name("vecnormalize.pkl"), model_path.with_name("vec_normalize.pkl")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def resolve_sb3_files(ref: str | os.PathLike) -> tuple[Path, Path | None, dict[str, Any]]:
+    """(model.zip, VecNormalize .pkl or None, meta dict) of a zip, a model directory or a run.
+
+    Uses :func:`agents.zoo.resolve_model` when available (shipped names, run directories,
+    rl_zoo3 logs); otherwise a ``.zip`` with the statistics looked up beside it.  Opens no pickle.
+    """
+    try:
+        from agents.zoo import resolve_model
+    except ImportError:
+        resolve_model = None
+    if resolve_model is not None:
+        zp, vn, meta = resolve_model(ref)
+        return Path(zp), (Path(vn) if vn else None), dict(meta or {})
+    p = Path(ref)
+    if p.is_dir():
+        p = p / "model.zip"
+    if p.suffix.lower() != ".zip" or not p.is_file():
+        raise AgentFormatError(f"{ref}: expected an SB3 .zip model or a directory holding model.zip")
+    meta_f = p.parent / "meta.json"
+    meta = json.loads(meta_f.read_text()) if meta_f.is_file() else {}
+    return p, find_vecnormalize(p), meta
+
+
+def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | None = None,
+                     algo: str | None = None):
+    """UNPICKLES: (model, vec_normalize or None, meta) of an SB3 model.  Only for files the user trusts."""
+    import pickle
+
+    import stable_baselines3 as sb3
+
+    p, found_vn, meta = resolve_sb3_files(path)
+    algo = algo or meta.get("algo")
+    algos = [algo.upper()] if algo else list(SB3_ALGOS)
+    model, errors = None, []
+    for name in algos:
+        try:
+            model = getattr(sb3, name).load(str(p), device="cpu")
+            break
+        except Exception as exc:  # noqa: BLE001  (try the next algorithm)
+            errors.append(f"{name}: {type(exc).__name__}: {exc}")
+    if model is None:
+        raise AgentFormatError(f"{p}: not loadable as an SB3 model ({'; '.join(errors)})")
+    vpath = Path(vecnormalize) if vecnormalize else found_vn
+    vn = None
+    if vpath is not None:
+        with open(vpath, "rb") as f:
+            vn = pickle.load(f)  # noqa: S301  (trusted by the caller)
+    meta = {**meta, "_model_zip": str(p), "_vecnormalize": str(vpath) if vpath else None}
+    return model, vn, meta
+
+
+def _meta_observation(meta: dict[str, Any]) -> str:
+    obs = (meta.get("env_kwargs") or {}).get("observation", "sensors")
+    return obs if obs in ("sensors", "full_state") else "sensors"
+
+
+def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | None = None) -> WeightsOnlyPolicy:
+    """The leaderboard's loader: a weights-only pair, or (only with ``trust_pickle``) an SB3 zip.
+
+    ``path`` is ``NAME.json``, ``NAME.safetensors`` or a directory holding ``policy.json``.
+
+    Without ``trust_pickle`` any suffix but ``.json`` / ``.safetensors`` raises
+    :class:`UnsafeAgentFile` before the file is opened.  A trusted zip is converted in memory to
+    the weights-only actor (so it runs through exactly the same code); its
+    ``files_sha256`` is the sha256 of the zip (and of the VecNormalize file, if any).
+    """
+    p = Path(path)
+    if p.is_dir() and (p / "policy.json").is_file():  # a model directory with its weights-only export
+        p = p / "policy.json"
+    if p.suffix.lower() in SAFE_SUFFIXES:
+        pol = load_weights_only(p)
+        if name:
+            pol.name = name
+        return pol
+    if not trust_pickle:
+        manifest_path(p)  # raises UnsafeAgentFile
+    if p.suffix.lower() != ".zip" and not p.is_dir():
+        raise AgentFormatError(f"{p}: with --trust-pickle only SB3 .zip models (or model directories) are "
+                               f"supported, got {p.suffix!r}")
+    model, vn, meta = load_sb3_trusted(p)
+    h = hashlib.sha256(Path(meta["_model_zip"]).read_bytes())
+    if meta["_vecnormalize"]:
+        h.update(b"\0" + Path(meta["_vecnormalize"]).read_bytes())
+    pol = policy_from_sb3(model, vn, name=name or (p.name if p.is_dir() else p.stem),
+                          observation=_meta_observation(meta))
+    pol.files_sha256 = h.hexdigest()
+    pol.path = meta["_model_zip"]
+    return pol
+
+
+# --------------------------------------------------------------------------- command line
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.weights_only", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    ex = sub.add_parser("export", help="convert a trusted SB3 zip (+ VecNormalize pkl) to NAME.json + NAME.safetensors")
+    ex.add_argument("model", help="SB3 .zip, a model directory (zoo/ppo) or a training run "
+                                  "(UNPICKLED: only files you trust)")
+    ex.add_argument("--vecnormalize", help="VecNormalize .pkl (default: looked up next to the model)")
+    ex.add_argument("--algo", choices=SB3_ALGOS, help="algorithm (default: tried in turn)")
+    ex.add_argument("--out", help="manifest path NAME.json (NAME.safetensors is written next to it); "
+                                  "default: MODEL_DIR/policy.json for a model directory")
+    ex.add_argument("--name", help="agent name (default: NAME)")
+    ex.add_argument("--observation", choices=("sensors", "full_state"),
+                    help="observation set of the agent (default: meta.json's env_kwargs, else sensors)")
+    ins = sub.add_parser("inspect", help="validate a weights-only agent and print its manifest")
+    ins.add_argument("path")
+    args = ap.parse_args(argv)
+    if args.cmd == "export":
+        model, vn, meta = load_sb3_trusted(args.model, args.vecnormalize, args.algo)
+        out = args.out
+        if out is None:
+            if not Path(args.model).is_dir():
+                ap.error("--out is required unless MODEL is a model directory")
+            out = Path(args.model) / "policy.json"
+        name = args.name or (Path(args.model).name if Path(args.model).is_dir() else Path(out).stem)
+        src = {"exported_from": meta["_model_zip"], "model_sha256": sha256_file(meta["_model_zip"]),
+               "vecnormalize": meta["_vecnormalize"],
+               "meta": {k: v for k, v in meta.items() if not k.startswith("_")}}
+        out = export_sb3(model, out, vn, name=name, observation=args.observation or _meta_observation(meta),
+                         source=src)
+        m = json.loads(out.read_text())
+        print(f"wrote {out} and {out.with_suffix('.safetensors')} "
+              f"(max |action diff| vs SB3 {m['source']['max_abs_action_diff_vs_sb3']:.2e})")
+        return 0
+    pol = load_weights_only(args.path)
+    print(json.dumps({**pol.manifest, "files_sha256": pol.files_sha256}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

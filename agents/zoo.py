@@ -1,0 +1,227 @@
+"""Learned agents as policies: shipped ones by name (``ppo``, ``sac``, ``td3``) or any run/model path.
+
+``load_agent(ref)`` returns a :class:`LearnedAgent`, an object with stable-baselines3's
+``predict(observation, state, episode_start, deterministic)`` that applies the saved
+observation normalisation (``VecNormalize`` statistics) *inside* ``predict``, so
+:func:`aero_env.evaluation.evaluate_policy` and ``aero-bench evaluate --policy REF`` use it as
+they use any baseline.
+
+``ref`` may be
+
+* ``ppo`` / ``sac`` / ``td3``: the shipped agent in ``zoo/<algo>/`` of the repository;
+* a run directory of ``aero-bench train`` (its best model, else its latest checkpoint);
+* a model directory (``model.zip`` [+ ``vecnormalize.pkl``] [+ ``meta.json``]), e.g. a
+  checkpoint or an exported agent;
+* a ``.zip`` file (``vecnormalize.pkl`` beside it is used if present);
+* an rl_zoo3 log directory (``best_model.zip`` or ``AeroQuarterCar-v0.zip`` with
+  ``AeroQuarterCar-v0/vecnormalize.pkl``).
+
+Layout of a model directory (written atomically by the trainer): ``model.zip`` (SB3),
+``vecnormalize.pkl`` (normalisation statistics, if the config normalises), ``meta.json``
+(algo, steps, env_kwargs), and for checkpoints ``replay_buffer.pkl`` / ``env_rng.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aero_env import ENV_ID
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+ZOO_DIR = REPO_ROOT / "zoo"
+SHIPPED = ("ppo", "sac", "td3")
+MODEL_FILE = "model.zip"
+VECNORM_FILE = "vecnormalize.pkl"
+META_FILE = "meta.json"
+
+
+class ObsNormalizer:
+    """``VecNormalize``'s observation transform, frozen (no statistics updates)."""
+
+    def __init__(self, mean: np.ndarray, var: np.ndarray, clip_obs: float, epsilon: float) -> None:
+        self.mean = np.asarray(mean, dtype=np.float64).copy()
+        self.var = np.asarray(var, dtype=np.float64).copy()
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+
+    @classmethod
+    def from_vecnormalize(cls, vn) -> "ObsNormalizer | None":
+        if not getattr(vn, "norm_obs", False):
+            return None
+        return cls(vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ObsNormalizer | None":
+        with open(path, "rb") as f:
+            vn = pickle.load(f)
+        return cls.from_vecnormalize(vn)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        out = np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs, self.clip_obs)
+        return out.astype(np.float32)
+
+
+class LearnedAgent:
+    """A trained SB3 model behind the common policy interface (normalisation included).
+
+    Attributes
+    ----------
+    name : str
+    algo : str
+    model : stable_baselines3 BaseAlgorithm
+    normalizer : ObsNormalizer or None
+    meta : dict
+        ``meta.json`` of the model (algo, num_timesteps, env_kwargs of training ...).
+    path : str
+    """
+
+    observation_set = "sensors"
+
+    def __init__(self, model, normalizer: ObsNormalizer | None, name: str, algo: str,
+                 meta: dict[str, Any] | None = None, path: str | None = None) -> None:
+        self.model = model
+        self.normalizer = normalizer
+        self.name = name
+        self.algo = algo
+        self.meta = dict(meta or {})
+        self.path = path
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The environment keyword arguments the agent was trained with (if recorded)."""
+        return dict(self.meta.get("env_kwargs") or {})
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.normalizer is not None:
+            obs = self.normalizer(obs)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def is_agent_reference(name: str) -> bool:
+    """True if ``name`` designates a learned agent (a shipped name or an existing path)."""
+    if name in SHIPPED:
+        return True
+    return ("/" in name or name.endswith(".zip") or Path(name).exists())
+
+
+def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
+    """(model.zip, vecnormalize.pkl or None, meta) of a reference; ValueError if there is none."""
+    if isinstance(ref, str) and ref in SHIPPED:
+        d = ZOO_DIR / ref
+        if not d.exists():
+            raise ValueError(
+                f"the {ref!r} agent is not shipped yet ({d} does not exist): train one with "
+                f"`aero-bench train --algo {ref} --config configs/{ref}.yml` and pass its run directory "
+                f"as --policy PATH")
+        return resolve_model(d)
+    p = Path(ref)
+    if not p.exists():
+        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(SHIPPED)}) nor an existing path")
+    if p.is_file():
+        if p.suffix != ".zip":
+            raise ValueError(f"{p}: expected a model .zip file or a directory")
+        vn = p.parent / VECNORM_FILE
+        if not vn.exists():
+            vn = p.parent / ENV_ID / VECNORM_FILE  # rl_zoo3's layout
+        return p, (vn if vn.exists() else None), _read_meta(p.parent)
+    for pointer in ("best.json", "latest.json"):  # a run directory of aero-bench train
+        if (p / pointer).exists():
+            target = p / json.loads((p / pointer).read_text())["path"]
+            if (target / MODEL_FILE).exists():
+                return resolve_model(target)
+    if (p / MODEL_FILE).exists():
+        vn = p / VECNORM_FILE
+        return p / MODEL_FILE, (vn if vn.exists() else None), _read_meta(p)
+    for name in ("best_model.zip", f"{ENV_ID}.zip"):  # an rl_zoo3 log directory
+        if (p / name).exists():
+            return resolve_model(p / name)
+    if (p / "run.json").exists():
+        raise ValueError(f"{p}: the run has no checkpoint or best model yet")
+    raise ValueError(f"{p}: no model found (expected {MODEL_FILE}, best.json/latest.json of a run, "
+                     f"or an rl_zoo3 log directory)")
+
+
+def _read_meta(d: Path) -> dict[str, Any]:
+    f = d / META_FILE
+    return json.loads(f.read_text()) if f.exists() else {}
+
+
+def detect_algo(model_zip: Path) -> str:
+    """The algorithm of an SB3 zip, from its policy class's module."""
+    with zipfile.ZipFile(model_zip) as z:
+        data = json.loads(z.read("data").decode())
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    for algo in SHIPPED:
+        if f".{algo}." in module:
+            return algo
+    if module == "stable_baselines3.common.policies":  # ActorCriticPolicy: PPO (A2C is not supported)
+        return "ppo"
+    raise ValueError(f"{model_zip}: cannot tell the algorithm (policy module {module!r})")
+
+
+def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None) -> LearnedAgent:
+    """A :class:`LearnedAgent` from a shipped name or a path (see the module docstring)."""
+    from agents.algos import algo_class
+
+    model_zip, vecnorm, meta = resolve_model(ref)
+    algo = meta.get("algo") or detect_algo(model_zip)
+    model = algo_class(algo).load(model_zip, device=device)
+    normalizer = ObsNormalizer.load(vecnorm) if vecnorm is not None else None
+    return LearnedAgent(model, normalizer, name=name or str(ref), algo=algo, meta=meta, path=str(model_zip.parent))
+
+
+def export_agent(run_or_model: str | Path, dest: str | Path) -> Path:
+    """Copy a run's best model (with its normalisation, meta and the run's records) to ``dest``.
+
+    ``dest`` (e.g. ``zoo/ppo``) then loads with :func:`load_agent`; it holds ``model.zip``,
+    ``vecnormalize.pkl``, ``meta.json`` and, from the run directory, ``run.json``, ``config.yml``
+    and ``eval.csv``.  Written into a temporary directory, then renamed.
+    """
+    src = Path(run_or_model)
+    model_zip, vecnorm, meta = resolve_model(src)
+    dest = Path(dest)
+    if dest.exists():
+        raise ValueError(f"{dest} exists; remove it first")
+    tmp = dest.parent / f".{dest.name}.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    shutil.copy2(model_zip, tmp / MODEL_FILE)
+    if vecnorm is not None:
+        shutil.copy2(vecnorm, tmp / VECNORM_FILE)
+    meta = dict(meta)
+    meta.setdefault("algo", detect_algo(model_zip))
+    meta["exported_from"] = str(model_zip.parent)
+    (tmp / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    if src.is_dir():
+        for f in ("run.json", "config.yml", "eval.csv"):
+            if (src / f).exists():
+                shutil.copy2(src / f, tmp / f)
+    tmp.rename(dest)
+    return dest
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.zoo export RUN_DIR DEST``."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m agents.zoo")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    ex = sub.add_parser("export", help="copy a run's best model to a shippable directory (e.g. zoo/ppo)")
+    ex.add_argument("run")
+    ex.add_argument("dest")
+    args = ap.parse_args(argv)
+    print(export_agent(args.run, args.dest))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

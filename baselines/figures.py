@@ -1,0 +1,477 @@
+"""The paper's analysis figures and the baselines' results page: ``aero-bench figures``.
+
+One command writes the PNG files into ``docs/figures/`` and regenerates ``docs/baselines.md``
+with the numbers beside them:
+
+- ``fig2_bode_G1_G2.png``: Bode diagrams of G1 and G2 (eq. 2; Table I's rho, and the printed
+  transfer functions, which use rho = 1.2, dashed).
+- ``fig6_H1_open_closed.png``, ``fig7_H2_open_closed.png``: |H1OL| vs |H1CL| (eq. 15) and
+  |H2OL| vs |H2CL| (eq. 16) for each H-infinity design (continuous loops, no saturation).
+- ``fig_hinf_sensitivity.png``: |S| of each design against its bound gamma / |W1|, and |R|.
+- ``fig4_comfort_road_holding.png``: the (J_C, J_RH) plane at the nominal condition from
+  time-domain simulation: passive-damper curve, sky-hook and ground-hook (on-off points and
+  continuous-gain curves), the aero controllers.
+- ``fig_control_rate.png``: road-holding improvement of ``hinf-wheelhop`` (re-discretised),
+  ``lqg`` and ``lqr`` (re-designed) at 100, 200, 500 and 1000 Hz.
+- the effort-weight sweep of ``lqr`` / ``lqg`` (table only).
+
+Every time-domain number is :func:`aero_env.evaluation.evaluate_policy` on road seeds
+``first_seed .. first_seed + seeds - 1`` (default 1000..1004, 60 s: the defaults of
+``aero-bench evaluate``), H2 reading of the indexes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+FIG_DIR = ROOT / "docs" / "figures"
+DOC_PATH = ROOT / "docs" / "baselines.md"
+
+DAMPER_SWEEP = (500.0, 750.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 5000.0, 6000.0)
+HOOK_GAINS = (2000.0, 4000.0, 8000.0, 16000.0, 32000.0)
+RATES = (100.0, 200.0, 500.0, 1000.0)
+LQ_SWEEP = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1, 0.3)
+NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "lqr", "lqg",
+                    "damper-passive", "sky-hook", "ground-hook")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _resp(sys_, f):
+    return np.asarray(sys_(2j * math.pi * np.asarray(f))).reshape(-1)
+
+
+# ---------------------------------------------------------------------------------------
+# frequency-domain figures
+
+
+def fig_bode(path: Path) -> None:
+    from aero_env.linear_model import paper_transfer_functions, printed_paper_transfer_functions
+    from aero_env.params import AirfoilParams, QuarterCarParams
+
+    plt = _plt()
+    f = np.logspace(-1, 2, 800)
+    mine = paper_transfer_functions(QuarterCarParams(), AirfoilParams(), 200 / 3.6)
+    printed = printed_paper_transfer_functions()
+    fig, ax = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    for j, name in enumerate(("G1", "G2")):
+        r, p = _resp(mine[name], f), _resp(printed[name], f)
+        ax[0, j].loglog(f, np.abs(r), label=f"{name}, rho = 1.275 (Table I)")
+        ax[0, j].loglog(f, np.abs(p), "--", label=f"{name} printed (rho = 1.2)")
+        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(r))), label="model")
+        ax[1, j].semilogx(f, np.degrees(np.unwrap(np.angle(p))), "--", label="printed")
+        ax[0, j].set_title(f"{name}: {'z_def' if name == 'G1' else 'z_ddot'} / C_lift")
+        ax[0, j].set_ylabel("magnitude [m]" if name == "G1" else "magnitude [m/s^2]")
+        ax[1, j].set_ylabel("phase [deg]")
+        ax[1, j].set_xlabel("frequency [Hz]")
+        ax[0, j].legend(fontsize=8)
+        for a in ax[:, j]:
+            a.grid(True, which="both", alpha=0.3)
+    fig.suptitle("Fig. 2: G1 and G2 (200 km/h, S = 0.1 m^2)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_hinf(path6: Path, path7: Path, path_s: Path, controllers: dict[str, dict]) -> None:
+    from baselines.hinf import DESIGNS, _tf_response, closed_loop_responses
+
+    plt = _plt()
+    f = np.logspace(-1, 2, 1500)
+    resp = {n: closed_loop_responses(K, f) for n, K in controllers.items()}
+    first = next(iter(resp.values()))
+    for path, key, title, ylab in (
+        (path6, "H1", "Fig. 6: disturbance rejection z_def / z_r", "|z_def / z_r|"),
+        (path7, "H2", "Fig. 7: interaction z_ddot / z_r_ddot", "|z_ddot / z_r_ddot|"),
+    ):
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        ax.loglog(f, np.abs(first[key + "OL"]), "k", lw=2, label=f"{key}OL (open loop)")
+        for n, d in resp.items():
+            ax.loglog(f, np.abs(d[key + "CL"]), label=f"{key}CL, {n}")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel(ylab)
+        ax.set_title(title + " (continuous loop, no saturation)")
+        ax.axvspan(20, 100, color="0.9", zorder=0)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for n, d in resp.items():
+        K = controllers[n]
+        w1 = _tf_response(DESIGNS[n].w1(K["params"]), f)
+        (line,) = ax[0].loglog(f, np.abs(d["S"]), label=f"|S|, {n}")
+        ax[0].loglog(f, K["gamma"] / np.abs(w1), "--", color=line.get_color(), label=f"gamma / |W1|, {n}")
+        ax[1].loglog(f, np.abs(d["R"]) * math.radians(1.0) ** -1 * 1e-3, label=n)
+    ax[0].set_ylim(0.3, 5)
+    ax[0].set_xlabel("frequency [Hz]")
+    ax[0].set_title("sensitivity S = 1 / (1 + G1 A R) and its bound")
+    ax[0].legend(fontsize=7)
+    ax[1].set_xlabel("frequency [Hz]")
+    ax[1].set_ylabel("|R| [deg per mm of z_def]")
+    ax[1].set_title("controller gain")
+    ax[1].legend(fontsize=8)
+    for a in ax:
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path_s, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# time-domain evaluations
+
+
+def evaluate(name: str, seeds: list[int], env_kwargs: dict[str, Any], **policy_kwargs) -> dict[str, float]:
+    from aero_env.evaluation import evaluate_policy, summarize
+    from baselines.policies import make_policy, policy_kwargs_for
+
+    kw = dict(policy_kwargs_for(name, env_kwargs.get("control_hz")))
+    kw.update(policy_kwargs)
+    pol = make_policy(name, **kw)
+    return summarize(evaluate_policy(pol, seeds, env_kwargs, policy_name=name))
+
+
+def fig_plane(path: Path, plane: dict[str, Any]) -> None:
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for k, ax in enumerate(axes):
+        pc = plane["damper"]
+        ax.plot([s["J_C"] for s in pc], [s["J_RH"] for s in pc], "o-", color="0.3", label="passive damper sweep")
+        for c, s in zip(DAMPER_SWEEP, pc):
+            if k == 0 or 0.6 < s["J_C"] < 1.6:
+                ax.annotate(f"{c:g}", (s["J_C"], s["J_RH"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        for hook, mk, col in (("sky-hook", "s", "tab:blue"), ("ground-hook", "^", "tab:green")):
+            cur = plane[hook + "-continuous"]
+            ax.plot([s["J_C"] for s in cur], [s["J_RH"] for s in cur], mk + ":", color=col, ms=4,
+                    label=f"{hook}, continuous gain {HOOK_GAINS[0]:g}-{HOOK_GAINS[-1]:g} N s/m")
+            s = plane[hook]
+            ax.plot(s["J_C"], s["J_RH"], mk, color=col, ms=10, mec="k", label=f"{hook} (on-off)")
+        for name, mk in (("hinf-paper", "x"), ("hinf-wheelhop", "*"), ("lqg", "D"), ("lqr", "P")):
+            s = plane[name]
+            ax.plot(s["J_C"], s["J_RH"], mk, ms=10, label=name)
+        ax.plot(1, 1, "ko", mfc="none", ms=14)
+        ax.axhline(1, color="k", lw=0.5)
+        ax.axvline(1, color="k", lw=0.5)
+        ax.set_xlabel("J_C (comfort, < 1 better)")
+        ax.set_ylabel("J_RH (road holding, < 1 better)")
+        ax.grid(True, which="both", alpha=0.3)
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    axes[0].set_xscale("log")
+    axes[0].set_yscale("log")
+    for axis in (axes[0].xaxis, axes[0].yaxis):
+        axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(ScalarFormatter())
+        axis.set_minor_formatter(NullFormatter())
+    axes[0].set_title("Fig. 4: comfort / road-holding plane (200 km/h, IRI 3.5)")
+    axes[1].set_xlim(0.8, 1.3)
+    axes[1].set_ylim(0.85, 1.15)
+    axes[1].set_title("zoom on the nominal point (1, 1)")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def fig_rates(path: Path, rates: dict[str, list[dict]]) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, rows in rates.items():
+        ax.errorbar(RATES, [r["road_holding_improvement_pct"] for r in rows],
+                    yerr=[r["road_holding_improvement_pct_ci95"] for r in rows], marker="o", capsize=3, label=name)
+    ax.set_xscale("log")
+    ax.set_xticks(RATES)
+    ax.set_xticklabels([f"{r:g}" for r in RATES])
+    ax.set_xlabel("control rate [Hz] (zero-order hold)")
+    ax.set_ylabel("road-holding improvement [%]")
+    ax.set_title("Effect of the control rate (200 km/h, IRI 3.5)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# the results page
+
+
+def _row(name: str, s: dict[str, float], extra: str = "") -> str:
+    return (f"| {name} | {s['road_holding_improvement_pct']:+.2f} ± {s['road_holding_improvement_pct_ci95']:.2f} "
+            f"| {s['comfort_improvement_pct']:+.2f} ± {s['comfort_improvement_pct_ci95']:.2f} "
+            f"| {s['J_RH']:.4f} | {s['J_C']:.4f} | {s['power_rms_w']:.1f} | {s['alpha_saturation_fraction']:.3f} |{extra}")
+
+
+def write_doc(path: Path, ctx: dict[str, Any]) -> None:
+    from baselines import hinf, lqg
+
+    seeds, dur = ctx["seeds"], ctx["duration_s"]
+    cmd_seeds = f"--seeds {len(seeds)} --first-seed {seeds[0]} --duration-s {dur:g}"
+    L: list[str] = []
+    a = L.append
+    a("# Classical baselines: H-infinity (Sec. III), LQ references, semi-active suspensions")
+    a("")
+    a("Generated by `aero-bench figures` (`baselines/figures.py`); do not edit by hand. "
+      f"Last run: {ctx['stamp']}, {ctx['wall_s']:.0f} s.")
+    a("All time-domain numbers: `aero_env.evaluation.evaluate_policy`, nominal condition (200 km/h, IRI 3.5 m/km, "
+      f"S = 0.1 m^2, 200 Hz control, 1 kHz physics), road seeds {seeds[0]}..{seeds[-1]} ({len(seeds)} episodes of "
+      f"{dur:g} s), mean ± 95 % half-width over episodes, indexes in the **H2 reading** (integral of G_out/G_in). "
+      "Improvements are 100 (1 - J), positive = better (the sign of the paper's tables).")
+    a("")
+    a("## Policies")
+    a("")
+    a("| name | acts on | observation read (entries) | rate | what it is |")
+    a("|---|---|---|---|---|")
+    a("| `passive` | airfoil | none | any | alpha = 0 |")
+    a("| `hinf-paper` | airfoil | sensors[0] `tire_deflection` | designed continuous, Tustin at `control_hz` (200) | "
+      "the paper's H-inf loop with the printed W_s read as |S| <= |W_s| |")
+    a("| `hinf-wheelhop` | airfoil | sensors[0] `tire_deflection` | idem | H-inf loop meeting the paper's intent "
+      "(attenuation at the wheel hop) with a roll-off effort weight |")
+    a("| `lqr` | airfoil | **full_state** [0:13]: car, **road height** (unmeasurable), airfoil chain, road-holding "
+      "weight filter | exact ZOH design at `control_hz` | H2-optimal state feedback for the benchmark's J_RH-shaped "
+      "objective: an upper reference, not realisable |")
+    a("| `lqg` | airfoil | sensors[0] `tire_deflection` (+ its own applied, saturated command) | idem | the same gain "
+      "on a Kalman filter (filter form, current measurement) |")
+    a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
+    a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
+      "z_dot (z_dot - z_t_dot) > 0 else c_min |")
+    a("| `ground-hook` | damper | full_state[1], [3] | any | two-state ground-hook: c_max if -z_t_dot (z_dot - z_t_dot) > 0 "
+      "else c_min |")
+    a("")
+    a("The LQ controllers are **not the paper's**: they are the strongest *linear* references for what the "
+      "leaderboard scores (their cost is the reward's own road-holding signal). Rate-specific controllers "
+      "refuse an environment at another control rate (`check_config`, called by `evaluate_policy`); "
+      "`make_policy(name, control_hz=f)` (and `aero-bench evaluate --control-hz f`) builds them for rate f: "
+      "the H-inf controllers re-discretise the same stored continuous controller (Tustin), the LQ ones are "
+      "re-designed on the exact ZOH model at f.")
+    a("")
+    a("## Nominal table")
+    a("")
+    a("Made by (one line per policy, or all at once):")
+    a("")
+    a("```")
+    a("aero-bench evaluate " + " ".join(f"--policy {n}" for n in NOMINAL_POLICIES) + f" {cmd_seeds}")
+    a("```")
+    a("")
+    a("| policy | road holding % | comfort % | J_RH | J_C | power RMS W | alpha saturation fraction |")
+    a("|---|---|---|---|---|---|---|")
+    for n in NOMINAL_POLICIES:
+        a(_row(n, ctx["nominal"][n]))
+    a("")
+    a("Power is the airfoil actuator's (0 for the damper policies, whose valve power is not modelled; the mean "
+      "power the damper dissipates is in `info['metrics']['damper_power_mean_w']`). The paper reports +7.41 % "
+      "road holding, +1.71 % comfort, 375 W for its quarter car (Table V); its power model is unknown.")
+    a("")
+    a("## H-infinity designs (Sec. III)")
+    a("")
+    a("Plant P(s) = G1(s) A(s): alpha_command [rad] -> tyre deflection [m] from `linear_plant` (Table I, rho = 1.275, "
+      "200 km/h), A(s) = servo (10 Hz, zeta 0.707) x Jones lag x C_La (the chain alpha_command -> C_lift); 8 states. "
+      "Loop alpha_command = -R(s) z_def, S = 1 / (1 + G1 A R). Mixed sensitivity || [W1 S; W2 R S] ||_inf < gamma, "
+      "in units of 1 mm z_def and full-scale (15 deg) angle, augmented plant by `control.augw`, central controller by "
+      "slycot `sb10fd` with a gamma bisection: `mixsyn`'s own `sb10ad` gamma iteration mis-reports gamma on this "
+      "plant (X-Riccati reciprocal condition ~1e-14; e.g. gamma 0.058 for a loop of weighted norm 2.0), so a gamma "
+      "is accepted only when the closed loop is stable and its weighted norm on a dense grid (1e-3..1e3 Hz) is "
+      f"<= gamma; the stored controller is the one at {hinf.GAMMA_MARGIN} x the smallest accepted gamma. "
+      "Controllers stored in `baselines/data/hinf_*.npz` (continuous, SI); `aero-bench synthesize` re-creates them "
+      "(`--check` compares).")
+    a("")
+    a("| design | order | gamma (achieved) | gamma_min | \\|\\|W1 S\\|\\|_inf | \\|\\|W2 R S\\|\\|_inf | max \\|S\\| (at Hz) "
+      "| J_RH, J_C continuous (eqs. 15-16) | J_RH, J_C sampled 200 Hz, linear |")
+    a("|---|---|---|---|---|---|---|---|---|")
+    for n, K in ctx["controllers"].items():
+        lc, ls = ctx["hinf_lin"][n]
+        a(f"| {n} | {K['order']} | {K['gamma']:.4f} | {K['gamma_min']:.4f} | {K['norm_W1S']:.4f} | {K['norm_W2KS']:.4f} "
+          f"| {K['peak_S']:.3f} ({K['peak_S_hz']:.2f}) | {lc['J_RH']:.4f}, {lc['J_C']:.4f} | {ls['J_RH']:.4f}, {ls['J_C']:.4f} |")
+    a("")
+    for n, K in ctx["controllers"].items():
+        d = hinf.DESIGNS[n]
+        a(f"- **{n}**: {d.description}. W1 = {d.w1_text}; W2 = {d.w2_text}. Parameters: "
+          + ", ".join(f"{k} = {v:g}" for k, v in sorted(K["params"].items())) + ".")
+    a("")
+    a("Why two designs (`../shared/MODEL_NOTES.md`): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
+      "with a dip to 0.86 near 7 Hz, so ||W_s S|| <= 1 is met by R = 0. `hinf-paper` reads it as the bound "
+      "|S| <= |W_s| (W1 = 1/W_s, its pole at s = 0 moved to -1e-6 rad/s) with the smallest effort weight that keeps "
+      "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain keeps "
+      "rising to ~8e4 rad/m (~4.6 deg per um) above 50 Hz, so the angle is saturated almost all the time "
+      "(see the nominal table). `hinf-wheelhop` weights S with a band-pass at the wheel hop and puts on R S an effort "
+      "weight that is boosted 100x below 9 Hz (protects comfort: without it the waterbed lands on the body mode and "
+      "comfort drops by several points), flat in the actuator band and rising 40 dB/decade above 100 Hz; its weights "
+      "were tuned for the best time-domain J_RH at the nominal condition under saturation with comfort no worse than "
+      "-1 point and the angle saturated less than half of the time (sweep over centre 11-13 Hz, zeta 0.3-1, effort "
+      "gain 0.15-1, roll-off 10-100 Hz, low-frequency corner 2-9 Hz). Discretised with Tustin (bilinear, no "
+      "prewarping) at the env's rate; no anti-windup (as in the paper).")
+    a("")
+    a("![Fig. 6](figures/fig6_H1_open_closed.png) ![Fig. 7](figures/fig7_H2_open_closed.png)")
+    a("")
+    a("![sensitivity](figures/fig_hinf_sensitivity.png)")
+    a("")
+    a("## LQR / LQG: effort weight")
+    a("")
+    a(f"Cost E[y_rh^2 / E_passive[y_rh^2] + rho a^2] (a = normalised command; = the reward with `effort_weight = rho`), "
+      f"13 design states (car, road, airfoil chain, road-holding weight filter: the simulator's augmented "
+      f"`continuous_plant` minus the comfort filter and passive twin), exact ZOH at 200 Hz, "
+      f"`scipy.linalg.solve_discrete_are`; Kalman filter process noise = exact discretised road noise, measurement "
+      f"noise std = {lqg.MEAS_NOISE_REL:g} x passive z_def RMS (regularisation; the sensors are noiseless, and "
+      f"1e-3..1e-1 changes lqg's road holding by < 0.02 points). Sweep of rho at the nominal condition "
+      f"({cmd_seeds}); the chosen default is **rho = {lqg.EFFORT_WEIGHT:g}** (best lqg/lqr J_RH under saturation; "
+      "the optimum is flat between 0.01 and 0.03).")
+    a("")
+    a("| rho | lqr RH % | lqr comfort % | lqr sat | lqg RH % | lqg comfort % | lqg sat |")
+    a("|---|---|---|---|---|---|---|")
+    for rho, (sr, sg) in ctx["lq_sweep"].items():
+        a(f"| {rho:g} | {sr['road_holding_improvement_pct']:+.2f} | {sr['comfort_improvement_pct']:+.2f} | "
+          f"{sr['alpha_saturation_fraction']:.3f} | {sg['road_holding_improvement_pct']:+.2f} | "
+          f"{sg['comfort_improvement_pct']:+.2f} | {sg['alpha_saturation_fraction']:.3f} |")
+    a("")
+    a("## Linear theory vs simulation (unsaturated regime)")
+    a("")
+    a("At a small roughness the saturation never binds and the simulated indexes must agree with the linear "
+      "prediction of the sampled closed loop (`baselines/analysis.py`: exact ZOH plant + the discrete controller, "
+      "expected Welch spectra from the closed loop's autocovariances, the metric's integration rule). "
+      f"Simulation: IRI {ctx['lin_iri']:g} (hinf-paper: IRI {ctx['lin_iri_paper']:g}, its gain saturates even at IRI 0.3; at 0.3 the cubic lift map already biases the LQ loops by ~0.3 %), "
+      f"{cmd_seeds}.")
+    a("")
+    a("| policy | J_RH predicted | J_RH simulated | J_C predicted | J_C simulated | saturation |")
+    a("|---|---|---|---|---|---|")
+    for n, (pred, s) in ctx["linear_check"].items():
+        a(f"| {n} | {pred['J_RH']:.4f} | {s['J_RH']:.4f} ± {s['J_RH_ci95']:.4f} | {pred['J_C']:.4f} | "
+          f"{s['J_C']:.4f} ± {s['J_C_ci95']:.4f} | {s['alpha_saturation_fraction']:.3f} |")
+    a("")
+    a("## Fig. 4: comfort / road-holding plane")
+    a("")
+    a("Semi-active references on `AeroQuarterCarDamper-v0` (`aero_env/semi_active.py`): the same car, road, twin and "
+      "metrics with the damper coefficient as the action, c in [500, 6000] N s/m, held over the control period; the "
+      "state-dependent extra force -(c - 2500)(z_dot - z_t_dot) is held per 1 kHz physics sub-step at its "
+      "implicit-midpoint value. Sky-hook improves comfort and costs road holding, ground-hook the reverse, and the "
+      "passive curve trades one for the other, as the paper's Fig. 4 states; the aero controllers move the point "
+      "(1, 1) down.")
+    a("")
+    a("| configuration | J_C | J_RH |")
+    a("|---|---|---|")
+    pl = ctx["plane"]
+    for c, s in zip(DAMPER_SWEEP, pl["damper"]):
+        a(f"| passive damper c = {c:g} N s/m | {s['J_C']:.4f} | {s['J_RH']:.4f} |")
+    for hook in ("sky-hook", "ground-hook"):
+        a(f"| {hook} (on-off) | {pl[hook]['J_C']:.4f} | {pl[hook]['J_RH']:.4f} |")
+        for g, s in zip(HOOK_GAINS, pl[hook + "-continuous"]):
+            a(f"| {hook} continuous, gain {g:g} N s/m | {s['J_C']:.4f} | {s['J_RH']:.4f} |")
+    for n in ("hinf-paper", "hinf-wheelhop", "lqg", "lqr"):
+        a(f"| {n} | {pl[n]['J_C']:.4f} | {pl[n]['J_RH']:.4f} |")
+    a("")
+    a("![Fig. 4](figures/fig4_comfort_road_holding.png)")
+    a("")
+    a("## Control rate")
+    a("")
+    a("Road-holding improvement at 100, 200, 500, 1000 Hz (physics at max(1 kHz, rate)); `hinf-wheelhop` is the same "
+      "continuous controller re-discretised (Tustin), `lqg` and `lqr` are re-designed at each rate. "
+      f"Command: `aero-bench evaluate --policy hinf-wheelhop --policy lqg --policy lqr --control-hz F {cmd_seeds}`.")
+    a("")
+    a("| rate Hz | " + " | ".join(f"{n} RH %" for n in ctx["rates"]) + " |")
+    a("|---|" + "---|" * len(ctx["rates"]))
+    for i, hz in enumerate(RATES):
+        a(f"| {hz:g} | " + " | ".join(
+            f"{rows[i]['road_holding_improvement_pct']:+.2f} (sat {rows[i]['alpha_saturation_fraction']:.2f})"
+            for rows in ctx["rates"].values()) + " |")
+    a("")
+    a("![control rate](figures/fig_control_rate.png)")
+    a("")
+    a("## Fig. 2")
+    a("")
+    a("![Fig. 2](figures/fig2_bode_G1_G2.png)")
+    a("")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(L) + "\n")
+    tmp.replace(path)
+
+
+def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sys.stdout) -> dict[str, Any]:
+    from baselines import analysis, hinf
+    from baselines.policies import make_policy
+
+    t0 = time.perf_counter()
+    FIG_DIR.mkdir(parents=True, exist_ok=True)
+    sd = list(range(first_seed, first_seed + seeds))
+    base = {"duration_s": duration_s}
+
+    def log(msg: str) -> None:
+        print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=out, flush=True)
+
+    fig_bode(FIG_DIR / "fig2_bode_G1_G2.png")
+    controllers = {n: hinf.load_controller(n) for n in hinf.known_designs()}
+    fig_hinf(FIG_DIR / "fig6_H1_open_closed.png", FIG_DIR / "fig7_H2_open_closed.png",
+             FIG_DIR / "fig_hinf_sensitivity.png", controllers)
+    hinf_lin = {n: (analysis.continuous_hinf_indices(K), analysis.predicted_indices(make_policy(n)))
+                for n, K in controllers.items()}
+    log("frequency-domain figures")
+
+    nominal = {n: evaluate(n, sd, base) for n in NOMINAL_POLICIES}
+    log("nominal table")
+
+    plane: dict[str, Any] = {"damper": [evaluate("damper-passive", sd, base, c=c) for c in DAMPER_SWEEP]}
+    for hook in ("sky-hook", "ground-hook"):
+        plane[hook] = nominal[hook]
+        plane[hook + "-continuous"] = [evaluate(hook, sd, base, mode="continuous", gain=g) for g in HOOK_GAINS]
+    for n in ("hinf-paper", "hinf-wheelhop", "lqg", "lqr"):
+        plane[n] = nominal[n]
+    fig_plane(FIG_DIR / "fig4_comfort_road_holding.png", plane)
+    log("Fig. 4")
+
+    rates = {n: [evaluate(n, sd, {**base, "control_hz": hz, "physics_hz": max(1000.0, hz)}) for hz in RATES]
+             for n in ("hinf-wheelhop", "lqg", "lqr")}
+    fig_rates(FIG_DIR / "fig_control_rate.png", rates)
+    log("control rate")
+
+    lq_sweep = {rho: (evaluate("lqr", sd, base, effort_weight=rho), evaluate("lqg", sd, base, effort_weight=rho))
+                for rho in LQ_SWEEP}
+    log("LQ sweep")
+
+    lin_iri, lin_iri_paper = 0.03, 0.003
+    linear_check = {}
+    for n in ("hinf-paper", "hinf-wheelhop", "lqr", "lqg"):
+        iri = lin_iri_paper if n == "hinf-paper" else lin_iri
+        linear_check[n] = (analysis.predicted_indices(make_policy(n)), evaluate(n, sd, {**base, "iri": iri}))
+    log("linear check")
+
+    ctx = {"seeds": sd, "duration_s": duration_s, "controllers": controllers, "hinf_lin": hinf_lin,
+           "nominal": nominal, "plane": plane, "rates": rates, "lq_sweep": lq_sweep, "linear_check": linear_check,
+           "lin_iri": lin_iri, "lin_iri_paper": lin_iri_paper,
+           "stamp": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "wall_s": time.perf_counter() - t0}
+    write_doc(DOC_PATH, ctx)
+    log(f"wrote {DOC_PATH} and {FIG_DIR}/*.png")
+    return ctx
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="aero-bench figures", description=__doc__.split("\n\n")[0])
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--first-seed", type=int, default=1000)
+    p.add_argument("--duration-s", type=float, default=60.0)
+    args = p.parse_args(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        run(args.seeds, args.first_seed, args.duration_s)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
