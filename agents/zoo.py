@@ -167,13 +167,24 @@ def detect_algo(model_zip: Path) -> str:
     raise ValueError(f"{model_zip}: cannot tell the algorithm (policy module {module!r})")
 
 
+def _zero_schedule(_progress: float) -> float:
+    return 0.0
+
+
 def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None) -> LearnedAgent:
     """A :class:`LearnedAgent` from a shipped name or a path (see the module docstring)."""
     from agents.algos import algo_class
 
     model_zip, vecnorm, meta = resolve_model(ref)
     algo = meta.get("algo") or detect_algo(model_zip)
-    model = algo_class(algo).load(model_zip, device=device)
+    # inference only: the training schedules are not needed, and rl_zoo3's schedule objects would
+    # need rl_zoo3 to unpickle
+    custom = {"learning_rate": 0.0, "lr_schedule": _zero_schedule, "clip_range": _zero_schedule,
+              "clip_range_vf": None}
+    try:
+        model = algo_class(algo).load(model_zip, device=device, custom_objects=custom)
+    except Exception as e:  # noqa: BLE001 - name the file whatever went wrong
+        raise ValueError(f"{model_zip}: cannot load the {algo} model ({type(e).__name__}: {e})") from e
     normalizer = ObsNormalizer.load(vecnorm) if vecnorm is not None else None
     return LearnedAgent(model, normalizer, name=name or str(ref), algo=algo, meta=meta, path=str(model_zip.parent))
 

@@ -5,10 +5,15 @@
 # The reward is the env's default j_rh reward (mean reward of an episode ~ -J_RH) and the policy
 # sees the default sensor observation.
 AeroQuarterCar-v0:
-  n_timesteps: !!float 5e6        # ~25 min at the measured ~3.5-4.5k steps/s (2 cores, dummy backend)
+  n_timesteps: !!float 2e6        # ~3.5 min alone on the 2-core machine (~10k steps/s), ~7 min when shared.
+                                  # Longer runs drift: the clipped-Gaussian mean walks out of [-1, 1], the
+                                  # airfoil saturates (90 % of the time by 3M steps) and J_RH returns to 1;
+                                  # the linear decay to 0 at 2M steps held the best level (agents/README.md)
   policy: 'MlpPolicy'
   n_envs: 8
-  normalize: true                 # VecNormalize on observations and rewards (saved with the model)
+  normalize: "dict(norm_obs=True, norm_reward=False)"   # VecNormalize statistics are saved with the model
+                                  # (short runs with reward normalisation and 4096-step rollouts traded
+                                  # comfort for J_RH: -7 % J_C; this setting did not: see agents/README.md)
   env_kwargs:
     speed_kmh: 200.0
     iri: 3.5
@@ -16,12 +21,13 @@ AeroQuarterCar-v0:
     control_hz: 200.0
     duration_s: 10.0
     record_metrics: false         # training envs skip the end-of-episode Welch metrics (evaluation records them)
-  n_steps: 512                    # x 8 envs = 4096 steps (20 s of driving) per update
-  batch_size: 256
+  n_steps: 2048                   # x 8 envs = 16384 steps (82 s of driving) per update: the per-step
+                                  # reward is dominated by the road, so large batches average it out
+  batch_size: 1024
   n_epochs: 10
-  gamma: 0.98                     # horizon ~50 steps = 0.25 s: several wheel-hop periods at 200 Hz
+  gamma: 0.95                     # horizon ~20 steps = 0.1 s: an action's effect on the tyre is over by then
   gae_lambda: 0.95
-  learning_rate: !!float 3e-4
+  learning_rate: lin_1e-4         # linear decay to 0 at n_timesteps (a constant rate drifted after ~1.2M steps)
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5

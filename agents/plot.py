@@ -1,0 +1,83 @@
+"""Learning curves of training runs: ``python -m agents.plot RUN_DIR... --out curves.png``.
+
+Reads each run's ``eval.csv`` (J_RH on the held-out seeds vs steps and wall time) and draws
+road-holding and comfort improvement (%) against env steps and against wall-clock minutes;
+optional horizontal reference lines (``--ref hinf-wheelhop=7.1 --ref lqr=9.7``).  Needs the
+``plot`` extra (matplotlib).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from agents.callbacks import read_curve
+
+
+def _label(run: Path) -> str:
+    try:
+        rec = json.loads((run / "run.json").read_text())
+        return f"{rec['algo']} seed {rec['seed']} ({run.name})"
+    except (OSError, KeyError, ValueError):
+        return run.name
+
+
+def plot_runs(runs: list[Path], out: Path, refs: dict[str, float] | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharey="row")
+    for run in runs:
+        rows = read_curve(run)
+        if not rows:
+            continue
+        steps = [int(r["timesteps"]) for r in rows]
+        minutes = [float(r["wall_s"]) / 60 for r in rows]
+        rh = [float(r["road_holding_improvement_pct"]) for r in rows]
+        cf = [float(r["comfort_improvement_pct"]) for r in rows]
+        lab = _label(run)
+        axes[0, 0].plot(steps, rh, marker=".", label=lab)
+        axes[0, 1].plot(minutes, rh, marker=".", label=lab)
+        axes[1, 0].plot(steps, cf, marker=".", label=lab)
+        axes[1, 1].plot(minutes, cf, marker=".", label=lab)
+    for name, v in (refs or {}).items():
+        for ax in axes[0]:
+            ax.axhline(v, ls="--", lw=1, color="gray")
+            ax.text(ax.get_xlim()[0], v, f" {name}", va="bottom", fontsize=8, color="gray")
+    for ax in axes[1]:
+        ax.axhline(-1.0, ls=":", lw=1, color="red")  # the comfort tolerance of issue 5
+    axes[0, 0].set_ylabel("road-holding improvement [%]")
+    axes[1, 0].set_ylabel("comfort improvement [%]")
+    axes[1, 0].set_xlabel("env steps")
+    axes[1, 1].set_xlabel("wall time [min]")
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    fig.suptitle("AeroQuarterCar-v0: held-out evaluation during training (J_RH, J_C vs passive)")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.plot", description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("curves.png"))
+    ap.add_argument("--ref", action="append", default=[], help="NAME=PCT reference line (road holding)")
+    args = ap.parse_args(argv)
+    refs = {}
+    for r in args.ref:
+        name, _, v = r.partition("=")
+        refs[name] = float(v)
+    print(plot_runs(args.runs, args.out, refs))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
