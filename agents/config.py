@@ -303,6 +303,11 @@ class RunSettings:
         Torch device.
     backend : {"dummy", "native"}
         Vector-env backend of :func:`agents.envs.make_training_vec_env`.
+    reward_baseline : {"none", "passive_twin"}
+        ``"passive_twin"`` trains on the env's reward minus the reward a passive car earns on
+        the same road (:class:`agents.envs.PassiveBaselineReward`): the subtracted term does not
+        depend on the policy, so the optimum is unchanged, and most of the road-driven variance
+        of the return cancels.
     """
 
     eval_freq: int = 50_000
@@ -314,12 +319,14 @@ class RunSettings:
     torch_threads: int = 1
     device: str = "cpu"
     backend: str = "dummy"
+    reward_baseline: str = "none"
 
 
 _RUN_KEYS = {
     "eval_freq": c_int(1), "n_eval_episodes": c_int(1, 10_000), "eval_duration_s": c_float(0.0, lo_open=True),
     "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
+    "reward_baseline": c_choice("none", "passive_twin"),
 }
 
 

@@ -30,19 +30,64 @@ def episode_steps(env_kwargs: dict[str, Any]) -> int:
     return make_config(**env_kwargs).task.episode_steps
 
 
+class PassiveBaselineReward(gym.Wrapper):
+    """Reward minus the reward of a passive car (alpha = 0) on the same road.
+
+    A second, passive environment with the same configuration runs in lockstep; before each
+    reset it takes a copy of the wrapped env's generator state, so it draws the same road
+    (the road draws do not depend on the actions).  The subtracted reward does not depend on
+    the policy, so the optimal policy is unchanged; the episode mean of the new reward
+    estimates J_RH(passive) - J_RH(policy), i.e. the road-holding improvement as a fraction,
+    and the road-driven variance common to both cars cancels.  ``info["passive_reward"]``
+    holds the subtracted term.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        from aero_env.env import AeroQuarterCarEnv
+
+        self.twin = AeroQuarterCarEnv(config=env.unwrapped.config)
+        self._zero = np.zeros(1, dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if seed is None:
+            state = self.env.unwrapped.np_random.bit_generator.state
+        obs, info = self.env.reset(seed=seed, options=options)
+        if seed is None:
+            gen = np.random.Generator(getattr(np.random, state["bit_generator"])())
+            gen.bit_generator.state = state
+            self.twin.np_random = gen
+            self.twin.reset()
+        else:
+            self.twin.reset(seed=seed)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        _, passive, _, _, _ = self.twin.step(self._zero)
+        info["passive_reward"] = passive
+        return obs, reward - passive, terminated, truncated, info
+
+
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
-                          backend: str = "dummy"):
+                          backend: str = "dummy", reward_baseline: str = "none"):
     """An SB3 ``VecEnv`` of ``n_envs`` AeroQuarterCar environments.
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
     episodes continue that env's generator.  ``seed=None`` leaves the seeding to the caller.
+    ``reward_baseline="passive_twin"`` wraps each env in :class:`PassiveBaselineReward`
+    (dummy backend only).
     """
     import aero_env  # noqa: F401  (registers the env id)
 
     env_kwargs = dict(env_kwargs or {})
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    if reward_baseline not in ("none", "passive_twin"):
+        raise ValueError(f"reward_baseline must be 'none' or 'passive_twin', got {reward_baseline!r}")
     if backend == "native":
+        if reward_baseline != "none":
+            raise ValueError("reward_baseline='passive_twin' needs backend='dummy'")
         return _native_vec_env(env_kwargs, n_envs, seed)
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -50,7 +95,10 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     steps = episode_steps(env_kwargs)
 
     def make_one() -> gym.Env:
-        return Monitor(gym.make(aero_env.ENV_ID, max_episode_steps=steps, **env_kwargs))
+        env = gym.make(aero_env.ENV_ID, max_episode_steps=steps, **env_kwargs)
+        if reward_baseline == "passive_twin":
+            env = PassiveBaselineReward(env)
+        return Monitor(env)
 
     venv = DummyVecEnv([make_one] * n_envs)
     if seed is not None:

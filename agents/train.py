@@ -205,7 +205,7 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
     atomic_write_json(run_path / "run.json", record)
 
     venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=seed if latest is None else None,
-                                 backend=cfg.run.backend)
+                                 backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline)
     wall_offset, curve, best_j = 0.0, [], math.inf
     if latest is None:
         if cfg.normalize is not None:

@@ -5,7 +5,7 @@
 # The reward is the env's default j_rh reward (mean reward of an episode ~ -J_RH) and the policy
 # sees the default sensor observation.
 AeroQuarterCar-v0:
-  n_timesteps: !!float 2e6        # ~3.5 min alone on the 2-core machine (~10k steps/s), ~7 min when shared.
+  n_timesteps: !!float 4e6        # the 30-min budget on 2 shared cores (the twin baseline doubles env cost)
                                   # Longer runs drift: the clipped-Gaussian mean walks out of [-1, 1], the
                                   # airfoil saturates (90 % of the time by 3M steps) and J_RH returns to 1;
                                   # the linear decay to 0 at 2M steps held the best level (agents/README.md)
@@ -27,7 +27,7 @@ AeroQuarterCar-v0:
   n_epochs: 10
   gamma: 0.95                     # horizon ~20 steps = 0.1 s: an action's effect on the tyre is over by then
   gae_lambda: 0.95
-  learning_rate: lin_1e-4         # linear decay to 0 at n_timesteps (a constant rate drifted after ~1.2M steps)
+  learning_rate: lin_3e-4         # linear decay to 0 at n_timesteps (a constant rate drifted after ~1.2M steps)
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
@@ -44,3 +44,4 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: dummy
+  reward_baseline: passive_twin    # train on reward - passive car's reward on the same road (agents/envs.py)

@@ -38,3 +38,4 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: dummy
+  reward_baseline: passive_twin    # train on reward - passive car's reward on the same road (agents/envs.py)
