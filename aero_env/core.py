@@ -88,16 +88,24 @@ class QuarterCarBatch:
     num_cars : int
     backend : {"auto", "numba", "numpy"}, optional
         Step implementation (:func:`aero_env.kernels.select_backend`).
-    threads : int, optional
-        Threads of the numba kernel (:func:`aero_env.kernels.select_threads`; default 1: the
-        kernel is SIMD-vectorised on one core, and more threads only pay on an idle machine
-        for thousands of cars).
+    threads : int or "auto", optional
+        Threads of the numba kernel (:func:`aero_env.kernels.select_threads`; default
+        ``"auto"``: serial below ``kernels.PARALLEL_MIN_CARS`` cars, above it the faster of the
+        serial and the parallel kernel, measured as it runs).
     metrics : {"welch", "streaming"}
         How episode metrics are computed (module docstring).
+    store_outputs : bool
+        Keep the outputs and the command of the last step in ``F`` (default).  ``False``
+        saves memory traffic (the vector env); :meth:`outputs` then recomputes them.
+    conditions : list of dict, optional
+        A fixed condition per car (keys ``speed_kmh``, ``iri``, ``airfoil_area``; missing keys
+        take the configuration's value): car i then runs as a single environment built with
+        that condition (per-car models).  Not with ``randomize``.
     """
 
     def __init__(self, config: EnvConfig, num_cars: int, backend: str | None = None, metrics: str = "welch",
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, store_outputs: bool = True,
+                 conditions: list[dict[str, float]] | None = None) -> None:
         if num_cars < 1:
             raise ValueError(f"num_cars must be >= 1, got {num_cars!r}")
         if metrics not in METRIC_MODES:
@@ -114,6 +122,7 @@ class QuarterCarBatch:
         self.obs_dim = obs_mod.observation_dim(self.obs_kind)
         self.alpha_max = config.airfoil.stall_angle
         self.record = config.record_metrics
+        self.store_outputs = bool(store_outputs)
         self.streaming = self.record and metrics == "streaming"
         self._per_car = config.randomize.changes_model
         self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
@@ -121,23 +130,56 @@ class QuarterCarBatch:
         self.speed_kmh = np.full(n, config.task.speed_kmh)
         self.area = np.full(n, config.airfoil.area)
         self.iri = np.full(n, config.road.iri)
+        if conditions is not None:
+            self._set_conditions(conditions)
         self.models: list[dyn.DiscreteModel] = [self._nominal] * (n if self._per_car else 1)
         self.scales = obs_mod.observation_scales(self.obs_kind)
         self.S = dyn.N_STREAM_STATES if self.streaming else dyn.N_STATES
         self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
-        self.F = np.zeros((kn.n_rows_F(self.S, self.P), n))
-        self.I = np.zeros((4, n), dtype=np.int64)
-        self._ab = self.S + self.P
+        # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
+        npad = kn.padded_columns(n)
+        self._Fp = np.zeros((kn.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
+        self._Ip = np.zeros((4, npad), dtype=np.int64)
+        self.F = self._Fp[:, :n]
+        self.I = self._Ip[:, :n]
+        self._ab = kn.f_aux_base(self.S, self.P, self.store_outputs)
         self._sb = self._ab + kn.N_AUX
-        self.F[self._ab + kn.A_SIGMA] = self._sigma(config.road.iri)
+        self.F[self._ab + kn.A_SIGMA] = [self._sigma(v) for v in self.iri]
         self.F[self._ab + kn.A_RHN: self._ab + kn.A_VN + 1] = 1.0
         T = self.max_steps
-        self._rec = np.zeros((len(RECORDED), T, n)) if (self.record and not self.streaming) else np.zeros((1, 1, 1))
+        self._rec = (np.zeros((len(RECORDED), T, npad)) if (self.record and not self.streaming)
+                     else np.zeros((1, 1, 1)))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
         self._table_keys: list[tuple[float, float]] = []
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
+        if self._per_car:
+            self.models = [self._condition_model(self.speed_kmh[i], self.area[i]) for i in range(n)]
+            self._assign_models(np.arange(n))
+        self._norms_set = False
         self._set_norms(np.arange(n))
+        self._norms_set = True
+
+    def _set_conditions(self, conditions) -> None:
+        cfg = self.config
+        if len(conditions) != self.n:
+            raise ValueError(f"conditions must have num_cars={self.n} entries, got {len(conditions)}")
+        if cfg.randomize.active:
+            raise ValueError("conditions and randomize cannot be combined")
+        allowed = {"speed_kmh", "iri", "airfoil_area"}
+        for i, c in enumerate(conditions):
+            unknown = set(c) - allowed
+            if unknown:
+                raise ValueError(f"conditions[{i}] has unknown key(s) {sorted(unknown)}; known: {sorted(allowed)}")
+            speed = float(c.get("speed_kmh", cfg.task.speed_kmh))
+            area = float(c.get("airfoil_area", cfg.airfoil.area))
+            iri = float(c.get("iri", cfg.road.iri))
+            if not (speed > 0 and area > 0 and iri >= 0 and math.isfinite(speed + area + iri)):
+                raise ValueError(f"conditions[{i}] must have positive speed and area and IRI >= 0, got {c!r}")
+            if "iri" in c and self.profile_road:
+                raise ValueError("conditions[...]['iri'] needs road_model='shaped'")
+            self.speed_kmh[i], self.area[i], self.iri[i] = speed, area, iri
+        self._per_car = True
 
     # ------------------------------------------------------------------ views
     @property
@@ -160,7 +202,8 @@ class QuarterCarBatch:
 
     @property
     def prev_action(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_PREV]
+        """Clipped action of the last step (0 after reset) (a copy)."""
+        return np.clip(self.F[self._ab + kn.A_ACT], -1.0, 1.0)
 
     @property
     def sigma(self) -> np.ndarray:
@@ -181,7 +224,7 @@ class QuarterCarBatch:
     @property
     def buf(self) -> np.ndarray:
         """Welch records (len(RECORDED), N, T) (a view of the time-major store)."""
-        return self._rec.transpose(0, 2, 1)
+        return self._rec[:, :, :self.n].transpose(0, 2, 1)
 
     @property
     def kv(self) -> np.ndarray:
@@ -191,11 +234,14 @@ class QuarterCarBatch:
 
     def __getstate__(self):
         d = self.__dict__.copy()
-        d.pop("_step_fn", None)
+        for k in ("_step_fn", "_W", "kfn", "kargs", "F", "I"):
+            d.pop(k, None)
         return d
 
     def __setstate__(self, d):
         self.__dict__.update(d)
+        self.F = self._Fp[:, :self.n]  # views do not survive pickling
+        self.I = self._Ip[:, :self.n]
         self._select_step_fn()
 
     # ------------------------------------------------------------------ models
@@ -249,7 +295,7 @@ class QuarterCarBatch:
             lay, obs_full=self.obs_kind == "full_state", cubic=cfg.airfoil.lift_curve != "linear",
             reward_variance=cfg.reward.mode != "j_rh", comfort=cfg.reward.comfort_weight > 0,
             effort=cfg.reward.effort_weight > 0, sensor_noise=cfg.observation.noise_std > 0, record=rec_mode,
-            T=self.max_steps, profile=self.profile_road,
+            T=self.max_steps, profile=self.profile_road, store_outputs=self.store_outputs, n_cars=self.n,
         )
         self._table_keys = list(keys)
         self._table_index = {k: i for i, k in enumerate(keys)}
@@ -261,14 +307,26 @@ class QuarterCarBatch:
             lay = self._layout
             unpacked = self._unpacked
 
-            def fn(mtab, meta, F, I, obs, rec, slopes):
-                return kn.step_numpy(lay, unpacked, meta, F, I, obs, rec, slopes)
+            def fn(mtab, meta, F, I, rec, slopes, W, obs):
+                return kn.step_numpy(lay, unpacked, meta, F, I, rec, slopes, obs)
 
             self._step_fn = fn
-        elif self.threads > 1 and self.n >= kn.PARALLEL_MIN_CARS:
+        elif self.threads == "auto" and self.n >= kn.PARALLEL_MIN_CARS and kn.numba.config.NUMBA_NUM_THREADS > 1:
+            if not isinstance(getattr(self, "_step_fn", None), kn.AdaptiveStep):
+                self._step_fn = kn.AdaptiveStep()
+        elif self.threads != "auto" and self.threads > 1:
             self._step_fn = kn.threaded(kn.step_parallel, self.threads)
         else:
             self._step_fn = kn.step_serial
+        slots = kn.n_blocks(self.n) if (self.backend == "numba" and self._step_fn is not kn.step_serial) else 1
+        if getattr(self, "_W", None) is None or self._W.shape[0] != slots:
+            self._W = np.zeros((slots, kn.W_ROWS * kn.CHUNK))
+        self._bind()
+
+    def _bind(self) -> None:
+        """``kfn(*kargs, obs)`` is one step (the environments call it directly)."""
+        self.kfn = self._step_fn
+        self.kargs = (self.mtab, self.meta, self._Fp, self._Ip, self._rec, self._slopes_arg, self._W)
 
     def _assign_models(self, idx) -> None:
         """Point the kernel's model row of cars ``idx`` at their (speed, area) model."""
@@ -310,11 +368,14 @@ class QuarterCarBatch:
         rnd = cfg.randomize
         idx = np.asarray(idx)
         F = self.F
-        nk, sk = self.noise_keys, self.sensor_keys
+        keys = np.empty((2, idx.size), dtype=np.uint64)
+        xs = np.zeros((dyn.N_STATES, idx.size))
+        P_fixed = None if (self._per_car or self.profile_road) else _stationary_factor(
+            cfg.car, cfg.airfoil, cfg.servo, cfg.task.speed_kmh / 3.6, cfg.road.alpha_r)
         for k, i in enumerate(idx):
             rng = rngs[k]
-            nk[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
-            sk[i] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
+            keys[0, k] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
+            keys[1, k] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
             if rnd.speed_kmh is not None:
                 self.speed_kmh[i] = float(np.round(rng.uniform(*rnd.speed_kmh)))
             if rnd.airfoil_area is not None:
@@ -324,25 +385,27 @@ class QuarterCarBatch:
                 self.sigma[i] = self._sigma(self.iri[i])
             if self._per_car:
                 self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
-            F[:self.S, i] = 0.0
             if not self.profile_road:
-                P_f = _stationary_factor(cfg.car, self._airfoil(self.area[i]), cfg.servo,
-                                         self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
-                xi = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
-                # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
-                xi[dyn.AERO] = 0.0
-                xi[dyn.TWIN] = xi[dyn.CAR]
-                F[:dyn.N_STATES, i] = xi
+                P_f = P_fixed if P_fixed is not None else _stationary_factor(
+                    cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
+                xs[:, k] = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
+        # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
+        xs[dyn.AERO] = 0.0
+        xs[dyn.TWIN] = xs[dyn.CAR]
+        self.noise_keys[idx] = keys[0]
+        self.sensor_keys[idx] = keys[1]
+        F[:self.S, idx] = 0.0
+        F[:dyn.N_STATES, idx] = xs
         if self._per_car:
             self._assign_models(idx)
-        self.prev_action[idx] = 0.0
+        F[self._ab + kn.A_ACT, idx] = 0.0
         self.t[idx] = 0
         F[self._sb:self._sb + kn.N_STREAM, idx] = 0.0
         if self.profile_road:
             self._reset_profiles(idx, rngs)
-        self._set_norms(idx)
-        if self.record and not self.streaming:
-            self._rec[:, :, idx] = 0.0
+        if self._per_car or rnd.iri is not None or not self._norms_set:
+            self._set_norms(idx)  # (fixed condition: the normalisers never change)
+        # (the Welch records need no clearing: every step writes its sample before it is read)
 
     def _reset_profiles(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
         from aero_env import road as road_mod
@@ -353,6 +416,7 @@ class QuarterCarBatch:
         if self.slopes is None:
             self.slopes = np.zeros((self.n, self.max_steps, M))
             self._slopes_arg = self.slopes
+            self._bind()
             self.road_z0 = np.zeros(self.n)
         for k, i in enumerate(idx):
             v = self.speed_kmh[i] / 3.6
@@ -401,7 +465,7 @@ class QuarterCarBatch:
         Writes the observations into ``obs`` (N, d) float32 and returns car 0's
         ``(reward, road term, comfort term, effort term, tyre deflection, command, steps)``.
         """
-        return self._step_fn(self.mtab, self.meta, self.F, self.I, obs, self._rec, self._slopes_arg)
+        return self.kfn(*self.kargs, obs)
 
     def set_actions(self, action) -> None:
         self.F[self._ab + kn.A_ACT] = action
@@ -413,17 +477,23 @@ class QuarterCarBatch:
 
     @property
     def command(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_CMD]
+        """Angle command of the last step [rad] (N,)."""
+        if self.store_outputs:
+            return self.F[self._ab + kn.A_CMD]
+        return self.prev_action * self.alpha_max
 
     def outputs(self) -> np.ndarray:
         """Outputs ``dynamics.OUTPUT_NAMES`` of the last step (N, 17) (a copy)."""
-        return self.F[self.S:self.S + _P0].T.copy()
+        if self.store_outputs:
+            return self.F[self.S:self.S + _P0].T.copy()
+        return self._outputs(self.x, self.command)
 
     def terms(self) -> dict[str, np.ndarray]:
         """Reward terms of the last step (copies)."""
         ab = self._ab
-        out = {"road_holding": self.F[ab + kn.A_TROAD].copy()}
         r = self.config.reward
+        only_road = not (self.store_outputs or r.comfort_weight > 0 or r.effort_weight > 0)
+        out = {"road_holding": self.F[ab + (kn.A_REW if only_road else kn.A_TROAD)].copy()}
         if r.comfort_weight > 0:
             out["comfort"] = self.F[ab + kn.A_TCOMF].copy()
         if r.effort_weight > 0:
@@ -500,26 +570,43 @@ class QuarterCarBatch:
 
         ``length`` is the number of recorded steps (default: the full episode).
         """
-        from aero_env import metrics
-
         idx = np.asarray(idx)
         if not self.record:
             return [dict(self._condition(i)) for i in idx]
-        T = self.max_steps if length is None else int(length)
-        if self.streaming:
-            m = self._streaming_metrics(idx, T)
-        else:
-            rec = self._rec
-            sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(RECORDED)}
-            m = metrics.episode_metrics(
-                sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
-                convention=self.config.metric_convention,
-            )
+        m = self._metric_arrays(idx, length)
         out = []
         for j, i in enumerate(idx):
             d = {k: (float(v[j]) if isinstance(v, np.ndarray) else v) for k, v in m.items()}
             d.update(self._condition(i))
             out.append(d)
+        return out
+
+    def _metric_arrays(self, idx: np.ndarray, length: int | None) -> dict[str, Any]:
+        from aero_env import metrics
+
+        T = self.max_steps if length is None else int(length)
+        if self.streaming:
+            return self._streaming_metrics(idx, T)
+        rec = self._rec
+        sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(RECORDED)}
+        return metrics.episode_metrics(
+            sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
+            convention=self.config.metric_convention,
+        )
+
+    def episode_metric_arrays(self, idx: np.ndarray, length: int | None = None) -> dict[str, np.ndarray]:
+        """The numeric entries of :meth:`episode_metrics` as arrays over the cars ``idx``
+        (condition included; ``iri`` is NaN on profile roads): no per-car dicts for big batches."""
+        idx = np.asarray(idx)
+        out: dict[str, np.ndarray] = {}
+        if self.record:
+            for k, v in self._metric_arrays(idx, length).items():
+                if isinstance(v, np.ndarray):
+                    out[k] = np.asarray(v, dtype=float)
+        out["speed_kmh"] = self.speed_kmh[idx].astype(float)
+        out["iri"] = self.iri[idx].astype(float) if not self.profile_road else np.full(idx.size, np.nan)
+        out["airfoil_area"] = self.area[idx].astype(float)
+        out["control_hz"] = np.full(idx.size, float(self.config.task.control_hz))
         return out
 
     def _streaming_metrics(self, idx: np.ndarray, T: int) -> dict[str, Any]:

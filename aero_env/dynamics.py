@@ -318,9 +318,26 @@ _TWO_M53 = 1.0 / 9007199254740992.0
 
 
 def _splitmix64(x: np.ndarray) -> np.ndarray:
-    z = (x ^ (x >> _S30)) * _M1
-    z = (z ^ (z >> _S27)) * _M2
-    return z ^ (z >> _S31)
+    """SplitMix64's finaliser, elementwise on uint64 (wrapping arithmetic)."""
+    z = x ^ (x >> _S30)
+    z *= _M1
+    z ^= z >> _S27
+    z *= _M2
+    z ^= z >> _S31
+    return z
+
+
+_MASK64 = (1 << 64) - 1
+_OFFSETS: dict[int, np.ndarray] = {}
+
+
+def _offsets(half: int) -> np.ndarray:
+    """(i + 1) * golden mod 2**64 for i < 2 half (cached)."""
+    off = _OFFSETS.get(half)
+    if off is None:
+        off = np.array([((i + 1) * int(_GOLDEN)) & _MASK64 for i in range(2 * half)], dtype=np.uint64)
+        _OFFSETS[half] = off
+    return off
 
 
 def counter_normals(keys: np.ndarray, counter: int, r: int) -> np.ndarray:
@@ -328,18 +345,25 @@ def counter_normals(keys: np.ndarray, counter: int, r: int) -> np.ndarray:
 
     SplitMix64 of ``key + golden * (2 h counter + i + 1)`` (h = ceil(r / 2)) gives 53-bit uniforms; Box-Muller
     turns pairs of them into normals.  Vectorised over cars; one car's numbers do not
-    depend on which other cars share the batch.
+    depend on which other cars share the batch.  (Arithmetic mod 2**64; the counter's part of
+    the offset is folded in Python, the rest is a cached table.)
     """
     keys = np.asarray(keys, dtype=np.uint64)
     half = (r + 1) // 2
-    idx = np.arange(2 * half, dtype=np.uint64) + np.uint64(2 * half) * np.uint64(counter)
-    with np.errstate(over="ignore"):
-        bits = _splitmix64(keys[:, None] + (idx + np.uint64(1)) * _GOLDEN)
-    u = ((bits >> _S11).astype(np.float64) + 0.5) * _TWO_M53
-    u1, u2 = u[:, 0:half], u[:, half:2 * half]
-    rad = np.sqrt(-2.0 * np.log(u1))
-    ang = 2.0 * math.pi * u2
-    out = np.concatenate([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
+    base = np.uint64((2 * half * int(counter) * int(_GOLDEN)) & _MASK64)
+    x = keys[:, None] + (_offsets(half) + base)
+    bits = _splitmix64(x)
+    bits >>= _S11
+    u = bits.astype(np.float64)
+    u += 0.5
+    u *= _TWO_M53
+    rad = np.log(u[:, 0:half])
+    rad *= -2.0
+    np.sqrt(rad, out=rad)
+    ang = u[:, half:2 * half] * (2.0 * math.pi)
+    out = np.empty((keys.shape[0], 2 * half))
+    np.multiply(rad, np.cos(ang), out=out[:, :half])
+    np.multiply(rad, np.sin(ang), out=out[:, half:])
     return out[:, :r]
 
 

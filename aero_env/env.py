@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from aero_env import kernels as kn
 from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, make_config
 from aero_env.core import QuarterCarBatch
 from aero_env.dynamics import OUT
@@ -90,6 +92,12 @@ class AeroQuarterCarEnv(gym.Env):
     itself at ``duration_s``.  By default ``duration_s`` is 2000 control steps at any
     ``control_hz``, so the two agree; the environment warns when they cannot.
 
+    Two keywords do not change the simulation: ``metrics="welch"`` (default: record the
+    episode and compute the paper's Welch indexes at its end) or ``"streaming"`` (no
+    recording; J_RH / J_C from running mean squares of the weighted signals of the car and
+    its twin, see ``docs/model.md``), and ``backend="auto" | "numba" | "numpy"`` (the step
+    implementation, :mod:`aero_env.kernels`).
+
     ## Version History
 
     * v0: initial version.
@@ -97,7 +105,8 @@ class AeroQuarterCarEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
 
-    def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, **kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, backend: str | None = None,
+                 metrics: str = "welch", **kwargs: Any) -> None:
         if config is None:
             config = make_config(**kwargs)
         elif kwargs:
@@ -106,7 +115,7 @@ class AeroQuarterCarEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
-        self.core = QuarterCarBatch(config, 1)
+        self.core = QuarterCarBatch(config, 1, backend=backend, metrics=metrics)
         if self.core.max_steps > DEFAULT_EPISODE_STEPS:
             gym.logger.warn(
                 f"this episode is {self.core.max_steps} steps (duration_s={config.task.duration_s:g} at "
@@ -119,8 +128,17 @@ class AeroQuarterCarEnv(gym.Env):
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self._renderer = None
-        self._last_y: np.ndarray | None = None
         self._last_command = 0.0
+        # hot-path constants
+        self._act_row = self.core.F[self.core._ab + kn.A_ACT]
+        self._obs_dim = d
+        self._max_steps = self.core.max_steps
+        r = config.reward
+        self._term_flags = (r.comfort_weight > 0, r.effort_weight > 0)
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._act_row = self.core.F[self.core._ab + kn.A_ACT]  # views do not survive pickling
 
     @property
     def condition(self) -> dict[str, Any]:
@@ -130,35 +148,42 @@ class AeroQuarterCarEnv(gym.Env):
         super().reset(seed=seed)
         self.core.reset_cars(np.array([0]), [self.np_random])
         obs = self.core.observe_reset()[0]
-        self._last_y = None
         self._last_command = 0.0
         if self.render_mode == "human":
             self.render()
         return obs, {"condition": self.condition}
 
     def step(self, action):
-        a = check_action(action, 1)
-        out = self.core.step(a)
-        self._last_y = out["outputs"][0]
-        self._last_command = float(out["command"][0])
-        steps = int(self.core.t[0])
-        truncated = bool(out["truncated"][0])
-        info: dict[str, Any] = {
-            "reward_terms": {k: float(v[0]) for k, v in out["terms"].items()},
-            "tire_deflection_m": float(out["outputs"][0, OUT["tire_deflection"]]),
-            "alpha_command_rad": self._last_command,
-        }
+        # fast path: a one-element array (what gym.make's wrappers and SB3 pass)
+        if type(action) is np.ndarray and action.size == 1:
+            a = action.item()
+            if not math.isfinite(a):
+                check_action(action, 1)  # raises with the standard message
+        else:
+            a = float(check_action(action, 1)[0])
+        self._act_row[0] = a
+        obs = np.empty((1, self._obs_dim), dtype=np.float32)
+        core = self.core
+        reward, road, comfort, effort, tdef, command, steps = core.kfn(*core.kargs, obs)
+        self._last_command = command
+        terms = {"road_holding": road}
+        if self._term_flags[0]:
+            terms["comfort"] = comfort
+        if self._term_flags[1]:
+            terms["effort"] = effort
+        info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": tdef, "alpha_command_rad": command}
+        truncated = steps >= self._max_steps
         if truncated:
             info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]
         if self.render_mode == "human":
             self.render()
-        return out["obs"][0], float(out["reward"][0]), False, truncated, info
+        return obs[0], reward, False, truncated, info
 
     # ------------------------------------------------------------------ rendering
     def _frame(self) -> dict[str, Any]:
         core = self.core
         x = core.x[0]
-        y = self._last_y if self._last_y is not None else core._outputs(core.x, np.zeros(1))[0]
+        y = core.outputs()[0] if core.t[0] > 0 else core._outputs(core.x, np.zeros(1))[0]
         lift = float(core.lift_force(y[None, :])[0])
         return {
             "body_z": float(x[0]), "wheel_z": float(x[2]), "road_z": float(x[4]),

@@ -10,12 +10,13 @@ Both backends implement one contract on preallocated arrays (built by
     midpoint map of alpha_eff and the noise factor (offsets in ``meta``).
 ``meta`` (k,) int64
     Sizes and switches (``M_*``).
-``F`` (NF, N) float64, structure of arrays (one column per car)
+``F`` (NF, Npad) float64, structure of arrays (one column per car; rows padded so that their
+    stride is not a power of two, :func:`padded_columns`)
     rows ``[0, S)`` the state (S = 21, or 29 with the streaming-metric filters), ``[S, S + P)``
-    the outputs at the end of the last step (``dynamics.STREAM_OUTPUT_NAMES`` order), then the
-    per-car rows ``A_*`` (action in, clipped action, command, road sigma, reward normalisers,
-    reward and its terms) and the streaming-metric sums ``ST_*``.
-``I`` (4, N) int64
+    the outputs of the last step (``dynamics.STREAM_OUTPUT_NAMES`` order; only when
+    ``meta[M_STORE_Y]``), then the per-car rows ``A_*`` (action in, command, road sigma, reward
+    normalisers, reward and its terms) and the streaming-metric sums ``ST_*``.
+``I`` (4, Npad) int64
     step counter, road-noise key, sensor-noise key (uint64 bit patterns), model row.
 ``obs`` (N, D) float32 (fresh for each step), ``rec`` (8, T, N) float64 (Welch records,
 time-major so that a step writes one contiguous row per signal), ``slopes`` (N, T, M)
@@ -29,23 +30,32 @@ every packed model), add the lift residual evaluated at the sub-step midpoints a
 form the outputs, the observation, the reward, the records and the streaming sums, and count
 the step.
 
-The numba kernel works on chunks of ``CHUNK`` cars copied into a scratch array of fixed layout;
+The numba kernel works on chunks of ``CHUNK`` cars with a scratch array of fixed layout;
 every inner loop runs over the chunk's cars with a body of fixed structure, which LLVM turns
-into SIMD code (hence also the branch-free, vectorisable ``log``, ``sin`` and ``cos`` below:
-fdlibm's polynomials, within an ulp or two of libm / numpy).  There is no fused multiply-add
-and no reassociation (no fastmath), so every car goes through the same sequence of IEEE
-operations whatever N and its position: a batch of N cars reproduces N single environments
-bit for bit.  ``step_parallel`` spreads blocks of chunks over numba's threads (opt-in, see
-:func:`aero_env.core.QuarterCarBatch`).  Cars whose models differ (speed / area
-randomisation) are processed in runs of equal model.
+into SIMD code (hence the branch-free, vectorisable ``log``, ``sin`` and ``cos`` below:
+fdlibm's polynomials, within an ulp or two of libm / numpy, and reciprocals instead of
+divisions by constants).  All array arguments are declared ``noalias`` (they never overlap),
+without which LLVM would not vectorise.  For the default configuration (5 sub-steps, noise
+rank 4) the transition, the held command, the residual lift and the noise are one pass per car
+(:func:`_fused_update`).  Multiply-adds are fused (numba's ``fastmath={"contract"}`` only: no
+reassociation), and every car goes through the same sequence of operations whatever N and its
+place in the batch, vector lane or scalar remainder: a batch of N cars reproduces N single
+environments bit for bit.  ``step_parallel`` spreads blocks of chunks over numba's threads
+(:func:`select_threads`; same results).  Cars whose models differ (speed / area
+randomisation, per-car conditions) are processed in runs of equal model.
 
 The numpy backend does the same with dense matrix products (the pre-kernel implementation);
 the two agree to round-off (``tests/test_speed.py``).
 
 Backend selection (explicit): :func:`select_backend` takes ``"numba"``, ``"numpy"`` or
 ``"auto"`` (default: the environment variable ``AERO_ENV_BACKEND``, else ``"auto"``, which is
-numba when it imports and numpy otherwise).  ``QuarterCarBatch(..., backend=...)`` and the
-environments' ``backend=`` keyword override it per instance.
+numba when it imports and numpy otherwise; ``AERO_ENV_NO_NUMBA=1`` hides numba).
+``QuarterCarBatch(..., backend=...)`` and the environments' ``backend=`` keyword override it
+per instance.
+
+Compilation: the first step on a machine compiles the kernels (about 20 s; ``cache=True``
+stores them in ``aero_env/__pycache__``, or numba's cache directory), later processes load
+them in about 1 s.  ``python -m aero_env.kernels`` compiles them ahead of time.
 """
 
 from __future__ import annotations
@@ -75,6 +85,12 @@ CHUNK = 64
 #: Chunks per block of the parallel kernel (a block is one task for a thread).
 PARALLEL_BLOCK_CHUNKS = 8
 
+
+def n_blocks(n_cars: int) -> int:
+    """Scratch slots ``step_parallel`` needs for ``n_cars``."""
+    nch = (n_cars + CHUNK - 1) // CHUNK
+    return max(1, (nch + PARALLEL_BLOCK_CHUNKS - 1) // PARALLEL_BLOCK_CHUNKS)
+
 # ---------------------------------------------------------------- fixed structure
 NS = 29  # largest state (21 + the 8 streaming-metric filter states)
 NP = 19  # largest output vector
@@ -89,14 +105,15 @@ O_DU = O_C + NP * NS
 O_SC = O_DU + NP
 O_K = O_SC + DMAX
 (K_KV, K_CLA, K_AS, K_AMAX, K_3AS2, K_MU, K_INERTIA, K_HK, K_CD0, K_CDDEN, K_STATIC, K_NSTD,
- K_WC, K_WE, K_SAT) = range(15)
-N_K = 15
-O_VAR = O_K + N_K
+ K_WC, K_WE, K_SAT, K_INV3AS2, K_INVMU, K_INVCDDEN) = range(18)
+N_K = 18
+O_ISC = O_K + N_K  # 1 / observation scales (DMAX)
+O_VAR = O_ISC + DMAX
 
 # meta
 (M_S, M_M, M_R, M_P, M_D, M_OBS_FULL, M_CUBIC, M_REWARD_VAR, M_COMFORT, M_EFFORT, M_SENSOR_NOISE,
  M_RECORD, M_T, M_PROFILE, M_YBASE, M_ABASE, M_STBASE, M_O_GRES, M_O_GS, M_O_E, M_O_L, M_K,
- M_HEADER) = range(23)
+ M_STORE_Y, M_N, M_HEADER) = range(25)
 
 RECORD_NONE, RECORD_WELCH, RECORD_STREAMING = 0, 1, 2
 
@@ -140,9 +157,10 @@ WY = WN + NS  # outputs
 WZ = WY + NP  # road normals (RMAX + 1 rows)
 WSN = WZ + RMAX + 1  # sensor normals (DMAX rows)
 WA = WSN + DMAX
-(W_ACT, W_CMD, W_SIG, W_RHN, W_CN, W_VN, W_REW, W_TROAD, W_TCOMF, W_TEFF, W_PW, W_SAME) = range(WA, WA + 12)
+(W_ACT, W_CMD, W_SIG, W_RHN, W_CN, W_VN, W_REW, W_TROAD, W_TCOMF, W_TEFF, W_PW, W_ZQ) = range(WA, WA + 12)
 WO = WA + 12  # observation entries (DMAX rows)
-W_ROWS = WO + DMAX
+WRES = WO + DMAX  # residual lift forces of the sub-steps (fused path: 5 rows)
+W_ROWS = WRES + 5
 
 _GOLDEN_I = 0x9E3779B97F4A7C15
 _M1_I = 0xBF58476D1CE4E5B9
@@ -197,26 +215,33 @@ def select_backend(requested: str | None = None) -> str:
     return requested
 
 
-#: Below this many cars a multi-threaded batch still runs the serial kernel.
+#: Below this many cars ``threads="auto"`` always runs the serial kernel.
 PARALLEL_MIN_CARS = 1024
 
 
-def select_threads(requested: int | None = None) -> int:
-    """Threads of the numba kernel: ``requested``, else ``AERO_ENV_THREADS``, else 1.
+def select_threads(requested: int | str | None = None) -> int | str:
+    """Threads of the numba kernel: ``requested``, else ``AERO_ENV_THREADS``, else ``"auto"``.
 
-    0 means all of numba's threads.  The default is 1 because the machine is usually shared
-    (RL training runs torch on the same cores): a parallel region whose second thread has
-    to wait for a busy core costs far more than it saves.
+    An int k: k threads (0 = all of numba's); ``"auto"``: the serial kernel below
+    ``PARALLEL_MIN_CARS`` cars, and above it whichever of the serial and the all-threads kernel
+    is faster right now (:class:`AdaptiveStep`: on a shared machine, a parallel region whose
+    second thread waits for a busy core costs more than it saves).  Results are the same bit
+    for bit whatever the choice.
     """
     if requested is None:
-        env = os.environ.get("AERO_ENV_THREADS", "")
-        requested = int(env) if env.strip() else 1
-    requested = int(requested)
-    if requested < 0:
-        raise ValueError(f"threads must be >= 0, got {requested!r}")
+        env = os.environ.get("AERO_ENV_THREADS", "").strip()
+        requested = env if env else "auto"
+    if requested == "auto":
+        return "auto" if HAVE_NUMBA else 1
+    try:
+        k = int(requested)
+    except (TypeError, ValueError):
+        raise ValueError(f"threads must be 'auto' or an int >= 0, got {requested!r}") from None
+    if k < 0:
+        raise ValueError(f"threads must be 'auto' or an int >= 0, got {requested!r}")
     if not HAVE_NUMBA:
         return 1
-    return numba.config.NUMBA_NUM_THREADS if requested == 0 else min(requested, numba.config.NUMBA_NUM_THREADS)
+    return numba.config.NUMBA_NUM_THREADS if k == 0 else min(k, numba.config.NUMBA_NUM_THREADS)
 
 
 def threaded(fn, threads: int):
@@ -233,6 +258,48 @@ def threaded(fn, threads: int):
         return fn(*args)
 
     return call
+
+
+class AdaptiveStep:
+    """Run the step with the serial or the parallel kernel, whichever was faster lately.
+
+    The slower kernel is timed again after ``probe`` calls; each time it loses, the interval
+    doubles (up to ``max_probe``), so that a parallel region that waits for a core busy with
+    another process is rarely paid for.  The running kernel's cost is an exponential average of
+    its wall time, the other's is its last probe.  Both give the same result bit for bit.
+    """
+
+    def __init__(self, probe: int = 50, max_probe: int = 6400) -> None:
+        import time
+
+        self._clock = time.perf_counter
+        self.min_probe = probe
+        self.max_probe = max_probe
+        self.interval = probe
+        self.countdown = 1
+        self.mode = 1  # 0 serial, 1 parallel
+        self.cost = [math.inf, math.inf]
+
+    def __call__(self, *args):
+        mode = self.mode
+        self.countdown -= 1
+        probing = self.countdown <= 0 or self.cost[1 - mode] == math.inf
+        if probing:
+            mode = 1 - mode
+        t0 = self._clock()
+        out = step_parallel(*args) if mode else step_serial(*args)
+        dt = self._clock() - t0
+        c = self.cost[mode]
+        # a probe replaces the other kernel's (stale) cost; the running kernel's is averaged
+        self.cost[mode] = dt if (probing or c == math.inf) else 0.8 * c + 0.2 * dt
+        if probing:
+            if self.cost[mode] < self.cost[1 - mode]:
+                self.mode = mode
+                self.interval = self.min_probe
+            else:
+                self.interval = min(2 * self.interval, self.max_probe)
+            self.countdown = self.interval
+        return out
 
 
 # ---------------------------------------------------------------- packing
@@ -315,7 +382,11 @@ def pack_model(lay: Layout, m, scales: np.ndarray, k: dict) -> np.ndarray:
                       ("cd_den", K_CDDEN), ("static", K_STATIC), ("noise_std", K_NSTD), ("wc", K_WC),
                       ("we", K_WE), ("sat", K_SAT)):
         ks[idx] = k[name]
+    ks[K_INV3AS2] = 1.0 / ks[K_3AS2]
+    ks[K_INVMU] = 1.0 / ks[K_MU]
+    ks[K_INVCDDEN] = 1.0 / ks[K_CDDEN]
     row[O_K:O_K + N_K] = ks
+    row[O_ISC:O_ISC + lay.D] = 1.0 / np.asarray(scales, dtype=float)
     g = np.zeros((M, NS))
     g[:, :S] = m.G_res
     row[lay.o_gres:lay.o_gres + M * NS] = g.reshape(-1)
@@ -323,15 +394,19 @@ def pack_model(lay: Layout, m, scales: np.ndarray, k: dict) -> np.ndarray:
     g[:, :S] = m.G_slope
     row[lay.o_gs:lay.o_gs + M * NS] = g.reshape(-1)
     row[lay.o_e:lay.o_e + M * 5] = m.E_mid.reshape(-1)
-    L = np.zeros((NS, max(R, 1)))
+    L = np.zeros((max(R, 1), NS))  # noise direction q, state r at q * NS + r
     r = min(R, m.noise_factor.shape[1])
-    L[:S, :r] = m.noise_factor[:, :r]
+    L[:r, :S] = m.noise_factor[:, :r].T
     row[lay.o_l:lay.o_l + NS * max(R, 1)] = L.reshape(-1)
     return row
 
 
 def make_meta(lay: Layout, *, obs_full: bool, cubic: bool, reward_variance: bool, comfort: bool,
-              effort: bool, sensor_noise: bool, record: int, T: int, profile: bool) -> np.ndarray:
+              effort: bool, sensor_noise: bool, record: int, T: int, profile: bool,
+              store_outputs: bool = True, n_cars: int = 1) -> np.ndarray:
+    """Sizes and switches.  ``store_outputs=False`` leaves the outputs, the command and the
+    road term (when it is the whole reward) out of ``F``: less memory traffic per step (the
+    vector env does not need them; ``QuarterCarBatch.outputs`` then recomputes them)."""
     meta = np.zeros(M_HEADER, dtype=np.int64)
     meta[[M_S, M_M, M_R, M_P, M_D]] = lay.S, lay.M, lay.R, lay.P, lay.D
     meta[M_OBS_FULL] = obs_full
@@ -344,19 +419,54 @@ def make_meta(lay: Layout, *, obs_full: bool, cubic: bool, reward_variance: bool
     meta[M_T] = T
     meta[M_PROFILE] = profile
     meta[M_YBASE] = lay.S
-    meta[M_ABASE] = lay.S + lay.P
-    meta[M_STBASE] = lay.S + lay.P + N_AUX
+    meta[M_ABASE] = f_aux_base(lay.S, lay.P, store_outputs)
+    meta[M_STBASE] = meta[M_ABASE] + N_AUX
+    meta[M_N] = n_cars
     meta[[M_O_GRES, M_O_GS, M_O_E, M_O_L]] = lay.o_gres, lay.o_gs, lay.o_e, lay.o_l
     meta[M_K] = lay.K
+    meta[M_STORE_Y] = store_outputs
     return meta
 
 
-def n_rows_F(S: int, P: int) -> int:
-    return S + P + N_AUX + N_STREAM
+def f_aux_base(S: int, P: int, store_outputs: bool) -> int:
+    """First per-car row of ``F`` after the state (and the outputs, if stored)."""
+    return S + (P if store_outputs else 0)
+
+
+def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True) -> int:
+    return f_aux_base(S, P, store_outputs) + N_AUX + (N_STREAM if streaming else 0)
+
+
+def padded_columns(n: int) -> int:
+    """Row length of the per-car arrays for n cars: a multiple of 8 whose byte stride is not a
+    multiple of 1 KiB (rows at power-of-two strides share cache sets and evict each other)."""
+    m = n + (-n) % 8
+    if m >= 64 and (m * 8) % 1024 == 0:
+        m += 8
+    return m
 
 
 # ---------------------------------------------------------------- numba kernel
 if HAVE_NUMBA:
+    from numba.core.compiler import Compiler as _Compiler
+
+    class _NoAliasCompiler(_Compiler):
+        """numba's pipeline with ``noalias`` on every array argument (C ``restrict``).
+
+        The kernel's arrays never overlap (``QuarterCarBatch`` allocates each separately), and
+        without the promise LLVM cannot vectorise the car loops (too many runtime alias checks).
+        """
+
+        def define_pipelines(self):
+            self.state.flags.noalias = True
+            return super().define_pipelines()
+
+    def _kjit(fn):
+        return njit(cache=True, error_model="numpy", fastmath={"contract"}, pipeline_class=_NoAliasCompiler)(fn)
+
+    def _ijit(fn):
+        return njit(forceinline=True, error_model="numpy", fastmath={"contract"})(fn)
+
     U = np.uint64
     _U11 = np.uint64(11)
     _U27 = np.uint64(27)
@@ -367,6 +477,9 @@ if HAVE_NUMBA:
     _M2 = np.uint64(_M2_I)
     _ONE = np.uint64(1)
     _REC_ROWS = (WY + Y_TD, WY + Y_PTD, WY + Y_CA, WY + Y_PCA, WY + Y_ZR, WY + Y_ALPHA, W_CMD, W_PW)
+    # scratch row of the signal squared into each streaming sum ST_RH .. ST_PW
+    _ST_ROWS = (WY + Y_RH, WY + Y_PRH, WY + Y_CS, WY + Y_PCS, WY + Y_TD, WY + Y_PTD, WY + Y_CA, WY + Y_PCA,
+                WY + Y_ZR, W_PW)
 
     @intrinsic
     def _f2i(typingctx, x):
@@ -386,14 +499,14 @@ if HAVE_NUMBA:
 
         return sig, codegen
 
-    @njit(inline="always")
+    @_ijit
     def _uniform(z):
         z = (z ^ (z >> _U30)) * _M1
         z = (z ^ (z >> _U27)) * _M2
         z = z ^ (z >> _U31)
         return (np.float64(z >> _U11) + 0.5) * _TWO_M53
 
-    @njit(inline="always")
+    @_ijit
     def _log(x):
         """Natural log of a positive normal double (fdlibm e_log.c, main path; < 1 ulp)."""
         hx = _f2i(x)
@@ -411,7 +524,7 @@ if HAVE_NUMBA:
         hfsq = 0.5 * f * f
         return dk * _LN2_HI - ((hfsq - (s * (hfsq + r) + dk * _LN2_LO)) - f)
 
-    @njit(inline="always")
+    @_ijit
     def _kernel_sincos(x):
         """sin and cos for |x| <= pi/4 (fdlibm k_sin.c, k_cos.c)."""
         z = x * x
@@ -424,22 +537,24 @@ if HAVE_NUMBA:
         cs = (1.0 - qx) - ((0.5 * z - qx) - z * rc)
         return sn, cs
 
-    @njit(inline="always")
+    @_ijit
     def _quadrant(n, sn, cs):
         """(cos, sin) of x + n pi/2 from sin x, cos x."""
-        n = n & 3
-        c = cs if n == 0 else (-sn if n == 1 else (-cs if n == 2 else sn))
-        s = sn if n == 0 else (cs if n == 1 else (-sn if n == 2 else -cs))
+        odd = (n & 1) == 1
+        a = sn if odd else cs
+        b = cs if odd else sn
+        c = a * (1.0 - 2.0 * np.float64(((n + 1) >> 1) & 1))
+        s = b * (1.0 - 2.0 * np.float64((n >> 1) & 1))
         return c, s
 
-    @njit(inline="always")
+    @_ijit
     def _cossin_2pi(u):
         """(cos 2 pi u, sin 2 pi u) for u in (0, 1); the reduction u - n/4 is exact."""
         q = math.floor(4.0 * u + 0.5)
         sn, cs = _kernel_sincos((u - 0.25 * q) * _TWO_PI)
         return _quadrant(np.int64(q), sn, cs)
 
-    @njit(inline="always")
+    @_ijit
     def _cossin(x):
         """(cos x, sin x) with a two-part Cody-Waite reduction (accurate for |x| < 1e5)."""
         q = math.floor(x * _INV_PIO2 + 0.5)
@@ -447,15 +562,16 @@ if HAVE_NUMBA:
         sn, cs = _kernel_sincos((x - fq * _PIO2_1) - fq * _PIO2_1T)
         return _quadrant(np.int64(q), sn, cs)
 
-    @njit(inline="always")
-    def _cl(a, cla, a_s, three_as2, cubic):
+    @_ijit
+    def _cl(a, cla, a_s, inv3as2, cubic):
         if not cubic:
             return cla * a
-        c = min(max(a, -a_s), a_s)
-        return cla * c * (1.0 - c * c / three_as2)
+        c = a if a > -a_s else -a_s
+        c = c if c < a_s else a_s
+        return cla * c * (1.0 - c * c * inv3as2)
 
-    @njit(inline="always")
-    def _normals(W, I, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
+    @_ijit
+    def _normals(W, ws, I, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
         """Counter normals (``dynamics.counter_normals``) of cars k0..k1 into W[wrow:wrow + r]."""
         half = (r + 1) // 2
         for j in range(half):
@@ -467,18 +583,128 @@ if HAVE_NUMBA:
                 u2 = _uniform(key + (base + U(half + j) + _ONE) * _GOLDEN)
                 rad = math.sqrt(-2.0 * _log(u1))
                 c, s = _cossin_2pi(u2)
-                sc = W[U(scale_row * CHUNK + k)] if scale_row >= 0 else scale
-                W[U((wrow + j) * CHUNK + k)] = rad * c * sc
-                W[U((wrow + half + j) * CHUNK + k)] = rad * s * sc
+                sc = W[ws, U(scale_row * CHUNK + k)] if scale_row >= 0 else scale
+                W[ws, U((wrow + j) * CHUNK + k)] = rad * c * sc
+                W[ws, U((wrow + half + j) * CHUNK + k)] = rad * s * sc
 
-    @njit(cache=True)
-    def _dot(mtab, um, off, W, wrow, c0, c1, k, s):
+    @_ijit
+    def _dot(mtab, um, off, W, ws, wrow, c0, c1, k, s):
         for c in range(c0, c1):
-            s += W[U((wrow + c) * CHUNK + k)] * mtab[um, U(off + c)]
+            s += W[ws, U((wrow + c) * CHUNK + k)] * mtab[um, U(off + c)]
         return s
 
-    @njit(cache=True)
-    def _run(mtab, m, meta, W, I, slopes, lo, k0, k1):
+    @_ijit
+    def _fdot(mtab, um, off, F, lo, c0, c1, k, s):
+        for c in range(c0, c1):
+            s += F[U(c), U(lo + k)] * mtab[um, U(off + c)]
+        return s
+
+    @_ijit
+    def _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, s):
+        """s + sum_j res_j G_res[j, r] over the 5 sub-steps, in the order of the generic path."""
+        s += r0 * mtab[um, U(og + r)]
+        s += r1 * mtab[um, U(og + NS + r)]
+        s += r2 * mtab[um, U(og + 2 * NS + r)]
+        s += r3 * mtab[um, U(og + 3 * NS + r)]
+        s += r4 * mtab[um, U(og + 4 * NS + r)]
+        return s
+
+    @_ijit
+    def _lsum(mtab, um, ol, r, z0, z1, z2, z3, s):
+        """s + sum_q z_q L[q, r] over 4 noise directions, in the order of the generic path."""
+        s += z0 * mtab[um, U(ol + r)]
+        s += z1 * mtab[um, U(ol + NS + r)]
+        s += z2 * mtab[um, U(ol + 2 * NS + r)]
+        s += z3 * mtab[um, U(ol + 3 * NS + r)]
+        return s
+
+    @_ijit
+    def _res(e0, e1, e2, e3, e4, x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2):
+        am = e0 * x5 + e1 * x6 + e2 * x7 + e3 * x8 + e4 * cmd
+        return kv * (_cl(am, cla, a_s, inv3as2, True) - cla * am)
+
+    @_kjit
+    def _fused_update(mtab, um, meta, F, W, ws, lo, k0, k1, kv, cla, a_s, inv3as2):
+        """Transition + command + residual lift (M = 5) + road noise (R = 4) in one pass per car:
+        the default configuration.  As numpy groups it: ((A x + B u) + G r) + L z, each product
+        its own sum (independent dependency chains, for the CPU; the transition's split in two)."""
+        oe = meta[M_O_E]
+        og = meta[M_O_GRES]
+        ol = meta[M_O_L]
+        for k in range(k0, k1):
+            cmd = W[ws, U(W_CMD * CHUNK + k)]
+            x5 = F[U(5), U(lo + k)]
+            x6 = F[U(6), U(lo + k)]
+            x7 = F[U(7), U(lo + k)]
+            x8 = F[U(8), U(lo + k)]
+            r0 = _res(mtab[um, U(oe)], mtab[um, U(oe + 1)], mtab[um, U(oe + 2)], mtab[um, U(oe + 3)],
+                      mtab[um, U(oe + 4)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            r1 = _res(mtab[um, U(oe + 5)], mtab[um, U(oe + 6)], mtab[um, U(oe + 7)], mtab[um, U(oe + 8)],
+                      mtab[um, U(oe + 9)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            r2 = _res(mtab[um, U(oe + 10)], mtab[um, U(oe + 11)], mtab[um, U(oe + 12)], mtab[um, U(oe + 13)],
+                      mtab[um, U(oe + 14)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            r3 = _res(mtab[um, U(oe + 15)], mtab[um, U(oe + 16)], mtab[um, U(oe + 17)], mtab[um, U(oe + 18)],
+                      mtab[um, U(oe + 19)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            r4 = _res(mtab[um, U(oe + 20)], mtab[um, U(oe + 21)], mtab[um, U(oe + 22)], mtab[um, U(oe + 23)],
+                      mtab[um, U(oe + 24)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            W[ws, U(WRES * CHUNK + k)] = r0
+            W[ws, U((WRES + 1) * CHUNK + k)] = r1
+            W[ws, U((WRES + 2) * CHUNK + k)] = r2
+            W[ws, U((WRES + 3) * CHUNK + k)] = r3
+            W[ws, U((WRES + 4) * CHUNK + k)] = r4
+            z0 = W[ws, U(WZ * CHUNK + k)]
+            z1 = W[ws, U((WZ + 1) * CHUNK + k)]
+            z2 = W[ws, U((WZ + 2) * CHUNK + k)]
+            z3 = W[ws, U((WZ + 3) * CHUNK + k)]
+            for r in range(0, 4):
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 9, k, 0.0)
+                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
+                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
+            t = F[U(4), U(lo + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
+            W[ws, U((WN + 4) * CHUNK + k)] = t + _lsum(mtab, um, ol, 4, z0, z1, z2, z3, 0.0)
+            for r in range(5, 9):
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = t + cmd * mtab[um, U(O_BU + r)]
+            for r in range(9, 13):
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 13, k, 0.0)
+                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
+                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
+            for r in range(13, 17):
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0)
+                t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 13, 17, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 9, k, 0.0))
+                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
+                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
+            for r in range(17, 21):
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
+                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, t)
+                W[ws, U((WN + r) * CHUNK + k)] = t + _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
+        if meta[M_S] == NS:
+            for k in range(k0, k1):
+                cmd = W[ws, U(W_CMD * CHUNK + k)]
+                r0 = W[ws, U(WRES * CHUNK + k)]
+                r1 = W[ws, U((WRES + 1) * CHUNK + k)]
+                r2 = W[ws, U((WRES + 2) * CHUNK + k)]
+                r3 = W[ws, U((WRES + 3) * CHUNK + k)]
+                r4 = W[ws, U((WRES + 4) * CHUNK + k)]
+                for r in range(21, 25):
+                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
+                    t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, 0.0)
+                    g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
+                    W[ws, U((WN + r) * CHUNK + k)] = (t + cmd * mtab[um, U(O_BU + r)]) + g
+                for r in range(25, 29):
+                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
+                    t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+                    t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, t2)
+                    g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
+                    W[ws, U((WN + r) * CHUNK + k)] = ((t + t2) + cmd * mtab[um, U(O_BU + r)]) + g
+
+    @_kjit
+    def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
         """One step of the chunk's cars k0..k1 (scratch columns), which share model row m."""
         S = meta[M_S]
         M = meta[M_M]
@@ -491,53 +717,58 @@ if HAVE_NUMBA:
         kv = mtab[um, U(O_K + K_KV)]
         cla = mtab[um, U(O_K + K_CLA)]
         a_s = mtab[um, U(O_K + K_AS)]
-        three_as2 = mtab[um, U(O_K + K_3AS2)]
+        three_as2 = mtab[um, U(O_K + K_INV3AS2)]  # (the kernel multiplies by reciprocals)
         amax = mtab[um, U(O_K + K_AMAX)]
         # action -> command
         for k in range(k0, k1):
-            a = min(max(W[U(W_ACT * CHUNK + k)], -1.0), 1.0)
-            W[U(W_ACT * CHUNK + k)] = a
-            W[U(W_CMD * CHUNK + k)] = a * amax
+            a = W[ws, U(W_ACT * CHUNK + k)]
+            a = a if a > -1.0 else -1.0
+            a = a if a < 1.0 else 1.0
+            W[ws, U(W_ACT * CHUNK + k)] = a
+            W[ws, U(W_CMD * CHUNK + k)] = a * amax
         # road normals, times sigma
         if R > 0:
-            _normals(W, I, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
+            _normals(W, ws, I, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
+        fused = cubic and M == 5 and R == 4 and meta[M_PROFILE] == 0
+        if fused:
+            _fused_update(mtab, um, meta, F, W, ws, lo, k0, k1, kv, cla, a_s, three_as2)
         # transition over the block structure, plus the held command
-        for k in range(k0, k1):
-            cmd = W[U(W_CMD * CHUNK + k)]
+        for k in range(k0, k1 if not fused else k0):
+            cmd = W[ws, U(W_CMD * CHUNK + k)]
             for r in range(0, 4):
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 9, k, 0.0)
-                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
-            W[U((WN + 4) * CHUNK + k)] = W[U((WX + 4) * CHUNK + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 9, k, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+            W[ws, U((WN + 4) * CHUNK + k)] = F[U(4), U(lo + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
             for r in range(5, 9):
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, 0.0)
-                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
             for r in range(9, 13):
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 13, k, 0.0)
-                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 13, k, 0.0)
+                W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
             for r in range(13, 17):
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 9, k, 0.0)
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 13, 17, k, s)
-                W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 9, k, 0.0)
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 13, 17, k, s)
+                W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
             for r in range(17, 21):
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 4, 5, k, 0.0)
-                s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 21, k, s)
-                W[U((WN + r) * CHUNK + k)] = s
-        if ext:
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
+                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, s)
+                W[ws, U((WN + r) * CHUNK + k)] = s
+        if ext and not fused:
             for k in range(k0, k1):
-                cmd = W[U(W_CMD * CHUNK + k)]
+                cmd = W[ws, U(W_CMD * CHUNK + k)]
                 for r in range(21, 25):
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 4, k, 0.0)
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, s)
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 25, k, s)
-                    W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, s)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, s)
+                    W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
                 for r in range(25, 29):
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 0, 4, k, 0.0)
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 5, 9, k, s)
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 17, 21, k, s)
-                    s = _dot(mtab, um, O_AD + r * NS, W, WX, 25, 29, k, s)
-                    W[U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, s)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, s)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, s)
+                    W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
         # lift residual held over each sub-step, evaluated at its midpoint (start-of-step chain)
-        if cubic:
+        if cubic and not fused:
             oe = meta[M_O_E]
             og = meta[M_O_GRES]
             for j in range(M):
@@ -548,29 +779,32 @@ if HAVE_NUMBA:
                 e4 = mtab[um, U(oe + 5 * j + 4)]
                 gj = og + j * NS
                 for k in range(k0, k1):
-                    am = (e0 * W[U((WX + 5) * CHUNK + k)] + e1 * W[U((WX + 6) * CHUNK + k)]
-                          + e2 * W[U((WX + 7) * CHUNK + k)] + e3 * W[U((WX + 8) * CHUNK + k)]
-                          + e4 * W[U(W_CMD * CHUNK + k)])
+                    am = (e0 * F[U(5), U(lo + k)] + e1 * F[U(6), U(lo + k)]
+                          + e2 * F[U(7), U(lo + k)] + e3 * F[U(8), U(lo + k)]
+                          + e4 * W[ws, U(W_CMD * CHUNK + k)])
                     res = kv * (_cl(am, cla, a_s, three_as2, True) - cla * am)
-                    W[U(W_PW * CHUNK + k)] = res
+                    W[ws, U(W_PW * CHUNK + k)] = res
                     for r in range(0, 4):
-                        W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+                        W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
                     for r in range(9, 17):
-                        W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+                        W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
                 if ext:
                     for k in range(k0, k1):
-                        res = W[U(W_PW * CHUNK + k)]
+                        res = W[ws, U(W_PW * CHUNK + k)]
                         for r in range(21, 29):
-                            W[U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
+                            W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
         # road noise
         ol = meta[M_O_L]
-        for q in range(R):
+        for q in range(R if not fused else 0):
+            # the current direction in a fixed row, so that LLVM sees constant row distances
             for k in range(k0, k1):
-                z = W[U((WZ + q) * CHUNK + k)]
+                W[ws, U(W_ZQ * CHUNK + k)] = W[ws, U((WZ + q) * CHUNK + k)]
+            for k in range(k0, k1):
+                z = W[ws, U(W_ZQ * CHUNK + k)]
                 for r in range(0, 5):
-                    W[U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + r * R + q)]
+                    W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
                 for r in range(9, 21):
-                    W[U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + r * R + q)]
+                    W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
         # road slope (profile roads)
         if meta[M_PROFILE] != 0:
             ogs = meta[M_O_GS]
@@ -578,118 +812,119 @@ if HAVE_NUMBA:
                 gj = ogs + j * NS
                 for k in range(k0, k1):
                     b = lo + k
-                    sl = slopes[U(b), U(min(I[I_T, U(b)], T - 1)), U(j)]
+                    tb = I[I_T, U(b)]
+                    sl = slopes[U(b), U(tb if tb < T - 1 else T - 1), U(j)]
                     for r in range(0, 5):
-                        W[U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+                        W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
                     for r in range(9, 21):
-                        W[U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+                        W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
         # outputs of the new state
         for k in range(k0, k1):
-            W[U((WY + Y_TD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_TD * NS, W, WN, 4, 5, k,
-                                                 _dot(mtab, um, O_C + Y_TD * NS, W, WN, 2, 3, k, 0.0))
-            W[U((WY + Y_PTD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PTD * NS, W, WN, 19, 20, k,
-                                                  _dot(mtab, um, O_C + Y_PTD * NS, W, WN, 4, 5, k, 0.0))
-            W[U((WY + Y_SD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SD * NS, W, WN, 2, 3, k,
-                                                 _dot(mtab, um, O_C + Y_SD * NS, W, WN, 0, 1, k, 0.0))
-            W[U((WY + Y_SV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SV * NS, W, WN, 3, 4, k,
-                                                 _dot(mtab, um, O_C + Y_SV * NS, W, WN, 1, 2, k, 0.0))
-            W[U((WY + Y_CA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CA * NS, W, WN, 0, 4, k, 0.0)
-            W[U((WY + Y_PCA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCA * NS, W, WN, 17, 21, k, 0.0)
-            W[U((WY + Y_WAL) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WAL * NS, W, WN, 0, 9, k, 0.0)
-            W[U((WY + Y_ZR) * CHUNK + k)] = _dot(mtab, um, O_C + Y_ZR * NS, W, WN, 4, 5, k, 0.0)
+            W[ws, U((WY + Y_TD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_TD * NS, W, ws, WN, 4, 5, k,
+                                                 _dot(mtab, um, O_C + Y_TD * NS, W, ws, WN, 2, 3, k, 0.0))
+            W[ws, U((WY + Y_PTD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PTD * NS, W, ws, WN, 19, 20, k,
+                                                  _dot(mtab, um, O_C + Y_PTD * NS, W, ws, WN, 4, 5, k, 0.0))
+            W[ws, U((WY + Y_SD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SD * NS, W, ws, WN, 2, 3, k,
+                                                 _dot(mtab, um, O_C + Y_SD * NS, W, ws, WN, 0, 1, k, 0.0))
+            W[ws, U((WY + Y_SV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SV * NS, W, ws, WN, 3, 4, k,
+                                                 _dot(mtab, um, O_C + Y_SV * NS, W, ws, WN, 1, 2, k, 0.0))
+            W[ws, U((WY + Y_CA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CA * NS, W, ws, WN, 0, 4, k, 0.0)
+            W[ws, U((WY + Y_PCA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCA * NS, W, ws, WN, 17, 21, k, 0.0)
+            W[ws, U((WY + Y_WAL) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WAL * NS, W, ws, WN, 0, 9, k, 0.0)
+            W[ws, U((WY + Y_ZR) * CHUNK + k)] = _dot(mtab, um, O_C + Y_ZR * NS, W, ws, WN, 4, 5, k, 0.0)
             for q in range(Y_ALPHA, Y_AACC + 1):
-                W[U((WY + q) * CHUNK + k)] = _dot(mtab, um, O_C + q * NS, W, WN, 5, 9, k, 0.0)
-            W[U((WY + Y_AACC) * CHUNK + k)] += W[U(W_CMD * CHUNK + k)] * mtab[um, U(O_DU + Y_AACC)]
-            W[U((WY + Y_RH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_RH * NS, W, WN, 9, 13, k, 0.0)
-            W[U((WY + Y_CS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CS * NS, W, WN, 13, 17, k, 0.0)
-            W[U((WY + Y_WV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WV * NS, W, WN, 3, 4, k, 0.0)
-            W[U((WY + Y_CV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CV * NS, W, WN, 1, 2, k, 0.0)
-            W[U((WY + Y_PSD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PSD * NS, W, WN, 19, 20, k,
-                                                  _dot(mtab, um, O_C + Y_PSD * NS, W, WN, 17, 18, k, 0.0))
+                W[ws, U((WY + q) * CHUNK + k)] = _dot(mtab, um, O_C + q * NS, W, ws, WN, 5, 9, k, 0.0)
+            W[ws, U((WY + Y_AACC) * CHUNK + k)] += W[ws, U(W_CMD * CHUNK + k)] * mtab[um, U(O_DU + Y_AACC)]
+            W[ws, U((WY + Y_RH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_RH * NS, W, ws, WN, 9, 13, k, 0.0)
+            W[ws, U((WY + Y_CS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CS * NS, W, ws, WN, 13, 17, k, 0.0)
+            W[ws, U((WY + Y_WV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WV * NS, W, ws, WN, 3, 4, k, 0.0)
+            W[ws, U((WY + Y_CV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CV * NS, W, ws, WN, 1, 2, k, 0.0)
+            W[ws, U((WY + Y_PSD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PSD * NS, W, ws, WN, 19, 20, k,
+                                                  _dot(mtab, um, O_C + Y_PSD * NS, W, ws, WN, 17, 18, k, 0.0))
         if ext:
             for k in range(k0, k1):
-                W[U((WY + Y_PRH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PRH * NS, W, WN, 21, 25, k,
-                                                      _dot(mtab, um, O_C + Y_PRH * NS, W, WN, 9, 13, k, 0.0))
-                W[U((WY + Y_PCS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCS * NS, W, WN, 25, 29, k,
-                                                      _dot(mtab, um, O_C + Y_PCS * NS, W, WN, 13, 17, k, 0.0))
+                W[ws, U((WY + Y_PRH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PRH * NS, W, ws, WN, 21, 25, k,
+                                                      _dot(mtab, um, O_C + Y_PRH * NS, W, ws, WN, 9, 13, k, 0.0))
+                W[ws, U((WY + Y_PCS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCS * NS, W, ws, WN, 25, 29, k,
+                                                      _dot(mtab, um, O_C + Y_PCS * NS, W, ws, WN, 13, 17, k, 0.0))
         # observation
         sensor_noise = meta[M_SENSOR_NOISE] != 0
         if sensor_noise:
-            _normals(W, I, I_SKEY, lo, k0, k1, D, WSN, -1, mtab[um, U(O_K + K_NSTD)])
+            _normals(W, ws, I, I_SKEY, lo, k0, k1, D, WSN, -1, mtab[um, U(O_K + K_NSTD)])
         if meta[M_OBS_FULL] != 0:
             for i in range(D - 1):
-                sc = mtab[um, U(O_SC + i)]
+                sc = mtab[um, U(O_ISC + i)]
                 for k in range(k0, k1):
-                    W[U((WO + i) * CHUNK + k)] = W[U((WN + i) * CHUNK + k)] / sc
-            sc = mtab[um, U(O_SC + D - 1)]
+                    W[ws, U((WO + i) * CHUNK + k)] = W[ws, U((WN + i) * CHUNK + k)] * sc
+            sc = mtab[um, U(O_ISC + D - 1)]
             for k in range(k0, k1):
-                W[U((WO + D - 1) * CHUNK + k)] = W[U(W_ACT * CHUNK + k)] / sc
+                W[ws, U((WO + D - 1) * CHUNK + k)] = W[ws, U(W_ACT * CHUNK + k)] * sc
         else:
-            m_u = mtab[um, U(O_K + K_MU)]
-            s0 = mtab[um, U(O_SC)]
-            s1 = mtab[um, U(O_SC + 1)]
-            s2 = mtab[um, U(O_SC + 2)]
-            s3 = mtab[um, U(O_SC + 3)]
-            s4 = mtab[um, U(O_SC + 4)]
-            s5 = mtab[um, U(O_SC + 5)]
-            s6 = mtab[um, U(O_SC + 6)]
-            s7 = mtab[um, U(O_SC + 7)]
+            m_u = mtab[um, U(O_K + K_INVMU)]
+            s0 = mtab[um, U(O_ISC)]
+            s1 = mtab[um, U(O_ISC + 1)]
+            s2 = mtab[um, U(O_ISC + 2)]
+            s3 = mtab[um, U(O_ISC + 3)]
+            s4 = mtab[um, U(O_ISC + 4)]
+            s5 = mtab[um, U(O_ISC + 5)]
+            s6 = mtab[um, U(O_ISC + 6)]
+            s7 = mtab[um, U(O_ISC + 7)]
             for k in range(k0, k1):
-                ae = W[U((WY + Y_AEFF) * CHUNK + k)]
+                ae = W[ws, U((WY + Y_AEFF) * CHUNK + k)]
                 res = kv * (_cl(ae, cla, a_s, three_as2, cubic) - cla * ae)
-                W[U(WO * CHUNK + k)] = W[U((WY + Y_TD) * CHUNK + k)] / s0
-                W[U((WO + 1) * CHUNK + k)] = W[U((WY + Y_SD) * CHUNK + k)] / s1
-                W[U((WO + 2) * CHUNK + k)] = W[U((WY + Y_SV) * CHUNK + k)] / s2
-                W[U((WO + 3) * CHUNK + k)] = W[U((WY + Y_CA) * CHUNK + k)] / s3
-                W[U((WO + 4) * CHUNK + k)] = (W[U((WY + Y_WAL) * CHUNK + k)] + res / m_u) / s4
-                W[U((WO + 5) * CHUNK + k)] = W[U((WY + Y_ALPHA) * CHUNK + k)] / s5
-                W[U((WO + 6) * CHUNK + k)] = W[U((WY + Y_ARATE) * CHUNK + k)] / s6
-                W[U((WO + 7) * CHUNK + k)] = W[U(W_ACT * CHUNK + k)] / s7
+                W[ws, U(WO * CHUNK + k)] = W[ws, U((WY + Y_TD) * CHUNK + k)] * s0
+                W[ws, U((WO + 1) * CHUNK + k)] = W[ws, U((WY + Y_SD) * CHUNK + k)] * s1
+                W[ws, U((WO + 2) * CHUNK + k)] = W[ws, U((WY + Y_SV) * CHUNK + k)] * s2
+                W[ws, U((WO + 3) * CHUNK + k)] = W[ws, U((WY + Y_CA) * CHUNK + k)] * s3
+                W[ws, U((WO + 4) * CHUNK + k)] = (W[ws, U((WY + Y_WAL) * CHUNK + k)] + res * m_u) * s4
+                W[ws, U((WO + 5) * CHUNK + k)] = W[ws, U((WY + Y_ALPHA) * CHUNK + k)] * s5
+                W[ws, U((WO + 6) * CHUNK + k)] = W[ws, U((WY + Y_ARATE) * CHUNK + k)] * s6
+                W[ws, U((WO + 7) * CHUNK + k)] = W[ws, U(W_ACT * CHUNK + k)] * s7
         if sensor_noise:
             for i in range(D):
                 for k in range(k0, k1):
-                    W[U((WO + i) * CHUNK + k)] = W[U((WO + i) * CHUNK + k)] + W[U((WSN + i) * CHUNK + k)]
+                    W[ws, U((WO + i) * CHUNK + k)] = W[ws, U((WO + i) * CHUNK + k)] + W[ws, U((WSN + i) * CHUNK + k)]
         # reward
         for k in range(k0, k1):
             if meta[M_REWARD_VAR] != 0:
-                y = W[U((WY + Y_TD) * CHUNK + k)]
-                road = -(y * y) / W[U(W_VN * CHUNK + k)]
+                y = W[ws, U((WY + Y_TD) * CHUNK + k)]
+                road = -(y * y) / W[ws, U(W_VN * CHUNK + k)]
             else:
-                y = W[U((WY + Y_RH) * CHUNK + k)]
-                road = -(y * y) / W[U(W_RHN * CHUNK + k)]
-            W[U(W_TROAD * CHUNK + k)] = road
-            W[U(W_REW * CHUNK + k)] = road
+                y = W[ws, U((WY + Y_RH) * CHUNK + k)]
+                road = -(y * y) / W[ws, U(W_RHN * CHUNK + k)]
+            W[ws, U(W_TROAD * CHUNK + k)] = road
+            W[ws, U(W_REW * CHUNK + k)] = road
         if meta[M_COMFORT] != 0:
             wc = mtab[um, U(O_K + K_WC)]
             for k in range(k0, k1):
-                y = W[U((WY + Y_CS) * CHUNK + k)]
-                c = -wc * (y * y) / W[U(W_CN * CHUNK + k)]
-                W[U(W_TCOMF * CHUNK + k)] = c
-                W[U(W_REW * CHUNK + k)] = W[U(W_REW * CHUNK + k)] + c
+                y = W[ws, U((WY + Y_CS) * CHUNK + k)]
+                c = -wc * (y * y) / W[ws, U(W_CN * CHUNK + k)]
+                W[ws, U(W_TCOMF * CHUNK + k)] = c
+                W[ws, U(W_REW * CHUNK + k)] = W[ws, U(W_REW * CHUNK + k)] + c
         if meta[M_EFFORT] != 0:
             we = mtab[um, U(O_K + K_WE)]
             for k in range(k0, k1):
-                a = W[U(W_ACT * CHUNK + k)]
+                a = W[ws, U(W_ACT * CHUNK + k)]
                 e = -we * (a * a)
-                W[U(W_TEFF * CHUNK + k)] = e
-                W[U(W_REW * CHUNK + k)] = W[U(W_REW * CHUNK + k)] + e
+                W[ws, U(W_TEFF * CHUNK + k)] = e
+                W[ws, U(W_REW * CHUNK + k)] = W[ws, U(W_REW * CHUNK + k)] + e
         # actuator power (recorded signals only)
         if meta[M_RECORD] != RECORD_NONE:
             inertia = mtab[um, U(O_K + K_INERTIA)]
             hk = mtab[um, U(O_K + K_HK)]
             cd0 = mtab[um, U(O_K + K_CD0)]
-            cd_den = mtab[um, U(O_K + K_CDDEN)]
+            cd_den = mtab[um, U(O_K + K_INVCDDEN)]
             for k in range(k0, k1):
-                ae = W[U((WY + Y_AEFF) * CHUNK + k)]
+                ae = W[ws, U((WY + Y_AEFF) * CHUNK + k)]
                 cl = _cl(ae, cla, a_s, three_as2, cubic)
-                cd = cd0 + cl * cl / cd_den
+                cd = cd0 + cl * cl * cd_den
                 cs, sn = _cossin(ae)
                 cn = cl * cs + cd * sn
-                W[U(W_PW * CHUNK + k)] = (inertia * W[U((WY + Y_AACC) * CHUNK + k)] - hk * cn) \
-                    * W[U((WY + Y_ARATE) * CHUNK + k)]
+                W[ws, U(W_PW * CHUNK + k)] = (inertia * W[ws, U((WY + Y_AACC) * CHUNK + k)] - hk * cn) \
+                    * W[ws, U((WY + Y_ARATE) * CHUNK + k)]
 
-    @njit(cache=True)
-    def _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, hi):
+    @_kjit
+    def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
         n = hi - lo
         S = meta[M_S]
         P = meta[M_P]
@@ -699,20 +934,20 @@ if HAVE_NUMBA:
         yb = meta[M_YBASE]
         sb = meta[M_STBASE]
         mode = meta[M_RECORD]
-        # load
-        for r in range(S):
+        # load (the state is read from F in place)
+        for k in range(n):
+            W[ws, U(W_ACT * CHUNK + k)] = F[U(ab + A_ACT), U(lo + k)]
+        for k in range(n):
+            W[ws, U(W_SIG * CHUNK + k)] = F[U(ab + A_SIGMA), U(lo + k)]
+        if meta[M_COMFORT] != 0:
             for k in range(n):
-                W[U((WX + r) * CHUNK + k)] = F[U(r), U(lo + k)]
-        for k in range(n):
-            W[U(W_ACT * CHUNK + k)] = F[U(ab + A_ACT), U(lo + k)]
-        for k in range(n):
-            W[U(W_SIG * CHUNK + k)] = F[U(ab + A_SIGMA), U(lo + k)]
-        for k in range(n):
-            W[U(W_RHN * CHUNK + k)] = F[U(ab + A_RHN), U(lo + k)]
-        for k in range(n):
-            W[U(W_CN * CHUNK + k)] = F[U(ab + A_CN), U(lo + k)]
-        for k in range(n):
-            W[U(W_VN * CHUNK + k)] = F[U(ab + A_VN), U(lo + k)]
+                W[ws, U(W_CN * CHUNK + k)] = F[U(ab + A_CN), U(lo + k)]
+        if meta[M_REWARD_VAR] != 0:
+            for k in range(n):
+                W[ws, U(W_VN * CHUNK + k)] = F[U(ab + A_VN), U(lo + k)]
+        else:
+            for k in range(n):
+                W[ws, U(W_RHN * CHUNK + k)] = F[U(ab + A_RHN), U(lo + k)]
         # runs of equal model
         k0 = 0
         while k0 < n:
@@ -720,32 +955,33 @@ if HAVE_NUMBA:
             k1 = k0 + 1
             while k1 < n and I[I_MODEL, U(lo + k1)] == m:
                 k1 += 1
-            _run(mtab, m, meta, W, I, slopes, lo, k0, k1)
+            _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1)
             k0 = k1
         # store
         for r in range(S):
             for k in range(n):
-                F[U(r), U(lo + k)] = W[U((WN + r) * CHUNK + k)]
-        for q in range(P):
+                F[U(r), U(lo + k)] = W[ws, U((WN + r) * CHUNK + k)]
+        store_y = meta[M_STORE_Y] != 0
+        if store_y:
+            for q in range(P):
+                for k in range(n):
+                    F[U(yb + q), U(lo + k)] = W[ws, U((WY + q) * CHUNK + k)]
             for k in range(n):
-                F[U(yb + q), U(lo + k)] = W[U((WY + q) * CHUNK + k)]
+                F[U(ab + A_CMD), U(lo + k)] = W[ws, U(W_CMD * CHUNK + k)]
         for k in range(n):
-            F[U(ab + A_PREV), U(lo + k)] = W[U(W_ACT * CHUNK + k)]
-        for k in range(n):
-            F[U(ab + A_CMD), U(lo + k)] = W[U(W_CMD * CHUNK + k)]
-        for k in range(n):
-            F[U(ab + A_REW), U(lo + k)] = W[U(W_REW * CHUNK + k)]
-        for k in range(n):
-            F[U(ab + A_TROAD), U(lo + k)] = W[U(W_TROAD * CHUNK + k)]
+            F[U(ab + A_REW), U(lo + k)] = W[ws, U(W_REW * CHUNK + k)]
+        if store_y or meta[M_COMFORT] != 0 or meta[M_EFFORT] != 0:
+            for k in range(n):
+                F[U(ab + A_TROAD), U(lo + k)] = W[ws, U(W_TROAD * CHUNK + k)]
         if meta[M_COMFORT] != 0:
             for k in range(n):
-                F[U(ab + A_TCOMF), U(lo + k)] = W[U(W_TCOMF * CHUNK + k)]
+                F[U(ab + A_TCOMF), U(lo + k)] = W[ws, U(W_TCOMF * CHUNK + k)]
         if meta[M_EFFORT] != 0:
             for k in range(n):
-                F[U(ab + A_TEFF), U(lo + k)] = W[U(W_TEFF * CHUNK + k)]
+                F[U(ab + A_TEFF), U(lo + k)] = W[ws, U(W_TEFF * CHUNK + k)]
         for k in range(n):
             for i in range(D):
-                obs[U(lo + k), U(i)] = np.float32(W[U((WO + i) * CHUNK + k)])
+                obs[U(lo + k), U(i)] = np.float32(W[ws, U((WO + i) * CHUNK + k)])
         if mode == RECORD_WELCH:
             t0 = I[I_T, U(lo)]
             same = True
@@ -756,89 +992,80 @@ if HAVE_NUMBA:
                 for s in range(8):
                     row = _REC_ROWS[s]
                     for k in range(n):
-                        rec[U(s), ti, U(lo + k)] = W[U(row * CHUNK + k)]
+                        rec[U(s), ti, U(lo + k)] = W[ws, U(row * CHUNK + k)]
             else:
                 for k in range(n):
                     ti = U(min(I[I_T, U(lo + k)], T - 1))
                     for s in range(8):
-                        rec[U(s), ti, U(lo + k)] = W[U(_REC_ROWS[s] * CHUNK + k)]
+                        rec[U(s), ti, U(lo + k)] = W[ws, U(_REC_ROWS[s] * CHUNK + k)]
         elif mode == RECORD_STREAMING:
+            # one loop per sum: each touches a single row of F (vectorisable)
+            for q in range(10):
+                row = _ST_ROWS[q]
+                dst = U(sb + q)
+                for k in range(n):
+                    y = W[ws, U(row * CHUNK + k)]
+                    F[dst, U(lo + k)] += y * y
             mu = mtab[0, U(O_K + K_STATIC)]
             sat = mtab[0, U(O_K + K_SAT)]
             for k in range(n):
-                b = U(lo + k)
-                y = W[U((WY + Y_RH) * CHUNK + k)]
-                F[U(sb + ST_RH), b] += y * y
-                y = W[U((WY + Y_PRH) * CHUNK + k)]
-                F[U(sb + ST_RHP), b] += y * y
-                y = W[U((WY + Y_CS) * CHUNK + k)]
-                F[U(sb + ST_C), b] += y * y
-                y = W[U((WY + Y_PCS) * CHUNK + k)]
-                F[U(sb + ST_CP), b] += y * y
-                td = W[U((WY + Y_TD) * CHUNK + k)]
-                F[U(sb + ST_TD), b] += td * td
-                ptd = W[U((WY + Y_PTD) * CHUNK + k)]
-                F[U(sb + ST_PTD), b] += ptd * ptd
-                y = W[U((WY + Y_CA) * CHUNK + k)]
-                F[U(sb + ST_CA), b] += y * y
-                y = W[U((WY + Y_PCA) * CHUNK + k)]
-                F[U(sb + ST_PCA), b] += y * y
-                y = W[U((WY + Y_ZR) * CHUNK + k)]
-                F[U(sb + ST_ZR), b] += y * y
-                y = W[U(W_PW * CHUNK + k)]
-                F[U(sb + ST_PW), b] += y * y
-                F[U(sb + ST_SAT), b] += 1.0 if abs(W[U(W_CMD * CHUNK + k)]) >= sat else 0.0
-                F[U(sb + ST_LIFT), b] += 1.0 if td >= mu else 0.0
-                F[U(sb + ST_PLIFT), b] += 1.0 if ptd >= mu else 0.0
+                F[U(sb + ST_SAT), U(lo + k)] += 1.0 if abs(W[ws, U(W_CMD * CHUNK + k)]) >= sat else 0.0
+            for k in range(n):
+                F[U(sb + ST_LIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_TD) * CHUNK + k)] >= mu else 0.0
+            for k in range(n):
+                F[U(sb + ST_PLIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_PTD) * CHUNK + k)] >= mu else 0.0
         for k in range(n):
             I[I_T, U(lo + k)] += 1
 
-    @njit(inline="always")
+    @_kjit
     def _car0(meta, F, I):
         ab = meta[M_ABASE]
         yb = meta[M_YBASE]
+        if meta[M_STORE_Y] == 0:
+            return (F[ab + A_REW, 0], F[ab + A_REW, 0], 0.0, 0.0, 0.0, 0.0, I[I_T, 0])
         return (F[ab + A_REW, 0], F[ab + A_TROAD, 0], F[ab + A_TCOMF, 0], F[ab + A_TEFF, 0],
                 F[yb + Y_TD, 0], F[ab + A_CMD, 0], I[I_T, 0])
 
-    @njit(cache=True)
-    def step_serial(mtab, meta, F, I, obs, rec, slopes):
+    @_kjit
+    def step_serial(mtab, meta, F, I, rec, slopes, W, obs):
         """One step of every car on the calling thread; returns car 0's
-        (reward, road term, comfort term, effort term, tyre deflection, command, steps)."""
-        N = F.shape[1]
-        W = np.empty(W_ROWS * CHUNK)
+        (reward, road term, comfort term, effort term, tyre deflection, command, steps).
+
+        ``W`` is the scratch, (slots, ``W_ROWS * CHUNK``) float64 (slot 0 is used)."""
+        N = meta[M_N]
         for lo in range(0, N, CHUNK):
-            _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, min(lo + CHUNK, N))
+            _chunk(mtab, meta, F, I, rec, slopes, W, obs, U(0), lo, min(lo + CHUNK, N))
         return _car0(meta, F, I)
 
-    @njit(cache=True, parallel=True)
-    def step_parallel(mtab, meta, F, I, obs, rec, slopes):
-        """As :func:`step_serial`, blocks of chunks spread over numba's threads."""
-        N = F.shape[1]
+    @njit(cache=True, parallel=True, error_model="numpy")
+    def step_parallel(mtab, meta, F, I, rec, slopes, W, obs):
+        """As :func:`step_serial`, with one scratch slot per block of chunks; blocks are
+        spread over numba's threads (W needs ``n_blocks(N)`` slots)."""
+        N = meta[M_N]
         nch = (N + CHUNK - 1) // CHUNK
         nblk = (nch + PARALLEL_BLOCK_CHUNKS - 1) // PARALLEL_BLOCK_CHUNKS
         for bi in prange(nblk):
-            W = np.empty(W_ROWS * CHUNK)
             for c in range(bi * PARALLEL_BLOCK_CHUNKS, min((bi + 1) * PARALLEL_BLOCK_CHUNKS, nch)):
                 lo = c * CHUNK
-                _chunk(mtab, meta, F, I, obs, rec, slopes, W, lo, min(lo + CHUNK, N))
+                _chunk(mtab, meta, F, I, rec, slopes, W, obs, U(bi), lo, min(lo + CHUNK, N))
         return _car0(meta, F, I)
 
-    @njit(cache=True)
+    @_kjit
     def normals_kernel(keys, t, r):
         """Kernel normals of (key, counter) pairs, (len(keys), r): for tests against numpy."""
         n = keys.size
         out = np.empty((n, r))
-        W = np.empty(W_ROWS * CHUNK)
+        W = np.empty((1, W_ROWS * CHUNK))
         I = np.zeros((4, n), dtype=np.int64)
         for i in range(n):
             I[I_NKEY, i] = keys[i]
             I[I_T, i] = t[i]
         for lo in range(0, n, CHUNK):
             hi = min(lo + CHUNK, n)
-            _normals(W, I, I_NKEY, lo, 0, hi - lo, r, WZ, -1, 1.0)
+            _normals(W, U(0), I, I_NKEY, lo, 0, hi - lo, r, WZ, -1, 1.0)
             for j in range(r):
                 for k in range(hi - lo):
-                    out[lo + k, j] = W[(WZ + j) * CHUNK + k]
+                    out[lo + k, j] = W[0, (WZ + j) * CHUNK + k]
         return out
 
 
@@ -851,7 +1078,7 @@ def _unpack(lay: Layout, row: np.ndarray) -> dict:
         "Ad_T": row[O_AD:O_AD + NS * NS].reshape(NS, NS)[:S, :S].T.copy(), "Bu": row[O_BU:O_BU + S].copy(),
         "G_res": row[lay.o_gres:lay.o_gres + M * NS].reshape(M, NS)[:, :S].copy(),
         "G_slope": row[lay.o_gs:lay.o_gs + M * NS].reshape(M, NS)[:, :S].copy(),
-        "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(NS, Rp)[:S, :R].T.copy(),
+        "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(Rp, NS)[:R, :S].copy(),
         "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
         "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
         "scales": row[O_SC:O_SC + lay.D].copy(), "k": row[O_K:O_K + N_K].copy(),
@@ -876,17 +1103,20 @@ def _lift_coef_np(a, cla, a_s, cubic):
     return cla * c * (1.0 - c * c / (3.0 * a_s * a_s))
 
 
-def step_numpy(lay: Layout, unpacked: list, meta, F, I, obs, rec, slopes):
+def step_numpy(lay: Layout, unpacked: list, meta, F, I, rec, slopes, obs):
     """The numpy implementation of the kernel contract (dense matrix products)."""
-    models = I[I_MODEL]
-    groups = [np.arange(F.shape[1])] if len(unpacked) == 1 else [np.flatnonzero(models == m) for m in np.unique(models)]
+    n = int(meta[M_N])
+    models = I[I_MODEL, :n]
+    groups = [np.arange(n)] if len(unpacked) == 1 else [np.flatnonzero(models == m) for m in np.unique(models)]
     for g in groups:
         u = unpacked[int(models[g[0]])] if len(unpacked) > 1 else unpacked[0]
         _step_numpy_group(lay, u, meta, F, I, obs, rec, slopes, g)
     ab = int(meta[M_ABASE])
     yb = int(meta[M_YBASE])
-    return (F[ab + A_REW, 0], F[ab + A_TROAD, 0], F[ab + A_TCOMF, 0], F[ab + A_TEFF, 0],
-            F[yb + Y_TD, 0], F[ab + A_CMD, 0], I[I_T, 0])
+    if not meta[M_STORE_Y]:
+        return (float(F[ab + A_REW, 0]), float(F[ab + A_REW, 0]), 0.0, 0.0, 0.0, 0.0, int(I[I_T, 0]))
+    return (float(F[ab + A_REW, 0]), float(F[ab + A_TROAD, 0]), float(F[ab + A_TCOMF, 0]),
+            float(F[ab + A_TEFF, 0]), float(F[yb + Y_TD, 0]), float(F[ab + A_CMD, 0]), int(I[I_T, 0]))
 
 
 def _step_numpy_group(lay, u, meta, F, I, obs, rec, slopes, g):
@@ -915,9 +1145,9 @@ def _step_numpy_group(lay, u, meta, F, I, obs, rec, slopes, g):
         x_next += slopes[g, np.minimum(t, T - 1)] @ u["G_slope"]
     y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
     F[:S, g] = x_next.T
-    F[yb:yb + P, g] = y.T
-    F[ab + A_PREV, g] = a
-    F[ab + A_CMD, g] = command
+    if meta[M_STORE_Y]:
+        F[yb:yb + P, g] = y.T
+        F[ab + A_CMD, g] = command
     ae = y[:, Y_AEFF]
     wa = y[:, Y_WAL] + kv * (_lift_coef_np(ae, cla, a_s, cubic) - cla * ae) / k[K_MU]
     if meta[M_OBS_FULL]:
@@ -978,3 +1208,7 @@ def warm_up(parallel: bool = False) -> float:
         core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
         core.step(np.zeros(2))
     return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # python -m aero_env.kernels: compile (or load) the kernels now
+    print(f"serial kernel: {warm_up():.1f} s; parallel kernel: {warm_up(parallel=True):.1f} s")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -11,7 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from aero_env.config import EnvConfig, make_config
 from aero_env.core import QuarterCarBatch
-from aero_env.env import OBS_BOUND, AeroQuarterCarEnv, check_action
+from aero_env.env import OBS_BOUND, check_action
 from aero_env.observation import observation_names
 
 
@@ -20,9 +21,15 @@ class AeroQuarterCarVectorEnv(VectorEnv):
 
     Car i of ``reset(seed=s)`` is seeded with ``s + i`` (as Gymnasium's ``SyncVectorEnv``
     seeds its sub-environments) and then reproduces ``gym.make("AeroQuarterCar-v0")``
-    reset with seed ``s + i`` to floating-point round-off, auto-resets included.
-    Auto-reset follows ``AutoresetMode.NEXT_STEP`` (Gymnasium's default): the step after
-    a truncation resets the car and returns its first observation with reward 0.
+    reset with seed ``s + i`` bit for bit (one compiled step for all cars), auto-resets
+    included.
+
+    Auto-reset: ``AutoresetMode.NEXT_STEP`` (Gymnasium's default): the step after a
+    truncation resets the car and returns its first observation with reward 0.  With
+    ``autoreset_mode=AutoresetMode.SAME_STEP`` the car is reset in the step that ends its
+    episode: the returned observation is the new episode's first, the last one is in
+    ``info["final_obs"]`` (an object array, ``None`` for the other cars) with the mask
+    ``info["_final_obs"]`` (what stable-baselines3 needs, :mod:`aero_env.sb3`).
 
     Infos are Gymnasium vector infos: ``info["reward_terms"][name]`` (N,), and at episode
     end ``info["metrics"][name]`` (N,) with the mask ``info["_metrics"]``.
@@ -35,6 +42,20 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         smaller of it and ``duration_s * control_hz``.
     render_mode : None
         The vector env does not render (use single envs for video).
+    autoreset_mode : AutoresetMode or str
+        ``NEXT_STEP`` (default) or ``SAME_STEP``.
+    metrics : {"welch", "streaming"}
+        Episode metrics (``"welch"``: records 8 float64 signals per car and step, 128 KB per
+        car for a 10 s episode; ``"streaming"``: no records, see ``docs/model.md``).
+    backend : {"auto", "numba", "numpy"}, optional
+        Step implementation (:mod:`aero_env.kernels`).
+    conditions : list of dict, optional
+        A fixed condition per car, ``{"speed_kmh": ..., "iri": ..., "airfoil_area": ...}``:
+        car i is then the single env built with that condition (several conditions of an
+        evaluation grid in one batch; ``info["metrics"]`` reports each car's condition).
+    threads : int or "auto", optional
+        Threads of the numba kernel (default ``"auto"``, or ``AERO_ENV_THREADS``; 0 = all):
+        results are the same bit for bit (:func:`aero_env.kernels.select_threads`).
     **kwargs
         As for the single environment (:func:`aero_env.config.make_config`).
     """
@@ -42,7 +63,9 @@ class AeroQuarterCarVectorEnv(VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None, render_mode: str | None = None,
-                 config: EnvConfig | None = None, **kwargs: Any) -> None:
+                 config: EnvConfig | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 metrics: str = "welch", backend: str | None = None, threads: int | str | None = None,
+                 conditions: list[dict[str, float]] | None = None, **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"the vector env does not render; got render_mode={render_mode!r}")
         if config is None:
@@ -51,20 +74,29 @@ class AeroQuarterCarVectorEnv(VectorEnv):
             raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        mode = AutoresetMode(autoreset_mode)
+        if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be NEXT_STEP or SAME_STEP, got {autoreset_mode!r}")
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.config = config
         self.num_envs = int(num_envs)
         self.render_mode = None
-        self.core = QuarterCarBatch(config, self.num_envs)
+        self.core = QuarterCarBatch(config, self.num_envs, backend=backend, metrics=metrics, threads=threads,
+                                    store_outputs=False, conditions=conditions)
         self.limit = self.core.max_steps if max_episode_steps is None else min(int(max_episode_steps), self.core.max_steps)
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
+        self._obs_dim = d
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._any_reset = False
 
+    # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=None)
         n = self.num_envs
@@ -86,56 +118,79 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         idx = np.arange(n)
         self.core.reset_cars(idx, self._rngs)
         self._needs_reset[:] = False
+        self._any_reset = False
         return self.core.observe_reset(), {}
 
+    # ------------------------------------------------------------------ step
+    def _actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64).reshape(-1)
+        # max and min propagate NaN and inf (a sum could overflow on huge finite actions)
+        if a.size != self.num_envs or not (math.isfinite(a.max()) and math.isfinite(a.min())):
+            a = check_action(actions, self.num_envs)  # the size or the NaN / inf message
+        return a
+
     def step(self, actions):
-        a = check_action(actions, self.num_envs)
+        a = self._actions(actions)
         core = self.core
-        resetting = self._needs_reset.copy()
-        if resetting.all():
-            idx = np.arange(self.num_envs)
-            core.reset_cars(idx, self._rngs)
+        n = self.num_envs
+        if self._any_reset and self._needs_reset.all():  # NEXT_STEP: every car starts a new episode
+            core.reset_cars(np.arange(n), self._rngs)
             self._needs_reset[:] = False
-            zeros = np.zeros(self.num_envs)
+            self._any_reset = False
+            zeros = np.zeros(n)
             terms = {k: zeros.copy() for k in core.reward_term_names()}
-            return (core.observe_reset(), zeros, np.zeros(self.num_envs, dtype=bool),
-                    np.zeros(self.num_envs, dtype=bool), {"reward_terms": terms})
-        out = core.step(a)
-        obs = out["obs"]
-        reward = out["reward"]
-        steps = core.t.copy()
-        truncated = steps >= self.limit
-        terms = dict(out["terms"])
+            return (core.observe_reset(), zeros, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                    {"reward_terms": terms})
+        core.set_actions(a)
+        obs = np.empty((n, self._obs_dim), dtype=np.float32)
+        core.kfn(*core.kargs, obs)
+        reward = core.reward.copy()
+        terms = core.terms()
         infos: dict[str, Any] = {"reward_terms": terms}
-        if resetting.any():
-            idx = np.flatnonzero(resetting)
+        steps = core.t
+        truncated = steps >= self.limit
+        if self._any_reset:  # NEXT_STEP: some cars start a new episode in this step
+            idx = np.flatnonzero(self._needs_reset)
             core.reset_cars(idx, [self._rngs[i] for i in idx])
-            obs = obs.copy()
-            obs[idx] = core.observe_reset()[idx]
-            reward = reward.copy()
+            obs[idx] = core.observe_reset(idx)
             reward[idx] = 0.0
-            for k in terms:
-                terms[k] = terms[k].copy()
-                terms[k][idx] = 0.0
-            truncated = truncated & ~resetting
-        done = np.flatnonzero(truncated)
-        if done.size:
-            length = int(steps[done[0]])
-            recs = core.episode_metrics(done, length) if (steps[done] == length).all() else None
-            if recs is None:
-                recs = [core.episode_metrics(np.array([i]), int(steps[i]))[0] for i in done]
-            keys = [k for k, v in recs[0].items() if isinstance(v, (int, float)) and v is not None]
-            metrics: dict[str, np.ndarray] = {}
-            for k in keys:
-                arr = np.zeros(self.num_envs)
-                arr[done] = [r[k] if r[k] is not None else np.nan for r in recs]
-                metrics[k] = arr
-            mask = np.zeros(self.num_envs, dtype=bool)
-            mask[done] = True
-            infos["metrics"] = metrics
-            infos["_metrics"] = mask
-        self._needs_reset = truncated.copy()
-        return obs, reward, np.zeros(self.num_envs, dtype=bool), truncated, infos
+            for v in terms.values():
+                v[idx] = 0.0
+            truncated[idx] = False
+            self._needs_reset[idx] = False
+            self._any_reset = False
+        if truncated.any():
+            done = np.flatnonzero(truncated)
+            infos.update(self._episode_end(done, steps))
+            if self.autoreset_mode == AutoresetMode.SAME_STEP:
+                final = np.full(n, None, dtype=object)
+                last = obs[done].copy()
+                for j, i in enumerate(done):
+                    final[i] = last[j]
+                infos["final_obs"] = final
+                infos["_final_obs"] = truncated.copy()
+                core.reset_cars(done, [self._rngs[i] for i in done])
+                obs[done] = core.observe_reset(done)
+            else:
+                self._needs_reset[done] = True
+                self._any_reset = True
+        return obs, reward, np.zeros(n, dtype=bool), truncated, infos
+
+    def _episode_end(self, done: np.ndarray, steps: np.ndarray) -> dict[str, Any]:
+        core = self.core
+        lengths = steps[done]
+        metrics: dict[str, np.ndarray] = {}
+        for length in np.unique(lengths):
+            sel = done[lengths == length]
+            for k, v in core.episode_metric_arrays(sel, int(length)).items():
+                if k == "iri" and core.profile_road:
+                    continue  # None in a single env's metrics: not a numeric entry
+                if k not in metrics:
+                    metrics[k] = np.zeros(self.num_envs)
+                metrics[k][sel] = v
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[done] = True
+        return {"metrics": metrics, "_metrics": mask}
 
     def close_extras(self, **kwargs: Any) -> None:
         pass

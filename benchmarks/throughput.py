@@ -1,25 +1,47 @@
 """Steps per second of AeroQuarterCar-v0 (single env via gym.make, native vector env) beside CartPole.
 
-Usage: python benchmarks/throughput.py [--steps N] [--num-envs 1 64 1024 4096]
+Usage: python benchmarks/throughput.py [--steps N] [--vector-steps N] [--num-envs 1 64 1024 4096]
+
+Both environments are measured in the same run, side by side, with random actions (sampled
+before timing).  Each one is warmed up first (one full episode for AeroQuarterCar, the same
+number of steps for CartPole: numba's cached kernel is loaded, records are paged in, scipy's
+Welch code is imported); the timed window then includes episode ends, with the episode-end
+metrics and the auto-resets, in proportion (a multiple of the episode length is timed for
+the vector env).  The kernel load / compile time is printed first.
+
+Vector rows: ``welch`` is the default ``metrics="welch"`` (8 float64 records per car and step,
+the paper's Welch indexes at episode end), ``streaming`` is ``metrics="streaming"`` (no records,
+see docs/model.md).  ``threads`` is the kernel's setting (default ``"auto"``).
 Prints a Markdown table; numbers are machine-dependent (the README names the machine).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import gymnasium as gym
-import numpy as np
 
-import aero_env  # noqa: F401  (registers the env)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+t_import = time.perf_counter()
+import aero_env  # noqa: E402, F401  (registers the env)
+from aero_env import kernels  # noqa: E402
+
+t_import = time.perf_counter() - t_import
 
 
-def single_env_sps(env_id: str, steps: int, **kwargs) -> float:
+def single_env_sps(env_id: str, steps: int, warmup: int, **kwargs) -> float:
     env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(steps)]
+    for a in actions[:warmup]:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
     t0 = time.perf_counter()
     for a in actions:
         _, _, term, trunc, _ = env.step(a)
@@ -30,11 +52,13 @@ def single_env_sps(env_id: str, steps: int, **kwargs) -> float:
     return steps / dt
 
 
-def vector_env_sps(env_id: str, num_envs: int, steps: int, **kwargs) -> float:
+def vector_env_sps(env_id: str, num_envs: int, steps: int, warmup: int, **kwargs) -> float:
     env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(min(steps, 64))]
+    actions = [env.action_space.sample() for _ in range(64)]
+    for k in range(warmup):
+        env.step(actions[k % len(actions)])
     t0 = time.perf_counter()
     for k in range(steps):
         env.step(actions[k % len(actions)])
@@ -44,24 +68,35 @@ def vector_env_sps(env_id: str, num_envs: int, steps: int, **kwargs) -> float:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--steps", type=int, default=20000, help="single-env steps")
-    p.add_argument("--vector-steps", type=int, default=2000, help="vector steps per N")
-    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 64, 1024])
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=20000, help="timed single-env steps (after a 2000-step warm-up)")
+    p.add_argument("--vector-steps", type=int, default=2001,
+                   help="timed vector steps per N (default: one 10 s episode with its auto-reset and end)")
+    p.add_argument("--num-envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    p.add_argument("--metrics", nargs="+", default=["welch", "streaming"], choices=["welch", "streaming"])
+    p.add_argument("--threads", default=None, help="kernel threads ('auto' default, 1, 2, ...)")
     args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    kernels.warm_up(parallel=True)
+    t_warm = time.perf_counter() - t0
+    print(f"import aero_env: {t_import:.2f} s; kernel load (numba cache; compiles on a cache miss): {t_warm:.2f} s; "
+          f"backend {kernels.select_backend()}, threads {kernels.select_threads(args.threads)}")
+    episode = 2000
     rows = []
-    aero = single_env_sps("AeroQuarterCar-v0", args.steps)
-    cart = single_env_sps("CartPole-v1", args.steps)
-    rows.append(("single env (gym.make)", 1, aero, cart))
+    aero = single_env_sps("AeroQuarterCar-v0", args.steps, episode)
+    cart = single_env_sps("CartPole-v1", args.steps, episode)
+    rows.append(("single env (gym.make)", "-", 1, aero, cart))
+    vkw = {} if args.threads is None else {"threads": args.threads if args.threads == "auto" else int(args.threads)}
     for n in args.num_envs:
-        steps = max(50, args.vector_steps if n <= 1024 else args.vector_steps // 4)
-        a = vector_env_sps("AeroQuarterCar-v0", n, steps)
-        c = vector_env_sps("CartPole-v1", n, steps)
-        rows.append(("vector env (vector_entry_point)", n, a, c))
-    print("| mode | N | AeroQuarterCar env-steps/s | CartPole env-steps/s | ratio |")
-    print("|---|---|---|---|---|")
-    for mode, n, a, c in rows:
-        print(f"| {mode} | {n} | {a:,.0f} | {c:,.0f} | {a / c:.2f} |")
+        steps = args.vector_steps
+        c = vector_env_sps("CartPole-v1", n, steps, min(steps, 200))
+        for m in args.metrics:
+            a = vector_env_sps("AeroQuarterCar-v0", n, steps, episode, metrics=m, **vkw)
+            rows.append(("vector env (vector_entry_point)", m, n, a, c))
+    print("| mode | metrics | N | AeroQuarterCar env-steps/s | CartPole env-steps/s | ratio |")
+    print("|---|---|---|---|---|---|")
+    for mode, m, n, a, c in rows:
+        print(f"| {mode} | {m} | {n} | {a:,.0f} | {c:,.0f} | {a / c:.2f} |")
     return 0
 
 
