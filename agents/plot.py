@@ -65,12 +65,35 @@ def plot_runs(runs: list[Path], out: Path, refs: dict[str, float] | None = None)
     return out
 
 
+def write_curves_csv(runs: list[Path], out: Path) -> Path:
+    """Concatenate the runs' ``eval.csv`` (learning curves) into ``out`` with a ``run`` column."""
+    import csv
+    import io
+
+    from aero_env.provenance import atomic_write_text
+
+    buf = io.StringIO()
+    writer = None
+    for run in runs:
+        with open(Path(run) / "eval.csv", newline="") as f:
+            for row in csv.DictReader(f):
+                if writer is None:
+                    writer = csv.DictWriter(buf, fieldnames=["run", *row.keys()])
+                    writer.writeheader()
+                writer.writerow({"run": Path(run).name, **row})
+    atomic_write_text(out, buf.getvalue())
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.plot", description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, default=Path("curves.png"))
     ap.add_argument("--ref", action="append", default=[], help="NAME=PCT reference line (road holding)")
+    ap.add_argument("--csv", type=Path, help="also write every run's evaluation rows to one CSV (run column first)")
     args = ap.parse_args(argv)
+    if args.csv is not None:
+        print(write_curves_csv(args.runs, args.csv))
     refs = {}
     for r in args.ref:
         name, _, v = r.partition("=")
