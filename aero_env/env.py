@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import collections
 from typing import Any
 
 import gymnasium as gym
@@ -185,7 +186,21 @@ class AeroQuarterCarEnv(gym.Env):
         x = core.x[0]
         y = core.outputs()[0] if core.t[0] > 0 else core._outputs(core.x, np.zeros(1))[0]
         lift = float(core.lift_force(y[None, :])[0])
+        # the road drawn: the heights met so far (one per rendered step) behind the wheel,
+        # held at the current height ahead (the eq. 6 road is generated as it is driven)
+        t = int(core.t[0])
+        hist = self._road_hist
+        if hist and hist[-1][0] >= t:
+            hist.clear() if hist[-1][0] > t else hist.pop()
+        hist.append((t, float(x[4])))
+        dx = 0.02
+        offsets = self._renderer.road_sample_offsets(dx)
+        step_m = float(core.speed_kmh[0]) / 3.6 / core.task.control_hz
+        past_d = np.array([(k - t) * step_m for k, _ in hist])
+        past_z = np.array([z for _, z in hist])
+        road = np.interp(offsets, past_d, past_z, left=past_z[0], right=past_z[-1])
         return {
+            "road_ahead_z": road, "road_dx": dx,
             "body_z": float(x[0]), "wheel_z": float(x[2]), "road_z": float(x[4]),
             "alpha": float(y[OUT["alpha"]]), "alpha_command": self._last_command, "lift_n": lift,
             "time_s": float(core.t[0]) / core.task.control_hz, "speed_kmh": float(core.speed_kmh[0]),
@@ -200,6 +215,7 @@ class AeroQuarterCarEnv(gym.Env):
             from aero_env.render import QuarterCarRenderer
 
             self._renderer = QuarterCarRenderer(self.render_mode, fps=self.metadata["render_fps"])
+            self._road_hist: collections.deque = collections.deque(maxlen=64)
         return self._renderer.render(self._frame())
 
     def close(self):
