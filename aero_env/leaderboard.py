@@ -46,7 +46,6 @@ import math
 import os
 import re
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,7 +54,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from aero_env.evaluation import evaluate_policy
-from aero_env.provenance import atomic_write_json, atomic_write_text, git_commit, package_versions
+from aero_env.provenance import atomic_write_bytes, atomic_write_json, atomic_write_text, git_commit, package_versions
 from aero_env.stats import format_interval, iqm, stratified_bootstrap
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -835,22 +834,6 @@ def render_markdown(summary: dict[str, Any], suite: Suite, entries: dict[str, En
     return "\n".join(body), printed
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Binary twin of :func:`aero_env.provenance.atomic_write_text`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _save_figure(fig, path: Path) -> None:
@@ -859,7 +842,7 @@ def _save_figure(fig, path: Path) -> None:
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
-    _atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Sequence[str] | None = None) -> None:

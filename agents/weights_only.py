@@ -52,11 +52,12 @@ import json
 import math
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from aero_env.provenance import atomic_write_bytes
 
 FORMAT = "aero-env/weights-only-policy"
 FORMAT_VERSION = 1
@@ -91,22 +92,6 @@ def sha256_file(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Binary twin of :func:`aero_env.provenance.atomic_write_text` (temporary file + rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def manifest_path(path: str | os.PathLike) -> Path:
@@ -527,7 +512,7 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
     manifest["weights_file"] = wpath.name
     manifest["weights_sha256"] = hashlib.sha256(raw).hexdigest()
     manifest["source"]["max_abs_action_diff_vs_sb3"] = err
-    _atomic_write_bytes(wpath, raw)
+    atomic_write_bytes(wpath, raw)
     atomic_write_json(mpath, manifest)
     loaded = load_weights_only(mpath)
     err2 = verify_against_sb3(loaded, model, vec_normalize, seed=1)
