@@ -266,6 +266,8 @@ def make_config(
     if airfoil_area <= 0 or not math.isfinite(airfoil_area):
         raise ValueError(f"airfoil_area must be positive, got {airfoil_area!r}")
     car_p = _params_override(QuarterCarParams(), car, "car")
+    if isinstance(airfoil, Mapping) and "area" in airfoil:
+        raise ValueError(f"airfoil={{'area': {airfoil['area']!r}}}: set the area with airfoil_area=, not inside airfoil")
     af_p = _params_override(AirfoilParams(), airfoil, "airfoil")
     af_p = replace_checked(af_p, {"area": airfoil_area})
     sv_p = _params_override(ServoParams(), servo, "servo")

@@ -670,3 +670,8 @@ def test_record_video_writes_mp4(tmp_path):
     assert n == 100
     mp4 = [p for p in os.listdir(folder) if p.endswith(".mp4")]
     assert len(mp4) == 1 and (folder / mp4[0]).stat().st_size > 1000
+
+
+def test_area_inside_airfoil_overrides_is_refused():
+    with pytest.raises(ValueError, match="airfoil_area"):
+        gym.make("AeroQuarterCar-v0", airfoil={"area": 0.2})
