@@ -331,23 +331,11 @@ class AeroQuarterCarDamperVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        from gymnasium.utils import seeding
+        from aero_env.vector_env import car_generators
 
         super().reset(seed=None)
         n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed list must have num_envs={n} entries, got {len(seeds)}")
-        if self._rngs is None:
-            self._rngs = [None] * n  # type: ignore[list-item]
-        for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
+        self._rngs = car_generators(self._rngs, seed, n)
         self.core.reset_cars(np.arange(n), self._rngs)
         self._needs_reset[:] = False
         return self.core.observe_reset(), {}

@@ -16,6 +16,30 @@ from aero_env.env import OBS_BOUND, check_action
 from aero_env.observation import observation_names
 
 
+
+def car_generators(rngs: list[np.random.Generator] | None, seed: int | list[int | None] | None,
+                   n: int) -> list[np.random.Generator]:
+    """Per-car generators after ``reset(seed=...)``, seeded as Gymnasium's ``SyncVectorEnv`` seeds.
+
+    An int seeds car i with ``seed + i``; a list gives one seed (or None) per car; a car
+    whose seed is None keeps its generator (a fresh unseeded one the first time).
+    """
+    from gymnasium.utils import seeding
+
+    if seed is None:
+        seeds: list[int | None] = [None] * n
+    elif isinstance(seed, (int, np.integer)):
+        seeds = [int(seed) + i for i in range(n)]
+    else:
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise ValueError(f"seed list must have num_envs={n} entries, got {len(seeds)}")
+    out = list(rngs) if rngs is not None else [None] * n
+    for i, s in enumerate(seeds):
+        if s is not None or out[i] is None:
+            out[i], _ = seeding.np_random(s)
+    return out  # type: ignore[return-value]
+
 class AeroQuarterCarVectorEnv(VectorEnv):
     """``num_envs`` AeroQuarterCar cars stepped together, equal to as many single envs.
 
@@ -100,21 +124,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=None)
         n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(n)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != n:
-                raise ValueError(f"seed list must have num_envs={n} entries, got {len(seeds)}")
-        if self._rngs is None:
-            self._rngs = [None] * n  # type: ignore[list-item]
-        from gymnasium.utils import seeding
-
-        for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
+        self._rngs = car_generators(self._rngs, seed, n)
         idx = np.arange(n)
         self.core.reset_cars(idx, self._rngs)
         self._needs_reset[:] = False

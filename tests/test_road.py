@@ -3,17 +3,10 @@
 from __future__ import annotations
 
 import math
-import pathlib
-import sys
 
 import numpy as np
 import pytest
 from scipy import integrate, linalg, signal
-
-try:  # the tree may be run without an installed package or a conftest
-    import aero_env.road  # noqa: F401
-except ModuleNotFoundError:  # pragma: no cover - depends on how pytest is invoked
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from aero_env.params import ISO8608_CLASSES
 from aero_env.road import (
