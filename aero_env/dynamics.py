@@ -367,6 +367,33 @@ def counter_normals(keys: np.ndarray, counter: int, r: int) -> np.ndarray:
     return out[:, :r]
 
 
+def counter_normals_block(keys: np.ndarray, counter: int, r: int, m: int) -> np.ndarray:
+    """``counter_normals`` of the ``m`` consecutive counters ``counter .. counter + m - 1`` in one call.
+
+    Returns (len(keys), m, r): entry ``[:, j]`` equals ``counter_normals(keys, counter + j, r)``
+    bit for bit (the uniforms of consecutive counters are consecutive offsets of the same
+    SplitMix64 stream, and every later operation is elementwise).
+    """
+    keys = np.asarray(keys, dtype=np.uint64)
+    half = (r + 1) // 2
+    base = np.uint64((2 * half * int(counter) * int(_GOLDEN)) & _MASK64)
+    x = keys[:, None] + (_offsets(half * m) + base)
+    bits = _splitmix64(x)
+    bits >>= _S11
+    u = bits.astype(np.float64)
+    u += 0.5
+    u *= _TWO_M53
+    u = u.reshape(keys.shape[0], m, 2 * half)
+    rad = np.log(u[:, :, 0:half])
+    rad *= -2.0
+    np.sqrt(rad, out=rad)
+    ang = u[:, :, half:2 * half] * (2.0 * math.pi)
+    out = np.empty((keys.shape[0], m, 2 * half))
+    np.multiply(rad, np.cos(ang), out=out[:, :, :half])
+    np.multiply(rad, np.sin(ang), out=out[:, :, half:])
+    return out[:, :, :r]
+
+
 # ---------------------------------------------------------------------------------------
 # the batched step
 

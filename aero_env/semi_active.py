@@ -192,6 +192,7 @@ class DamperBatch:
                        "road_height", "alpha", "alpha_command", "power", "damper_power", "damper_c")
         if self.record:
             self.buf = np.zeros((len(self._names), self.n, self.max_steps))
+        self._zeros = np.zeros(self.n)
 
     # ------------------------------------------------------------------ reset
     def reset_cars(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
@@ -218,37 +219,53 @@ class DamperBatch:
             out[sel] = dyn.counter_normals(keys[sel], int(tv), r)
         return out
 
+    def _road_noise(self) -> np.ndarray:
+        """Road normals of the step's M sub-steps (N, M, rank): sub-step j of car i uses the
+        counter ``t_i M + j`` (one call for the whole step; the same numbers as one call per
+        sub-step)."""
+        M, r = self.M, self.rank
+        if self._same_t():
+            return dyn.counter_normals_block(self.noise_keys, int(self.t[0]) * M, r, M)
+        out = np.empty((self.n, M, r))
+        for tv in np.unique(self.t):
+            sel = self.t == tv
+            out[sel] = dyn.counter_normals_block(self.noise_keys[sel], int(tv) * M, r, M)
+        return out
+
     def step(self, action: np.ndarray) -> dict[str, Any]:
         a = np.clip(action, -1.0, 1.0)
         c = self.config.damper.coefficient(a)
         dc = c - self.c0
+        neg_dc = -dc
+        den = 1.0 + dc * self.g_mid
         x = self.x
         diss = np.zeros(self.n)
+        noise = self._road_noise()
+        noise *= self.sigma
+        Phi_T, Gam, L_T, v_mid, g_mid = self.Phi_T, self.Gam, self.L_T, self.v_mid, self.g_mid
         for j in range(self.M):
             # implicit midpoint: dF = -dc v_mid(dF), solved in closed form
-            dF = -dc * (x @ self.v_mid) / (1.0 + dc * self.g_mid)
-            v = x @ self.v_mid + dF * self.g_mid
+            vm = x @ v_mid
+            dF = neg_dc * vm / den
+            v = vm + dF * g_mid
             diss += c * v * v
-            noise = self._normals(self.noise_keys, self.t * self.M + j, self.rank) * self.sigma
-            x = x @ self.Phi_T + dF[:, None] * self.Gam + noise @ self.L_T
+            x = x @ Phi_T + dF[:, None] * Gam + noise[:, j] @ L_T
         self.x = x
         y = self._outputs(x, dc)
         terms = reward_mod.reward_terms(y, a, self.rh_norm, self.comfort_norm, self.var_norm, self.config.base.reward)
         reward = reward_mod.total_reward(terms, self.config.base.reward)
         obs = self._observe(y, x, dc, a)
         if self.record:
-            rows = np.arange(self.n)
-            t = np.minimum(self.t, self.max_steps - 1)
-            for k, name in enumerate(self._names):
-                if name == "damper_power":
-                    val = diss / self.M
-                elif name == "damper_c":
-                    val = c
-                elif name in ("alpha_command", "power"):
-                    val = np.zeros(self.n)
-                else:
-                    val = y[:, OUT[name]]
-                self.buf[k, rows, t] = val
+            vals = [diss / self.M if name == "damper_power" else c if name == "damper_c"
+                    else self._zeros if name in ("alpha_command", "power") else y[:, OUT[name]]
+                    for name in self._names]
+            if self._same_t():
+                self.buf[:, :, min(int(self.t[0]), self.max_steps - 1)] = vals
+            else:
+                rows = np.arange(self.n)
+                t = np.minimum(self.t, self.max_steps - 1)
+                for k, val in enumerate(vals):
+                    self.buf[k, rows, t] = val
         self.t += 1
         self.prev_action = a
         truncated = self.t >= self.max_steps

@@ -180,3 +180,13 @@ def test_counter_normals_are_standard_and_batch_independent():
     assert abs(np.corrcoef(z[:, 0], z[:, 1])[0, 1]) < 0.02
     np.testing.assert_array_equal(dyn.counter_normals(keys[10:12], 3, 4), z[10:12])
     assert not np.array_equal(dyn.counter_normals(keys[:5], 4, 4), z[:5])
+
+
+@pytest.mark.parametrize("r", [1, 3, 4, 8])
+def test_counter_normals_block_equals_consecutive_counters(r):
+    """The damper env draws a whole control step's sub-step normals in one call: same bits."""
+    keys = np.random.default_rng(5).integers(0, 2**63, 37, dtype=np.uint64)
+    block = dyn.counter_normals_block(keys, 5 * 41, r, 5)
+    assert block.shape == (37, 5, r)
+    for j in range(5):
+        np.testing.assert_array_equal(block[:, j], dyn.counter_normals(keys, 5 * 41 + j, r))
