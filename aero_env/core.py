@@ -71,6 +71,15 @@ def _stationary_factor(car, airfoil, servo, speed_mps, alpha_r):
     return dyn.covariance_factor(P, rel_tol=1e-12)
 
 
+def _factor_times(P: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """``P @ Z`` summed column by column in a fixed order: the same bits for a car whatever
+    else is in the batch (a BLAS product's rounding depends on the matrix sizes)."""
+    out = P[:, :1] * Z[0]
+    for j in range(1, P.shape[1]):
+        out += P[:, j:j + 1] * Z[j]
+    return out
+
+
 @functools.lru_cache(maxsize=64)
 def sigma_for_iri(iri: float, alpha_r: float) -> float:
     """Road standard deviation sigma [m] of eq. (6) for a target IRI [m/km] (analytic)."""
@@ -372,10 +381,21 @@ class QuarterCarBatch:
         xs = np.zeros((dyn.N_STATES, idx.size))
         P_fixed = None if (self._per_car or self.profile_road) else _stationary_factor(
             cfg.car, cfg.airfoil, cfg.servo, cfg.task.speed_kmh / 3.6, cfg.road.alpha_r)
-        for k, i in enumerate(idx):
+        sigma = self.sigma
+        if P_fixed is not None and not rnd.active:
+            # fixed condition, shaped road (the common case): per car only its draws, then one
+            # product for all (column by column, so that a car's state does not depend on N)
+            draws = [(rng.bit_generator.random_raw(2), rng.standard_normal(P_fixed.shape[1])) for rng in rngs[:idx.size]]
+            keys = np.array([d[0] for d in draws], dtype=np.uint64).T.reshape(2, idx.size)
+            Z = np.array([d[1] for d in draws]).T.reshape(P_fixed.shape[1], idx.size)
+            xs = _factor_times(P_fixed, Z)
+            xs *= sigma[idx]
+        for k, i in enumerate(idx if P_fixed is None or rnd.active else ()):
             rng = rngs[k]
-            keys[0, k] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
-            keys[1, k] = rng.integers(0, _KEY_MAX, dtype=np.uint64, endpoint=True)
+            # road-noise key, sensor-noise key: two full-range uint64 draws, i.e. two raw words
+            # of the bit generator (= rng.integers(0, 2**64 - 1, endpoint=True, dtype=np.uint64)
+            # twice, 10x cheaper; tests/test_env.py pins the equality)
+            keys[:, k] = rng.bit_generator.random_raw(2)
             if rnd.speed_kmh is not None:
                 self.speed_kmh[i] = float(np.round(rng.uniform(*rnd.speed_kmh)))
             if rnd.airfoil_area is not None:
@@ -388,7 +408,7 @@ class QuarterCarBatch:
             if not self.profile_road:
                 P_f = P_fixed if P_fixed is not None else _stationary_factor(
                     cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
-                xs[:, k] = P_f @ rng.standard_normal(P_f.shape[1]) * self.sigma[i]
+                xs[:, k] = _factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
         # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
         xs[dyn.AERO] = 0.0
         xs[dyn.TWIN] = xs[dyn.CAR]
@@ -467,6 +487,16 @@ class QuarterCarBatch:
         """
         return self.kfn(*self.kargs, obs)
 
+    @property
+    def action_row(self) -> int:
+        """Row of ``F`` that holds the actions (the kernel's input)."""
+        return self._ab + kn.A_ACT
+
+    @property
+    def reward_row(self) -> int:
+        """Row of ``F`` that holds the last step's rewards."""
+        return self._ab + kn.A_REW
+
     def set_actions(self, action) -> None:
         self.F[self._ab + kn.A_ACT] = action
 
@@ -535,7 +565,9 @@ class QuarterCarBatch:
         """Outputs (numpy) of states ``x`` (N, 21) under ``command``."""
         if not self._per_car:
             m = self._nominal
-            return x @ m.C_out.T + command[:, None] * m.D_u
+            # einsum, not matmul: at large N a matmul is a multithreaded BLAS call, whose worker
+            # threads then spin for ~0.1 s and take the core the kernel's second thread needs
+            return np.einsum("ns,ps->np", x, m.C_out) + command[:, None] * m.D_u
         s = range(self.n) if sub is None else sub
         return np.stack([x[j] @ self.models[i].C_out.T + command[j] * self.models[i].D_u for j, i in enumerate(s)])
 

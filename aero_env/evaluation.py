@@ -57,7 +57,8 @@ def evaluate_policy(
         env = AeroQuarterCarDamperVectorEnv(num_envs=len(seeds), config=config)
     else:
         config = make_config(**env_kwargs)
-        env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config)
+        # the paper's Welch indexes (the vector env's own default is the streaming estimate)
+        env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config, metrics="welch")
     if hasattr(policy, "check_config"):
         policy.check_config(config)  # e.g. refuses a controller discretised for another rate
     if hasattr(policy, "reseed"):

@@ -467,6 +467,10 @@ if HAVE_NUMBA:
     def _ijit(fn):
         return njit(forceinline=True, error_model="numpy", fastmath={"contract"})(fn)
 
+    def _rjit(fn):
+        """An inlined helper that stores into its array arguments: noalias as for ``_kjit``."""
+        return njit(forceinline=True, error_model="numpy", fastmath={"contract"}, pipeline_class=_NoAliasCompiler)(fn)
+
     U = np.uint64
     _U11 = np.uint64(11)
     _U27 = np.uint64(27)
@@ -623,85 +627,232 @@ if HAVE_NUMBA:
         am = e0 * x5 + e1 * x6 + e2 * x7 + e3 * x8 + e4 * cmd
         return kv * (_cl(am, cla, a_s, inv3as2, True) - cla * am)
 
+    # The fused update reads the command, the road normals and the residuals from, and writes
+    # the new state to, separate views of the scratch (each its own noalias argument, so LLVM
+    # vectorises every loop without runtime overlap checks).  Row r of a view: r * CHUNK + k.
+    @_ijit
+    def _gsum_v(mtab, um, og, r, Wr, k):
+        """_gsum of the sub-step residuals in ``Wr``."""
+        return _gsum(mtab, um, og, r, Wr[U(k)], Wr[U(CHUNK + k)], Wr[U(2 * CHUNK + k)], Wr[U(3 * CHUNK + k)],
+                     Wr[U(4 * CHUNK + k)], 0.0)
+
+    @_ijit
+    def _lsum_v(mtab, um, ol, r, Wz, k):
+        """_lsum of the road normals in ``Wz``."""
+        return _lsum(mtab, um, ol, r, Wz[U(k)], Wz[U(CHUNK + k)], Wz[U(2 * CHUNK + k)], Wz[U(3 * CHUNK + k)], 0.0)
+
+    # one state row each (r literal at the call site: after inlining all offsets are constants)
+    @_rjit
+    def _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
+        """Quarter-car and road rows 0-3."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 9, k, 0.0)
+            g = _gsum_v(mtab, um, og, r, Wr, k)
+            q = _lsum_v(mtab, um, ol, r, Wz, k)
+            Wo[U(r * CHUNK + k)] = ((t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g) + q
+
+    @_rjit
+    def _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, r):
+        """Servo and lift-lag rows 5-8."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, 0.0)
+            Wo[U(r * CHUNK + k)] = t + Wc[U(k)] * mtab[um, U(O_BU + r)]
+
+    @_rjit
+    def _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
+        """Road-holding weight filter rows 9-12."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 13, k, 0.0)
+            g = _gsum_v(mtab, um, og, r, Wr, k)
+            q = _lsum_v(mtab, um, ol, r, Wz, k)
+            Wo[U(r * CHUNK + k)] = ((t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g) + q
+
+    @_rjit
+    def _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
+        """Comfort weight filter rows 13-16."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0)
+            t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 13, 17, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 9, k, 0.0))
+            g = _gsum_v(mtab, um, og, r, Wr, k)
+            q = _lsum_v(mtab, um, ol, r, Wz, k)
+            Wo[U(r * CHUNK + k)] = ((t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g) + q
+
+    @_rjit
+    def _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, r):
+        """Passive-twin rows 17-20."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, t)
+            Wo[U(r * CHUNK + k)] = t + _lsum_v(mtab, um, ol, r, Wz, k)
+
+    @_rjit
+    def _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, r):
+        """Streaming road-holding delta filter rows 21-24."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
+            t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, 0.0)
+            g = _gsum_v(mtab, um, og, r, Wr, k)
+            Wo[U(r * CHUNK + k)] = (t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g
+
+    @_rjit
+    def _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, r):
+        """Streaming comfort delta filter rows 25-28."""
+        for k in range(k0, k1):
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
+            t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+            t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, t2)
+            g = _gsum_v(mtab, um, og, r, Wr, k)
+            Wo[U(r * CHUNK + k)] = ((t + t2) + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g
+
+    @_ijit
+    def _dv(mtab, um, off, Wn, c0, c1, k, s):
+        """s + sum_c Wn[c] C[c] over columns c0..c1 of an output row (as ``_dot``)."""
+        for c in range(c0, c1):
+            s += Wn[U(c * CHUNK + k)] * mtab[um, U(off + c)]
+        return s
+
     @_kjit
-    def _fused_update(mtab, um, meta, F, W, ws, lo, k0, k1, kv, cla, a_s, inv3as2):
-        """Transition + command + residual lift (M = 5) + road noise (R = 4) in one pass per car:
-        the default configuration.  As numpy groups it: ((A x + B u) + G r) + L z, each product
-        its own sum (independent dependency chains, for the CPU; the transition's split in two)."""
+    def _outputs_v(mtab, um, Wn, Wy, Wc, k0, k1, ext):
+        """Outputs (``STREAM_OUTPUT_NAMES`` rows of ``Wy``) of the new state ``Wn`` and command
+        ``Wc`` over the block structure (``C_SUPPORT``); one loop per group of outputs, so that
+        each group's coefficients stay in registers."""
+        for k in range(k0, k1):
+            Wy[U(Y_TD * CHUNK + k)] = _dv(mtab, um, O_C + Y_TD * NS, Wn, 4, 5, k, _dv(mtab, um, O_C + Y_TD * NS, Wn, 2, 3, k, 0.0))
+            Wy[U(Y_PTD * CHUNK + k)] = _dv(mtab, um, O_C + Y_PTD * NS, Wn, 19, 20, k, _dv(mtab, um, O_C + Y_PTD * NS, Wn, 4, 5, k, 0.0))
+            Wy[U(Y_SD * CHUNK + k)] = _dv(mtab, um, O_C + Y_SD * NS, Wn, 2, 3, k, _dv(mtab, um, O_C + Y_SD * NS, Wn, 0, 1, k, 0.0))
+            Wy[U(Y_SV * CHUNK + k)] = _dv(mtab, um, O_C + Y_SV * NS, Wn, 3, 4, k, _dv(mtab, um, O_C + Y_SV * NS, Wn, 1, 2, k, 0.0))
+            Wy[U(Y_ZR * CHUNK + k)] = _dv(mtab, um, O_C + Y_ZR * NS, Wn, 4, 5, k, 0.0)
+            Wy[U(Y_WV * CHUNK + k)] = _dv(mtab, um, O_C + Y_WV * NS, Wn, 3, 4, k, 0.0)
+            Wy[U(Y_CV * CHUNK + k)] = _dv(mtab, um, O_C + Y_CV * NS, Wn, 1, 2, k, 0.0)
+            Wy[U(Y_PSD * CHUNK + k)] = _dv(mtab, um, O_C + Y_PSD * NS, Wn, 19, 20, k, _dv(mtab, um, O_C + Y_PSD * NS, Wn, 17, 18, k, 0.0))
+        for k in range(k0, k1):
+            Wy[U(Y_CA * CHUNK + k)] = _dv(mtab, um, O_C + Y_CA * NS, Wn, 0, 4, k, 0.0)
+            Wy[U(Y_PCA * CHUNK + k)] = _dv(mtab, um, O_C + Y_PCA * NS, Wn, 17, 21, k, 0.0)
+            Wy[U(Y_WAL * CHUNK + k)] = _dv(mtab, um, O_C + Y_WAL * NS, Wn, 0, 9, k, 0.0)
+        for k in range(k0, k1):
+            Wy[U(Y_ALPHA * CHUNK + k)] = _dv(mtab, um, O_C + Y_ALPHA * NS, Wn, 5, 9, k, 0.0)
+            Wy[U(Y_ARATE * CHUNK + k)] = _dv(mtab, um, O_C + Y_ARATE * NS, Wn, 5, 9, k, 0.0)
+            Wy[U(Y_AEFF * CHUNK + k)] = _dv(mtab, um, O_C + Y_AEFF * NS, Wn, 5, 9, k, 0.0)
+            Wy[U(Y_AACC * CHUNK + k)] = _dv(mtab, um, O_C + Y_AACC * NS, Wn, 5, 9, k, 0.0) + Wc[U(k)] * mtab[um, U(O_DU + Y_AACC)]
+            Wy[U(Y_RH * CHUNK + k)] = _dv(mtab, um, O_C + Y_RH * NS, Wn, 9, 13, k, 0.0)
+            Wy[U(Y_CS * CHUNK + k)] = _dv(mtab, um, O_C + Y_CS * NS, Wn, 13, 17, k, 0.0)
+        if ext:
+            for k in range(k0, k1):
+                Wy[U(Y_PRH * CHUNK + k)] = _dv(mtab, um, O_C + Y_PRH * NS, Wn, 21, 25, k, _dv(mtab, um, O_C + Y_PRH * NS, Wn, 9, 13, k, 0.0))
+                Wy[U(Y_PCS * CHUNK + k)] = _dv(mtab, um, O_C + Y_PCS * NS, Wn, 25, 29, k, _dv(mtab, um, O_C + Y_PCS * NS, Wn, 13, 17, k, 0.0))
+
+    @_kjit
+    def _sensors_v(mtab, um, Wy, Wact, Wo, k0, k1, kv, cla, a_s, three_as2, cubic):
+        """The "sensors" observation (8 rows of ``Wo``) from the outputs ``Wy`` and the action."""
+        m_u = mtab[um, U(O_K + K_INVMU)]
+        s0 = mtab[um, U(O_ISC)]
+        s1 = mtab[um, U(O_ISC + 1)]
+        s2 = mtab[um, U(O_ISC + 2)]
+        s3 = mtab[um, U(O_ISC + 3)]
+        s4 = mtab[um, U(O_ISC + 4)]
+        s5 = mtab[um, U(O_ISC + 5)]
+        s6 = mtab[um, U(O_ISC + 6)]
+        s7 = mtab[um, U(O_ISC + 7)]
+        for k in range(k0, k1):
+            ae = Wy[U(Y_AEFF * CHUNK + k)]
+            res = kv * (_cl(ae, cla, a_s, three_as2, cubic) - cla * ae)
+            Wo[U(k)] = Wy[U(Y_TD * CHUNK + k)] * s0
+            Wo[U(CHUNK + k)] = Wy[U(Y_SD * CHUNK + k)] * s1
+            Wo[U(2 * CHUNK + k)] = Wy[U(Y_SV * CHUNK + k)] * s2
+            Wo[U(3 * CHUNK + k)] = Wy[U(Y_CA * CHUNK + k)] * s3
+            Wo[U(4 * CHUNK + k)] = (Wy[U(Y_WAL * CHUNK + k)] + res * m_u) * s4
+            Wo[U(5 * CHUNK + k)] = Wy[U(Y_ALPHA * CHUNK + k)] * s5
+            Wo[U(6 * CHUNK + k)] = Wy[U(Y_ARATE * CHUNK + k)] * s6
+            Wo[U(7 * CHUNK + k)] = Wact[U(k)] * s7
+
+    @_kjit
+    def _road_reward_v(Wsig, Wnorm, Wroad, Wrew, k0, k1):
+        """Road-holding term -y^2 / normaliser, also the reward (comfort / effort terms add on)."""
+        for k in range(k0, k1):
+            y = Wsig[U(k)]
+            road = -(y * y) / Wnorm[U(k)]
+            Wroad[U(k)] = road
+            Wrew[U(k)] = road
+
+    @_kjit
+    def _power_v(Wy, Wpw, k0, k1, inertia, hk, cd0, cd_den, cla, a_s, three_as2, cubic):
+        """Actuator mechanical power (I alpha_ddot - M_aero) alpha_dot [W]."""
+        for k in range(k0, k1):
+            ae = Wy[U(Y_AEFF * CHUNK + k)]
+            cl = _cl(ae, cla, a_s, three_as2, cubic)
+            cd = cd0 + cl * cl * cd_den
+            cs, sn = _cossin(ae)
+            cn = cl * cs + cd * sn
+            Wpw[U(k)] = (inertia * Wy[U(Y_AACC * CHUNK + k)] - hk * cn) * Wy[U(Y_ARATE * CHUNK + k)]
+
+    @_kjit
+    def _fused_update(mtab, um, meta, F, Wc, Wz, Wr, Wo, lo, k0, k1, kv, cla, a_s, inv3as2):
+        """Transition + command + residual lift (M = 5) + road noise (R = 4): the default
+        configuration.  As numpy groups it: ((A x + B u) + G r) + L z, each product its own sum
+        (independent dependency chains, for the CPU; the transition's split in two).
+
+        ``Wc`` the command row, ``Wz`` the 4 normal rows, ``Wr`` the 5 residual rows (written
+        here), ``Wo`` the new state (scratch views, see above).  One pass for the residuals, then
+        one vector loop per state row: a row's ~25 coefficients stay in registers through its
+        loop (one loop over all rows would need ~700, which LLVM hoists and then spills: two
+        memory operations per multiply-add)."""
         oe = meta[M_O_E]
         og = meta[M_O_GRES]
         ol = meta[M_O_L]
         for k in range(k0, k1):
-            cmd = W[ws, U(W_CMD * CHUNK + k)]
+            cmd = Wc[U(k)]
             x5 = F[U(5), U(lo + k)]
             x6 = F[U(6), U(lo + k)]
             x7 = F[U(7), U(lo + k)]
             x8 = F[U(8), U(lo + k)]
-            r0 = _res(mtab[um, U(oe)], mtab[um, U(oe + 1)], mtab[um, U(oe + 2)], mtab[um, U(oe + 3)],
-                      mtab[um, U(oe + 4)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
-            r1 = _res(mtab[um, U(oe + 5)], mtab[um, U(oe + 6)], mtab[um, U(oe + 7)], mtab[um, U(oe + 8)],
-                      mtab[um, U(oe + 9)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
-            r2 = _res(mtab[um, U(oe + 10)], mtab[um, U(oe + 11)], mtab[um, U(oe + 12)], mtab[um, U(oe + 13)],
-                      mtab[um, U(oe + 14)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
-            r3 = _res(mtab[um, U(oe + 15)], mtab[um, U(oe + 16)], mtab[um, U(oe + 17)], mtab[um, U(oe + 18)],
-                      mtab[um, U(oe + 19)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
-            r4 = _res(mtab[um, U(oe + 20)], mtab[um, U(oe + 21)], mtab[um, U(oe + 22)], mtab[um, U(oe + 23)],
-                      mtab[um, U(oe + 24)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
-            W[ws, U(WRES * CHUNK + k)] = r0
-            W[ws, U((WRES + 1) * CHUNK + k)] = r1
-            W[ws, U((WRES + 2) * CHUNK + k)] = r2
-            W[ws, U((WRES + 3) * CHUNK + k)] = r3
-            W[ws, U((WRES + 4) * CHUNK + k)] = r4
-            z0 = W[ws, U(WZ * CHUNK + k)]
-            z1 = W[ws, U((WZ + 1) * CHUNK + k)]
-            z2 = W[ws, U((WZ + 2) * CHUNK + k)]
-            z3 = W[ws, U((WZ + 3) * CHUNK + k)]
-            for r in range(0, 4):
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 9, k, 0.0)
-                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
-                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
-                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
+            Wr[U(k)] = _res(mtab[um, U(oe)], mtab[um, U(oe + 1)], mtab[um, U(oe + 2)], mtab[um, U(oe + 3)],
+                            mtab[um, U(oe + 4)], x5, x6, x7, x8, cmd, kv, cla, a_s, inv3as2)
+            Wr[U(CHUNK + k)] = _res(mtab[um, U(oe + 5)], mtab[um, U(oe + 6)], mtab[um, U(oe + 7)],
+                                    mtab[um, U(oe + 8)], mtab[um, U(oe + 9)], x5, x6, x7, x8, cmd,
+                                    kv, cla, a_s, inv3as2)
+            Wr[U(2 * CHUNK + k)] = _res(mtab[um, U(oe + 10)], mtab[um, U(oe + 11)], mtab[um, U(oe + 12)],
+                                        mtab[um, U(oe + 13)], mtab[um, U(oe + 14)], x5, x6, x7, x8, cmd,
+                                        kv, cla, a_s, inv3as2)
+            Wr[U(3 * CHUNK + k)] = _res(mtab[um, U(oe + 15)], mtab[um, U(oe + 16)], mtab[um, U(oe + 17)],
+                                        mtab[um, U(oe + 18)], mtab[um, U(oe + 19)], x5, x6, x7, x8, cmd,
+                                        kv, cla, a_s, inv3as2)
+            Wr[U(4 * CHUNK + k)] = _res(mtab[um, U(oe + 20)], mtab[um, U(oe + 21)], mtab[um, U(oe + 22)],
+                                        mtab[um, U(oe + 23)], mtab[um, U(oe + 24)], x5, x6, x7, x8, cmd,
+                                        kv, cla, a_s, inv3as2)
+        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 0)
+        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 1)
+        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 2)
+        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 3)
+        for k in range(k0, k1):
             t = F[U(4), U(lo + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
-            W[ws, U((WN + 4) * CHUNK + k)] = t + _lsum(mtab, um, ol, 4, z0, z1, z2, z3, 0.0)
-            for r in range(5, 9):
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, 0.0)
-                W[ws, U((WN + r) * CHUNK + k)] = t + cmd * mtab[um, U(O_BU + r)]
-            for r in range(9, 13):
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 13, k, 0.0)
-                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
-                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
-                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
-            for r in range(13, 17):
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0)
-                t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 13, 17, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 9, k, 0.0))
-                g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
-                q = _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
-                W[ws, U((WN + r) * CHUNK + k)] = ((t + cmd * mtab[um, U(O_BU + r)]) + g) + q
-            for r in range(17, 21):
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
-                t = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, t)
-                W[ws, U((WN + r) * CHUNK + k)] = t + _lsum(mtab, um, ol, r, z0, z1, z2, z3, 0.0)
+            Wo[U(4 * CHUNK + k)] = t + _lsum_v(mtab, um, ol, 4, Wz, k)
+        _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 5)
+        _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 6)
+        _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 7)
+        _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 8)
+        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 9)
+        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 10)
+        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 11)
+        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 12)
+        _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 13)
+        _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 14)
+        _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 15)
+        _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 16)
+        _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 17)
+        _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 18)
+        _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 19)
+        _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 20)
         if meta[M_S] == NS:
-            for k in range(k0, k1):
-                cmd = W[ws, U(W_CMD * CHUNK + k)]
-                r0 = W[ws, U(WRES * CHUNK + k)]
-                r1 = W[ws, U((WRES + 1) * CHUNK + k)]
-                r2 = W[ws, U((WRES + 2) * CHUNK + k)]
-                r3 = W[ws, U((WRES + 3) * CHUNK + k)]
-                r4 = W[ws, U((WRES + 4) * CHUNK + k)]
-                for r in range(21, 25):
-                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
-                    t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, 0.0)
-                    g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
-                    W[ws, U((WN + r) * CHUNK + k)] = (t + cmd * mtab[um, U(O_BU + r)]) + g
-                for r in range(25, 29):
-                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-                    t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
-                    t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
-                    t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, t2)
-                    g = _gsum(mtab, um, og, r, r0, r1, r2, r3, r4, 0.0)
-                    W[ws, U((WN + r) * CHUNK + k)] = ((t + t2) + cmd * mtab[um, U(O_BU + r)]) + g
+            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 21)
+            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 22)
+            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 23)
+            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 24)
+            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 25)
+            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 26)
+            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 27)
+            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 28)
 
     @_kjit
     def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
@@ -714,6 +865,7 @@ if HAVE_NUMBA:
         cubic = meta[M_CUBIC] != 0
         ext = S == NS
         um = U(m)
+        wv = W[ws]  # this slot's scratch; its row views are the noalias arguments of the helpers
         kv = mtab[um, U(O_K + K_KV)]
         cla = mtab[um, U(O_K + K_CLA)]
         a_s = mtab[um, U(O_K + K_AS)]
@@ -731,7 +883,9 @@ if HAVE_NUMBA:
             _normals(W, ws, I, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
         fused = cubic and M == 5 and R == 4 and meta[M_PROFILE] == 0
         if fused:
-            _fused_update(mtab, um, meta, F, W, ws, lo, k0, k1, kv, cla, a_s, three_as2)
+            _fused_update(mtab, um, meta, F, wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], wv[WZ * CHUNK:(WZ + 4) * CHUNK],
+                          wv[WRES * CHUNK:(WRES + 5) * CHUNK], wv[WN * CHUNK:(WN + NS) * CHUNK], lo, k0, k1,
+                          kv, cla, a_s, three_as2)
         # transition over the block structure, plus the held command
         for k in range(k0, k1 if not fused else k0):
             cmd = W[ws, U(W_CMD * CHUNK + k)]
@@ -818,35 +972,9 @@ if HAVE_NUMBA:
                         W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
                     for r in range(9, 21):
                         W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
-        # outputs of the new state
-        for k in range(k0, k1):
-            W[ws, U((WY + Y_TD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_TD * NS, W, ws, WN, 4, 5, k,
-                                                 _dot(mtab, um, O_C + Y_TD * NS, W, ws, WN, 2, 3, k, 0.0))
-            W[ws, U((WY + Y_PTD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PTD * NS, W, ws, WN, 19, 20, k,
-                                                  _dot(mtab, um, O_C + Y_PTD * NS, W, ws, WN, 4, 5, k, 0.0))
-            W[ws, U((WY + Y_SD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SD * NS, W, ws, WN, 2, 3, k,
-                                                 _dot(mtab, um, O_C + Y_SD * NS, W, ws, WN, 0, 1, k, 0.0))
-            W[ws, U((WY + Y_SV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_SV * NS, W, ws, WN, 3, 4, k,
-                                                 _dot(mtab, um, O_C + Y_SV * NS, W, ws, WN, 1, 2, k, 0.0))
-            W[ws, U((WY + Y_CA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CA * NS, W, ws, WN, 0, 4, k, 0.0)
-            W[ws, U((WY + Y_PCA) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCA * NS, W, ws, WN, 17, 21, k, 0.0)
-            W[ws, U((WY + Y_WAL) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WAL * NS, W, ws, WN, 0, 9, k, 0.0)
-            W[ws, U((WY + Y_ZR) * CHUNK + k)] = _dot(mtab, um, O_C + Y_ZR * NS, W, ws, WN, 4, 5, k, 0.0)
-            for q in range(Y_ALPHA, Y_AACC + 1):
-                W[ws, U((WY + q) * CHUNK + k)] = _dot(mtab, um, O_C + q * NS, W, ws, WN, 5, 9, k, 0.0)
-            W[ws, U((WY + Y_AACC) * CHUNK + k)] += W[ws, U(W_CMD * CHUNK + k)] * mtab[um, U(O_DU + Y_AACC)]
-            W[ws, U((WY + Y_RH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_RH * NS, W, ws, WN, 9, 13, k, 0.0)
-            W[ws, U((WY + Y_CS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CS * NS, W, ws, WN, 13, 17, k, 0.0)
-            W[ws, U((WY + Y_WV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_WV * NS, W, ws, WN, 3, 4, k, 0.0)
-            W[ws, U((WY + Y_CV) * CHUNK + k)] = _dot(mtab, um, O_C + Y_CV * NS, W, ws, WN, 1, 2, k, 0.0)
-            W[ws, U((WY + Y_PSD) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PSD * NS, W, ws, WN, 19, 20, k,
-                                                  _dot(mtab, um, O_C + Y_PSD * NS, W, ws, WN, 17, 18, k, 0.0))
-        if ext:
-            for k in range(k0, k1):
-                W[ws, U((WY + Y_PRH) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PRH * NS, W, ws, WN, 21, 25, k,
-                                                      _dot(mtab, um, O_C + Y_PRH * NS, W, ws, WN, 9, 13, k, 0.0))
-                W[ws, U((WY + Y_PCS) * CHUNK + k)] = _dot(mtab, um, O_C + Y_PCS * NS, W, ws, WN, 25, 29, k,
-                                                      _dot(mtab, um, O_C + Y_PCS * NS, W, ws, WN, 13, 17, k, 0.0))
+        # outputs of the new state (noalias scratch views: vector loops without overlap checks)
+        _outputs_v(mtab, um, wv[WN * CHUNK:(WN + NS) * CHUNK], wv[WY * CHUNK:(WY + NP) * CHUNK],
+                   wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], k0, k1, ext)
         # observation
         sensor_noise = meta[M_SENSOR_NOISE] != 0
         if sensor_noise:
@@ -869,31 +997,19 @@ if HAVE_NUMBA:
             s5 = mtab[um, U(O_ISC + 5)]
             s6 = mtab[um, U(O_ISC + 6)]
             s7 = mtab[um, U(O_ISC + 7)]
-            for k in range(k0, k1):
-                ae = W[ws, U((WY + Y_AEFF) * CHUNK + k)]
-                res = kv * (_cl(ae, cla, a_s, three_as2, cubic) - cla * ae)
-                W[ws, U(WO * CHUNK + k)] = W[ws, U((WY + Y_TD) * CHUNK + k)] * s0
-                W[ws, U((WO + 1) * CHUNK + k)] = W[ws, U((WY + Y_SD) * CHUNK + k)] * s1
-                W[ws, U((WO + 2) * CHUNK + k)] = W[ws, U((WY + Y_SV) * CHUNK + k)] * s2
-                W[ws, U((WO + 3) * CHUNK + k)] = W[ws, U((WY + Y_CA) * CHUNK + k)] * s3
-                W[ws, U((WO + 4) * CHUNK + k)] = (W[ws, U((WY + Y_WAL) * CHUNK + k)] + res * m_u) * s4
-                W[ws, U((WO + 5) * CHUNK + k)] = W[ws, U((WY + Y_ALPHA) * CHUNK + k)] * s5
-                W[ws, U((WO + 6) * CHUNK + k)] = W[ws, U((WY + Y_ARATE) * CHUNK + k)] * s6
-                W[ws, U((WO + 7) * CHUNK + k)] = W[ws, U(W_ACT * CHUNK + k)] * s7
+            _sensors_v(mtab, um, wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_ACT * CHUNK:(W_ACT + 1) * CHUNK],
+                       wv[WO * CHUNK:(WO + 8) * CHUNK], k0, k1, kv, cla, a_s, three_as2, cubic)
         if sensor_noise:
             for i in range(D):
                 for k in range(k0, k1):
                     W[ws, U((WO + i) * CHUNK + k)] = W[ws, U((WO + i) * CHUNK + k)] + W[ws, U((WSN + i) * CHUNK + k)]
         # reward
-        for k in range(k0, k1):
-            if meta[M_REWARD_VAR] != 0:
-                y = W[ws, U((WY + Y_TD) * CHUNK + k)]
-                road = -(y * y) / W[ws, U(W_VN * CHUNK + k)]
-            else:
-                y = W[ws, U((WY + Y_RH) * CHUNK + k)]
-                road = -(y * y) / W[ws, U(W_RHN * CHUNK + k)]
-            W[ws, U(W_TROAD * CHUNK + k)] = road
-            W[ws, U(W_REW * CHUNK + k)] = road
+        if meta[M_REWARD_VAR] != 0:
+            _road_reward_v(wv[(WY + Y_TD) * CHUNK:(WY + Y_TD + 1) * CHUNK], wv[W_VN * CHUNK:(W_VN + 1) * CHUNK],
+                           wv[W_TROAD * CHUNK:(W_TROAD + 1) * CHUNK], wv[W_REW * CHUNK:(W_REW + 1) * CHUNK], k0, k1)
+        else:
+            _road_reward_v(wv[(WY + Y_RH) * CHUNK:(WY + Y_RH + 1) * CHUNK], wv[W_RHN * CHUNK:(W_RHN + 1) * CHUNK],
+                           wv[W_TROAD * CHUNK:(W_TROAD + 1) * CHUNK], wv[W_REW * CHUNK:(W_REW + 1) * CHUNK], k0, k1)
         if meta[M_COMFORT] != 0:
             wc = mtab[um, U(O_K + K_WC)]
             for k in range(k0, k1):
@@ -914,14 +1030,8 @@ if HAVE_NUMBA:
             hk = mtab[um, U(O_K + K_HK)]
             cd0 = mtab[um, U(O_K + K_CD0)]
             cd_den = mtab[um, U(O_K + K_INVCDDEN)]
-            for k in range(k0, k1):
-                ae = W[ws, U((WY + Y_AEFF) * CHUNK + k)]
-                cl = _cl(ae, cla, a_s, three_as2, cubic)
-                cd = cd0 + cl * cl * cd_den
-                cs, sn = _cossin(ae)
-                cn = cl * cs + cd * sn
-                W[ws, U(W_PW * CHUNK + k)] = (inertia * W[ws, U((WY + Y_AACC) * CHUNK + k)] - hk * cn) \
-                    * W[ws, U((WY + Y_ARATE) * CHUNK + k)]
+            _power_v(wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_PW * CHUNK:(W_PW + 1) * CHUNK], k0, k1,
+                     inertia, hk, cd0, cd_den, cla, a_s, three_as2, cubic)
 
     @_kjit
     def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
@@ -1069,6 +1179,60 @@ if HAVE_NUMBA:
         return out
 
 
+# ---------------------------------------------------------------- step prologue / epilogue
+def _load_actions_py(a, F, row):
+    if not (math.isfinite(a.max()) and math.isfinite(a.min())):  # max / min propagate NaN
+        return False
+    F[row] = a
+    return True
+
+
+def _finish_step_py(F, row, I, limit, reward, truncated):
+    reward[:] = F[row]
+    np.greater_equal(I[I_T], limit, out=truncated)
+    return int(np.count_nonzero(truncated))
+
+
+if HAVE_NUMBA:
+    @njit(cache=True, error_model="numpy")
+    def _load_actions_nb(a, F, row):
+        for i in range(a.size):
+            v = a[i]
+            if not (v - v == 0.0):  # NaN or infinite
+                return False
+        for i in range(a.size):
+            F[row, i] = a[i]
+        return True
+
+    @njit(cache=True, error_model="numpy")
+    def _finish_step_nb(F, row, I, limit, reward, truncated):
+        c = 0
+        for i in range(reward.size):
+            reward[i] = F[row, i]
+            t = I[I_T, i] >= limit
+            truncated[i] = t
+            c += t
+        return c
+
+
+def load_actions(a: np.ndarray, F: np.ndarray, row: int, backend: str = "numba") -> bool:
+    """Copy the actions ``a`` (1-D float32 or float64, one per car) into ``F[row]``; False
+    (nothing copied) if any is NaN or infinite.  One pass instead of numpy's conversion, max,
+    min and copy (the vector env's step prologue)."""
+    if backend == "numba" and HAVE_NUMBA:
+        return bool(_load_actions_nb(a, F, row))
+    return _load_actions_py(a, F, row)
+
+
+def finish_step(F: np.ndarray, row: int, I: np.ndarray, limit: int, reward: np.ndarray, truncated: np.ndarray,
+                backend: str = "numba") -> int:
+    """Epilogue of a vector step: the rewards ``F[row]`` into ``reward`` (fresh, (N,)), the
+    truncation flags (step counter >= ``limit``) into ``truncated``; returns how many cars end."""
+    if backend == "numba" and HAVE_NUMBA:
+        return int(_finish_step_nb(F, row, I, limit, reward, truncated))
+    return _finish_step_py(F, row, I, limit, reward, truncated)
+
+
 # ---------------------------------------------------------------- numpy backend
 def _unpack(lay: Layout, row: np.ndarray) -> dict:
     """Dense matrices of a packed model row (numpy backend)."""
@@ -1207,6 +1371,9 @@ def warm_up(parallel: bool = False) -> float:
         core = QuarterCarBatch(make_config(duration_s=0.5), 2, backend="numba", threads=2 if parallel else 1)
         core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
         core.step(np.zeros(2))
+        for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
+            load_actions(np.zeros(2, dtype=dt), core.F, core._ab + A_ACT)
+        finish_step(core.F, core._ab + A_REW, core.I, 1, np.empty(2), np.empty(2, dtype=bool))
     return time.perf_counter() - t0
 
 

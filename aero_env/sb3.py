@@ -99,6 +99,8 @@ class AeroSB3VecEnv(VecEnv):
         out: dict[str, Any] = {k: float(v[i]) for k, v in metrics.items()}
         out["road_model"] = cfg.road.model
         out["metric_convention"] = cfg.metric_convention
+        if self.venv.metrics == "streaming":
+            out["metrics_mode"] = "streaming"  # as the single env labels its streaming metrics
         if cfg.road.model != "shaped":
             out["iri"] = None
         return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -10,6 +9,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from aero_env import kernels as kn
 from aero_env.config import EnvConfig, make_config
 from aero_env.core import QuarterCarBatch
 from aero_env.env import OBS_BOUND, check_action
@@ -40,6 +40,12 @@ def car_generators(rngs: list[np.random.Generator] | None, seed: int | list[int 
             out[i], _ = seeding.np_random(s)
     return out  # type: ignore[return-value]
 
+def default_vector_metrics(config: EnvConfig) -> str:
+    """The vector env's default episode metrics: ``"streaming"`` (no records, no FFTs; what
+    many-car training needs), ``"welch"`` where only Welch defines them (``psd_ratio_squared``)."""
+    return "welch" if config.metric_convention == "psd_ratio_squared" else "streaming"
+
+
 class AeroQuarterCarVectorEnv(VectorEnv):
     """``num_envs`` AeroQuarterCar cars stepped together, equal to as many single envs.
 
@@ -68,9 +74,16 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         The vector env does not render (use single envs for video).
     autoreset_mode : AutoresetMode or str
         ``NEXT_STEP`` (default) or ``SAME_STEP``.
-    metrics : {"welch", "streaming"}
-        Episode metrics (``"welch"``: records 8 float64 signals per car and step, 128 KB per
-        car for a 10 s episode; ``"streaming"``: no records, see ``docs/model.md``).
+    metrics : {"streaming", "welch"}, optional
+        Episode metrics.  Default ``"streaming"`` (unlike the single env's ``"welch"``): no
+        records; J_RH and J_C from running mean squares of the weighted signals of each car and
+        its twin (``docs/model.md``; within about 1 % of the Welch indexes, the other metrics
+        the same to round-off).  ``"welch"`` records 8 float64 signals per car and step (128 KB
+        per car for a 10 s episode) and computes the paper's Welch indexes at the episode end
+        (about 0.7 ms per car: at N = 4096 that is four times the episode's simulation); the
+        evaluator (:func:`aero_env.evaluation.evaluate_policy`) and the leaderboard use it.
+        With ``metric_convention="psd_ratio_squared"`` (Welch only) the default is ``"welch"``.
+        Observations, rewards and the dynamics do not depend on it.
     backend : {"auto", "numba", "numpy"}, optional
         Step implementation (:mod:`aero_env.kernels`).
     conditions : list of dict, optional
@@ -88,7 +101,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None, render_mode: str | None = None,
                  config: EnvConfig | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-                 metrics: str = "welch", backend: str | None = None, threads: int | str | None = None,
+                 metrics: str | None = None, backend: str | None = None, threads: int | str | None = None,
                  conditions: list[dict[str, float]] | None = None, **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"the vector env does not render; got render_mode={render_mode!r}")
@@ -106,6 +119,9 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.config = config
         self.num_envs = int(num_envs)
         self.render_mode = None
+        if metrics is None:
+            metrics = default_vector_metrics(config)
+        self.metrics = metrics
         self.core = QuarterCarBatch(config, self.num_envs, backend=backend, metrics=metrics, threads=threads,
                                     store_outputs=False, conditions=conditions)
         self.limit = self.core.max_steps if max_episode_steps is None else min(int(max_episode_steps), self.core.max_steps)
@@ -132,33 +148,37 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         return self.core.observe_reset(), {}
 
     # ------------------------------------------------------------------ step
-    def _actions(self, actions) -> np.ndarray:
-        a = np.asarray(actions, dtype=np.float64).reshape(-1)
-        # max and min propagate NaN and inf (a sum could overflow on huge finite actions)
-        if a.size != self.num_envs or not (math.isfinite(a.max()) and math.isfinite(a.min())):
-            a = check_action(actions, self.num_envs)  # the size or the NaN / inf message
-        return a
+    def _load_actions(self, actions) -> None:
+        """Check the actions and put them into the kernel's action row (one pass for float
+        arrays of the right size; anything else goes through ``check_action``'s messages)."""
+        core = self.core
+        a = np.asarray(actions)
+        if a.dtype in (np.float32, np.float64) and a.size == self.num_envs and \
+                kn.load_actions(a.reshape(-1), core.F, core.action_row, core.backend):
+            return
+        core.set_actions(check_action(actions, self.num_envs))  # the size or the NaN / inf message
 
     def step(self, actions):
-        a = self._actions(actions)
         core = self.core
         n = self.num_envs
         if self._any_reset and self._needs_reset.all():  # NEXT_STEP: every car starts a new episode
             core.reset_cars(np.arange(n), self._rngs)
             self._needs_reset[:] = False
             self._any_reset = False
+            check_action(actions, n)  # (ignored, but still checked)
             zeros = np.zeros(n)
             terms = {k: zeros.copy() for k in core.reward_term_names()}
             return (core.observe_reset(), zeros, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
                     {"reward_terms": terms})
-        core.set_actions(a)
+        self._load_actions(actions)
         obs = np.empty((n, self._obs_dim), dtype=np.float32)
         core.kfn(*core.kargs, obs)
-        reward = core.reward.copy()
+        reward = np.empty(n)
+        truncated = np.empty(n, dtype=bool)
+        n_end = kn.finish_step(core.F, core.reward_row, core.I, self.limit, reward, truncated, core.backend)
         terms = core.terms()
         infos: dict[str, Any] = {"reward_terms": terms}
         steps = core.t
-        truncated = steps >= self.limit
         if self._any_reset:  # NEXT_STEP: some cars start a new episode in this step
             idx = np.flatnonzero(self._needs_reset)
             core.reset_cars(idx, [self._rngs[i] for i in idx])
@@ -167,9 +187,10 @@ class AeroQuarterCarVectorEnv(VectorEnv):
             for v in terms.values():
                 v[idx] = 0.0
             truncated[idx] = False
+            n_end = int(np.count_nonzero(truncated))
             self._needs_reset[idx] = False
             self._any_reset = False
-        if truncated.any():
+        if n_end:
             done = np.flatnonzero(truncated)
             infos.update(self._episode_end(done, steps))
             if self.autoreset_mode == AutoresetMode.SAME_STEP:

@@ -96,7 +96,7 @@ def batched(name: str, seeds: list[int], duration: float) -> tuple[list[dict], T
         policy.policy.check_config(config)
     conds = [c for c in GRID for _ in seeds]
     all_seeds = [s for _ in GRID for s in seeds]
-    env = AeroQuarterCarVectorEnv(len(conds), config=config, conditions=conds)
+    env = AeroQuarterCarVectorEnv(len(conds), config=config, conditions=conds, metrics="welch")
     if hasattr(policy.policy, "reseed"):
         policy.policy.reseed(all_seeds[0])
     obs, _ = env.reset(seed=all_seeds)

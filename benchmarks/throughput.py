@@ -9,10 +9,13 @@ Welch code is imported); the timed window then includes episode ends, with the e
 metrics and the auto-resets, in proportion (a multiple of the episode length is timed for
 the vector env).  The kernel load / compile time is printed first.
 
-Vector rows: ``welch`` is the default ``metrics="welch"`` (8 float64 records per car and step,
-the paper's Welch indexes at episode end), ``streaming`` is ``metrics="streaming"`` (no records,
-see docs/model.md).  ``threads`` is the kernel's setting (default ``"auto"``).
-Prints a Markdown table; numbers are machine-dependent (the README names the machine).
+Vector rows: ``streaming`` is the vector env's default (``metrics`` not passed: no records, the
+streaming J_RH / J_C, see docs/model.md), ``welch`` is ``metrics="welch"`` (8 float64 records per
+car and step, the paper's Welch indexes at episode end: the evaluator's mode).  ``threads`` is the
+kernel's setting (default ``"auto"``).  Each vector row alternates CartPole and AeroQuarterCar
+``--repeats`` times and keeps the best of each (the machine may be shared: the best run is the
+one least disturbed).  Prints a Markdown table; numbers are machine-dependent (the README names
+the machine).
 """
 
 from __future__ import annotations
@@ -73,7 +76,9 @@ def main(argv=None) -> int:
     p.add_argument("--vector-steps", type=int, default=2001,
                    help="timed vector steps per N (default: one 10 s episode with its auto-reset and end)")
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
-    p.add_argument("--metrics", nargs="+", default=["welch", "streaming"], choices=["welch", "streaming"])
+    p.add_argument("--metrics", nargs="+", default=["streaming", "welch"], choices=["welch", "streaming"],
+                   help="vector rows: 'streaming' = the default (no metrics keyword), 'welch' = metrics='welch'")
+    p.add_argument("--repeats", type=int, default=3, help="alternating runs per vector row (best kept)")
     p.add_argument("--threads", default=None, help="kernel threads ('auto' default, 1, 2, ...)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
@@ -89,10 +94,13 @@ def main(argv=None) -> int:
     vkw = {} if args.threads is None else {"threads": args.threads if args.threads == "auto" else int(args.threads)}
     for n in args.num_envs:
         steps = args.vector_steps
-        c = vector_env_sps("CartPole-v1", n, steps, min(steps, 200))
         for m in args.metrics:
-            a = vector_env_sps("AeroQuarterCar-v0", n, steps, episode, metrics=m, **vkw)
-            rows.append(("vector env (vector_entry_point)", m, n, a, c))
+            mkw = {} if m == "streaming" else {"metrics": m}  # streaming: the default, not passed
+            c = a = 0.0
+            for _ in range(max(1, args.repeats)):
+                c = max(c, vector_env_sps("CartPole-v1", n, steps, min(steps, 200)))
+                a = max(a, vector_env_sps("AeroQuarterCar-v0", n, steps, episode, **mkw, **vkw))
+            rows.append(("vector env (vector_entry_point)", m + (" (default)" if m == "streaming" else ""), n, a, c))
     print("| mode | metrics | N | AeroQuarterCar env-steps/s | CartPole env-steps/s | ratio |")
     print("|---|---|---|---|---|---|")
     for mode, m, n, a, c in rows:

@@ -139,7 +139,9 @@ def compare_vector_to_singles(kw: dict, n: int = 3, seed: int = 10, action_seed:
     single-car ones: measured differences ~1e-13), truncations exactly, metrics to 1e-12.
     """
     vec = make_vec(n, **kw)
-    singles = [make(**kw) for _ in range(n)]
+    # like for like: the single envs use the vector env's metrics mode (its default is
+    # "streaming", the single env's "welch")
+    singles = [make(**{**kw, "metrics": vec.unwrapped.metrics}) for _ in range(n)]
     T = episode_steps(singles[0])
     assert vec.unwrapped.limit == T
     vobs, _ = vec.reset(seed=seed)
@@ -194,8 +196,10 @@ def compare_vector_to_singles(kw: dict, n: int = 3, seed: int = 10, action_seed:
     return {"conditions": conditions, "rewards_bitwise": rewards_bitwise}
 
 
-def test_vector_env_equals_single_envs():
-    out = compare_vector_to_singles({"duration_s": 0.5})
+@pytest.mark.parametrize("metrics", [None, "welch"])
+def test_vector_env_equals_single_envs(metrics):
+    kw = {"duration_s": 0.5} if metrics is None else {"duration_s": 0.5, "metrics": metrics}
+    out = compare_vector_to_singles(kw)
     # fixed condition: every car and every episode is nominal
     assert all(c["speed_kmh"] == 200.0 and c["iri"] == 3.5 for cs in out["conditions"] for c in cs)
 
@@ -675,3 +679,14 @@ def test_record_video_writes_mp4(tmp_path):
 def test_area_inside_airfoil_overrides_is_refused():
     with pytest.raises(ValueError, match="airfoil_area"):
         gym.make("AeroQuarterCar-v0", airfoil={"area": 0.2})
+
+
+def test_reset_key_draws_are_full_range_integers():
+    """reset draws its two noise keys as raw bit-generator words: the same numbers (and the
+    same generator state after) as numpy's full-range uint64 ``integers``."""
+    top = np.iinfo(np.uint64).max
+    for seed in range(50):
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        ref = [a.integers(0, top, dtype=np.uint64, endpoint=True) for _ in range(2)]
+        assert list(b.bit_generator.random_raw(2)) == ref
+        assert a.standard_normal() == b.standard_normal()

@@ -50,7 +50,7 @@ def test_ppo_sees_the_same_transitions_as_through_dummy_vec_env():
     truncation flags and metrics agree; so do the trained weights (bit for bit)."""
     kw = {"duration_s": 0.5}
     ma, ta = _train(AeroSB3VecEnv(4, **kw), 3 * 4 * 128)
-    md, td = _train(dummy(4, **kw), 3 * 4 * 128)
+    md, td = _train(dummy(4, **kw, metrics="streaming"), 3 * 4 * 128)  # the adapter's default metrics
     assert len(ta) == len(td) == 3 * 128
     ends = 0
     for (aa, ra, da, oa, ia), (ad, rd, dd, od, id_) in zip(ta, td):

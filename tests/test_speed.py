@@ -374,7 +374,8 @@ def test_per_car_conditions_reproduce_single_envs():
     """One batch over several conditions: car i equals the single env built with its condition."""
     conds = [{"speed_kmh": 150.0}, {"iri": 5.0}, {"airfoil_area": 0.05}, {}, {"speed_kmh": 250.0, "iri": 2.0}]
     vec = AeroQuarterCarVectorEnv(len(conds), duration_s=0.5, conditions=conds)
-    singles = [gym.make(ENV_ID, duration_s=0.5, **c) for c in conds]
+    assert vec.metrics == "streaming"  # the vector env's default; the singles use it too
+    singles = [gym.make(ENV_ID, duration_s=0.5, metrics="streaming", **c) for c in conds]
     vobs, _ = vec.reset(seed=3)
     sobs = np.stack([e.reset(seed=3 + i)[0] for i, e in enumerate(singles)])
     assert vobs.tobytes() == sobs.tobytes()
