@@ -22,7 +22,7 @@ Episode metrics (``metrics=``):
 ``"streaming"``
     Nothing is recorded.  ``J_RH`` and ``J_C`` are the ratios of the mean squares of the
     weighted, band-limited signals of the car and of its twin (the reward's filters, exact
-    in the state; the twin's come from two extra difference filters, ``dynamics.streaming_model``);
+    in the state; the twin's from its own two weight filters, ``dynamics.streaming_model``);
     the RMS values and the saturation / lift-off fractions are running sums, equal to the
     Welch mode's to round-off.  See ``docs/model.md`` (3, streaming metrics).
 """
@@ -416,6 +416,9 @@ class QuarterCarBatch:
         self.sensor_keys[idx] = keys[1]
         F[:self.S, idx] = 0.0
         F[:dyn.N_STATES, idx] = xs
+        if self.streaming:  # the twin's weight filters start where the car's do (twin = car)
+            F[dyn.TWIN_RH_FILTER, idx] = xs[dyn.RH_FILTER]
+            F[dyn.TWIN_COMFORT_FILTER, idx] = xs[dyn.COMFORT_FILTER]
         if self._per_car:
             self._assign_models(idx)
         F[self._ab + kn.A_ACT, idx] = 0.0

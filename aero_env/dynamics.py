@@ -444,12 +444,12 @@ def step_batch(
 # twin weight filters for streaming metrics
 
 #: States of the streaming-metrics extension (after the 21 of the augmented plant):
-#: 21-24 the road-holding weight filter driven by z_t - z_t^twin, 25-28 the comfort weight
-#: filter driven by z - z^twin.  Subtracted from the active car's filters they give the
-#: passive twin's weighted signals (the weight filters are linear), without new noise.
+#: 21-24 the road-holding weight filter of the passive twin (driven by z_t^twin - z_r),
+#: 25-28 its comfort weight filter (driven by z^twin): the twin's weighted signals, as rows
+#: 9-16 give the active car's.
 N_STREAM_STATES = 29
-DELTA_RH_FILTER = slice(21, 25)
-DELTA_COMFORT_FILTER = slice(25, 29)
+TWIN_RH_FILTER = slice(21, 25)
+TWIN_COMFORT_FILTER = slice(25, 29)
 STREAM_OUTPUT_NAMES = OUTPUT_NAMES + ("passive_road_holding_signal", "passive_comfort_signal")
 
 
@@ -465,65 +465,40 @@ def streaming_model(
     profile_road: bool = False,
     band_hz: float = 20.0,
 ) -> DiscreteModel:
-    """``model`` extended by the two difference weight filters (29 states, 19 outputs).
+    """``model`` extended by the passive twin's two weight filters (29 states, 19 outputs).
 
     Rows and columns 0-20 are ``model``'s, unchanged (bit for bit), so the car, its twin and
-    every earlier output evolve exactly as without the extension.  The extra rows are the
-    exact discretisation (same method as :func:`build_discrete_model`) of
-
-        d/dt f_rh = A_f f_rh + b_f (z_t - z_t^twin),   d/dt f_c = A_f f_c + b_f (z - z^twin).
-
-    Car and twin see the same road, so these filters do not depend on the road: their
-    road-noise and slope responses and their road-state column are zero exactly, and their
-    twin columns are the negatives of their car columns (set so, exactly; a passive policy then
-    keeps them at 0).  The outputs ``passive_road_holding_signal`` and
-    ``passive_comfort_signal`` are c_w (f - f_delta): the twin's weighted signals.
+    every earlier output evolve exactly as without the extension.  The twin is the car without
+    the airfoil on the same road, and the weight filters are the same, so the exact discrete
+    rows of its filters are the car filters' rows (``model``'s rows 9-16) with the twin's state
+    columns in place of the car's, the same road columns, noise and slope responses, and no
+    airfoil terms (the car's rows' airfoil-state, command and residual-lift columns are what the
+    airfoil adds).  They are copied so, exactly: a passive policy (airfoil at rest) gives the
+    twin's signals by the same arithmetic as the car's.  The outputs
+    ``passive_road_holding_signal`` and ``passive_comfort_signal`` are c_w f_twin.
+    (``car`` ... ``band_hz`` are those ``model`` was built with; the copy needs only ``model``.)
     """
-    a_t = alpha_r * speed_mps
-    cp = continuous_plant(car, airfoil, servo, speed_mps, 0.0 if profile_road else a_t, a_t, band_hz)
     n0, n = N_STATES, N_STREAM_STATES
-    A = np.zeros((n, n))
-    A[:n0, :n0] = cp["A"]
-    Af, bf, cw = band_weight_filter(a_t, band_hz)
-    A[DELTA_RH_FILTER, DELTA_RH_FILTER] = Af
-    A[DELTA_RH_FILTER, 2] = bf
-    A[DELTA_RH_FILTER, 19] = -bf
-    A[DELTA_COMFORT_FILTER, DELTA_COMFORT_FILTER] = Af
-    A[DELTA_COMFORT_FILTER, 0] = bf
-    A[DELTA_COMFORT_FILTER, 17] = -bf
-    h = control_dt / substeps
-    pad = np.zeros(n - n0)
-    Bcols = np.stack([np.concatenate([cp["b_u"], pad]), np.concatenate([cp["b_res"], pad])], axis=1)
-    Phi_h, Gam_h = _zoh(A, Bcols, h)
-    powers = [np.eye(n)]
-    for _ in range(substeps):
-        powers.append(Phi_h @ powers[-1])
-    ext = slice(n0, n)
-    Ad_e = powers[substeps][ext]
-    Bu_e = sum(powers[substeps - 1 - j] @ Gam_h[:, 0] for j in range(substeps))[ext]
-    G_res_e = np.stack([(powers[substeps - 1 - j] @ Gam_h[:, 1])[ext] for j in range(substeps)])
-    # structure, exactly: no road, no active filters, each filter only its own block
-    Ad_e[:, ROAD] = 0.0
-    Ad_e[:, RH_FILTER] = 0.0
-    Ad_e[:, COMFORT_FILTER] = 0.0
-    Ad_e[0:4, DELTA_COMFORT_FILTER] = 0.0
-    Ad_e[4:8, DELTA_RH_FILTER] = 0.0
-    Ad_e[:, TWIN] = -Ad_e[:, CAR]
     Ad = np.zeros((n, n))
     Ad[:n0, :n0] = model.Ad
-    Ad[ext] = Ad_e
-    Bu = np.concatenate([model.Bu, Bu_e])
-    G_res = np.concatenate([model.G_res, G_res_e], axis=1)
-    G_slope = np.concatenate([model.G_slope, np.zeros((substeps, n - n0))], axis=1)
-    L = np.concatenate([model.noise_factor, np.zeros((n - n0, model.noise_factor.shape[1]))], axis=0)
+    L = np.zeros((n, model.noise_factor.shape[1]))
+    L[:n0] = model.noise_factor
+    G_slope = np.zeros((substeps, n))
+    G_slope[:, :n0] = model.G_slope
+    for src, dst in ((RH_FILTER, TWIN_RH_FILTER), (COMFORT_FILTER, TWIN_COMFORT_FILTER)):
+        Ad[dst, TWIN] = model.Ad[src, CAR]
+        Ad[dst, ROAD] = model.Ad[src, ROAD]
+        Ad[dst, dst] = model.Ad[src, src]
+        L[dst] = model.noise_factor[src]
+        G_slope[:, dst] = model.G_slope[:, src]
+    Bu = np.concatenate([model.Bu, np.zeros(n - n0)])
+    G_res = np.concatenate([model.G_res, np.zeros((substeps, n - n0))], axis=1)
     p0 = model.C_out.shape[0]
     C = np.zeros((p0 + 2, n))
     C[:p0, :n0] = model.C_out
     rh, cs = OUT["road_holding_signal"], OUT["comfort_signal"]
-    C[p0, :n0] = model.C_out[rh]
-    C[p0, DELTA_RH_FILTER] = -model.C_out[rh, RH_FILTER]
-    C[p0 + 1, :n0] = model.C_out[cs]
-    C[p0 + 1, DELTA_COMFORT_FILTER] = -model.C_out[cs, COMFORT_FILTER]
+    C[p0, TWIN_RH_FILTER] = model.C_out[rh, RH_FILTER]
+    C[p0 + 1, TWIN_COMFORT_FILTER] = model.C_out[cs, COMFORT_FILTER]
     D_u = np.concatenate([model.D_u, np.zeros(2)])
     return DiscreteModel(
         Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=model.E_mid,

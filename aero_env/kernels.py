@@ -135,18 +135,18 @@ I_T, I_NKEY, I_SKEY, I_MODEL = range(4)
 #: ``dynamics.build_discrete_model`` and ``dynamics.streaming_model``).
 AD_SUPPORT = (
     [((0, 9),)] * 4 + [((4, 5),)] + [((5, 9),)] * 4 + [((0, 13),)] * 4 + [((0, 9), (13, 17))] * 4
-    + [((4, 5), (17, 21))] * 4 + [((0, 4), (5, 9), (17, 25))] * 4 + [((0, 4), (5, 9), (17, 21), (25, 29))] * 4
+    + [((4, 5), (17, 21))] * 4 + [((4, 5), (17, 25))] * 4 + [((4, 5), (17, 21), (25, 29))] * 4
 )
 #: Rows reached by the command, the residual lift force, the road noise and the slope.
-BU_ROWS = tuple(range(0, 4)) + tuple(range(5, 17)) + tuple(range(21, 29))
-GRES_ROWS = tuple(range(0, 4)) + tuple(range(9, 17)) + tuple(range(21, 29))
-L_ROWS = tuple(range(0, 5)) + tuple(range(9, 21))
+BU_ROWS = tuple(range(0, 4)) + tuple(range(5, 17))
+GRES_ROWS = tuple(range(0, 4)) + tuple(range(9, 17))
+L_ROWS = tuple(range(0, 5)) + tuple(range(9, 29))
 GS_ROWS = L_ROWS
 #: Column ranges of each output's non-zeros.
 C_SUPPORT = (
     ((2, 3), (4, 5)), ((4, 5), (19, 20)), ((0, 1), (2, 3)), ((1, 2), (3, 4)), ((0, 4),), ((17, 21),),
     ((0, 9),), ((4, 5),), ((5, 9),), ((5, 9),), ((5, 9),), ((5, 9),), ((9, 13),), ((13, 17),),
-    ((3, 4),), ((1, 2),), ((17, 18), (19, 20)), ((9, 13), (21, 25)), ((13, 17), (25, 29)),
+    ((3, 4),), ((1, 2),), ((17, 18), (19, 20)), ((21, 25),), ((25, 29),),
 )
 DU_ROWS = (Y_AACC,)
 
@@ -686,25 +686,21 @@ if HAVE_NUMBA:
             Wo[U(r * CHUNK + k)] = t + _lsum_v(mtab, um, ol, r, Wz, k)
 
     @_rjit
-    def _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, r):
-        """Streaming road-holding delta filter rows 21-24."""
+    def _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, r):
+        """Twin road-holding filter rows 21-24: the car's rows 9-12 (``_row_r``) with the twin's
+        columns and without the airfoil terms, in the same order (a passive policy: same bits)."""
         for k in range(k0, k1):
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
-            t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, 0.0)
-            g = _gsum_v(mtab, um, og, r, Wr, k)
-            Wo[U(r * CHUNK + k)] = (t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0))
+            t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 21, 25, k, 0.0)
+            Wo[U(r * CHUNK + k)] = t + _lsum_v(mtab, um, ol, r, Wz, k)
 
     @_rjit
-    def _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, r):
-        """Streaming comfort delta filter rows 25-28."""
+    def _row_fc(mtab, um, ol, F, Wz, Wo, lo, k0, k1, r):
+        """Twin comfort filter rows 25-28: the car's rows 13-16 (``_row_c``), as ``_row_fr``."""
         for k in range(k0, k1):
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, t)
-            t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
-            t2 = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, t2)
-            g = _gsum_v(mtab, um, og, r, Wr, k)
-            Wo[U(r * CHUNK + k)] = ((t + t2) + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g
+            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0))
+            t = t + _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, 0.0)
+            Wo[U(r * CHUNK + k)] = t + _lsum_v(mtab, um, ol, r, Wz, k)
 
     @_ijit
     def _dv(mtab, um, off, Wn, c0, c1, k, s):
@@ -740,8 +736,8 @@ if HAVE_NUMBA:
             Wy[U(Y_CS * CHUNK + k)] = _dv(mtab, um, O_C + Y_CS * NS, Wn, 13, 17, k, 0.0)
         if ext:
             for k in range(k0, k1):
-                Wy[U(Y_PRH * CHUNK + k)] = _dv(mtab, um, O_C + Y_PRH * NS, Wn, 21, 25, k, _dv(mtab, um, O_C + Y_PRH * NS, Wn, 9, 13, k, 0.0))
-                Wy[U(Y_PCS * CHUNK + k)] = _dv(mtab, um, O_C + Y_PCS * NS, Wn, 25, 29, k, _dv(mtab, um, O_C + Y_PCS * NS, Wn, 13, 17, k, 0.0))
+                Wy[U(Y_PRH * CHUNK + k)] = _dv(mtab, um, O_C + Y_PRH * NS, Wn, 21, 25, k, 0.0)
+                Wy[U(Y_PCS * CHUNK + k)] = _dv(mtab, um, O_C + Y_PCS * NS, Wn, 25, 29, k, 0.0)
 
     @_kjit
     def _sensors_v(mtab, um, Wy, Wact, Wo, k0, k1, kv, cla, a_s, three_as2, cubic):
@@ -845,14 +841,14 @@ if HAVE_NUMBA:
         _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 19)
         _row_p(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 20)
         if meta[M_S] == NS:
-            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 21)
-            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 22)
-            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 23)
-            _row_fr(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 24)
-            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 25)
-            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 26)
-            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 27)
-            _row_fc(mtab, um, og, F, Wc, Wr, Wo, lo, k0, k1, 28)
+            _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 21)
+            _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 22)
+            _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 23)
+            _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 24)
+            _row_fc(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 25)
+            _row_fc(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 26)
+            _row_fc(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 27)
+            _row_fc(mtab, um, ol, F, Wz, Wo, lo, k0, k1, 28)
 
     @_kjit
     def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
@@ -907,20 +903,16 @@ if HAVE_NUMBA:
                 s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
                 s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, s)
                 W[ws, U((WN + r) * CHUNK + k)] = s
-        if ext and not fused:
+        if ext and not fused:  # the twin's filters: as the car's rows 9-16, twin columns, no airfoil
             for k in range(k0, k1):
-                cmd = W[ws, U(W_CMD * CHUNK + k)]
                 for r in range(21, 25):
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, s)
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 25, k, s)
-                    W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
+                    W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 21, 25, k, s)
                 for r in range(25, 29):
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0)
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, s)
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, s)
-                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, s)
-                    W[ws, U((WN + r) * CHUNK + k)] = s + cmd * mtab[um, U(O_BU + r)]
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+                    s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
+                    W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, s)
         # lift residual held over each sub-step, evaluated at its midpoint (start-of-step chain)
         if cubic and not fused:
             oe = meta[M_O_E]
@@ -942,11 +934,6 @@ if HAVE_NUMBA:
                         W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
                     for r in range(9, 17):
                         W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
-                if ext:
-                    for k in range(k0, k1):
-                        res = W[ws, U(W_PW * CHUNK + k)]
-                        for r in range(21, 29):
-                            W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
         # road noise
         ol = meta[M_O_L]
         for q in range(R if not fused else 0):
@@ -957,7 +944,7 @@ if HAVE_NUMBA:
                 z = W[ws, U(W_ZQ * CHUNK + k)]
                 for r in range(0, 5):
                     W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
-                for r in range(9, 21):
+                for r in range(9, S):
                     W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
         # road slope (profile roads)
         if meta[M_PROFILE] != 0:
@@ -970,7 +957,7 @@ if HAVE_NUMBA:
                     sl = slopes[U(b), U(tb if tb < T - 1 else T - 1), U(j)]
                     for r in range(0, 5):
                         W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
-                    for r in range(9, 21):
+                    for r in range(9, S):
                         W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
         # outputs of the new state (noalias scratch views: vector loops without overlap checks)
         _outputs_v(mtab, um, wv[WN * CHUNK:(WN + NS) * CHUNK], wv[WY * CHUNK:(WY + NP) * CHUNK],

@@ -278,7 +278,7 @@ def test_streaming_passive_policy_is_the_twin():
 
 
 def test_streaming_twin_signals_are_the_passive_cars():
-    """The twin's weighted signals (difference filters) under an active policy equal the
+    """The twin's weighted signals (its own weight filters) under an active policy equal the
     active car's weighted signals when the policy is passive, on the same road."""
     cfg = make_config(duration_s=2.0)
     cores = []
