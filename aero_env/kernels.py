@@ -450,8 +450,45 @@ def padded_columns(n: int) -> int:
 if HAVE_NUMBA:
     from numba.core.compiler import Compiler as _Compiler
 
+    from numba.core.compiler_machinery import LoweringPass, register_pass
+    from numba.core.typed_passes import NativeLowering as _NativeLowering
+
+    #: Vector width the kernels ask LLVM for (``"prefer-vector-width"``): 512 lets the loops
+    #: use AVX-512 where the CPU has it (LLVM's default there is 256; about 4 % faster on the
+    #: development machine); a CPU without AVX-512 keeps 256.  Every lane does the same
+    #: operations whatever the width, so results do not depend on it.
+    VECTOR_BITS = 512
+
+    @register_pass(mutates_CFG=False, analysis_only=True)
+    class _VectorWidthLibrary(LoweringPass):
+        """Create the function's code library so that every function it lowers carries
+        ``"prefer-vector-width"`` (LLVM's own default on AVX-512 CPUs is 256)."""
+
+        _name = "aero_env_vector_width_library"
+
+        def __init__(self):
+            LoweringPass.__init__(self)
+
+        def run_pass(self, state):
+            if state.library is None:
+                lib = state.targetctx.codegen().create_library(state.func_id.func_qualname)
+                lib.enable_object_caching()
+                add = lib.add_ir_module
+                attr = f'"prefer-vector-width"="{VECTOR_BITS}"'
+
+                def add_ir_module(ir_module):
+                    for fn in ir_module.functions:
+                        if not fn.is_declaration:
+                            set.add(fn.attributes, attr)  # (llvmlite's add() knows no string attributes)
+                    return add(ir_module)
+
+                lib.add_ir_module = add_ir_module
+                state.library = lib
+            return False
+
     class _NoAliasCompiler(_Compiler):
-        """numba's pipeline with ``noalias`` on every array argument (C ``restrict``).
+        """numba's pipeline with ``noalias`` on every array argument (C ``restrict``) and the
+        kernels' vector width (:data:`VECTOR_BITS`).
 
         The kernel's arrays never overlap (``QuarterCarBatch`` allocates each separately), and
         without the promise LLVM cannot vectorise the car loops (too many runtime alias checks).
@@ -459,7 +496,13 @@ if HAVE_NUMBA:
 
         def define_pipelines(self):
             self.state.flags.noalias = True
-            return super().define_pipelines()
+            pms = super().define_pipelines()
+            for pm in pms:
+                names = [p for p, _ in pm.passes]
+                if _NativeLowering in names:
+                    pm.passes.insert(names.index(_NativeLowering), (_VectorWidthLibrary, "kernel vector width"))
+                    pm.finalize()
+            return pms
 
     def _kjit(fn):
         return njit(cache=True, error_model="numpy", fastmath={"contract"}, pipeline_class=_NoAliasCompiler)(fn)
@@ -1021,6 +1064,20 @@ if HAVE_NUMBA:
                      inertia, hk, cd0, cd_den, cla, a_s, three_as2, cubic)
 
     @_kjit
+    def _obs8(Wo, obs, lo, n):
+        """The 8 observation rows of the scratch into ``obs[lo:lo + n]`` (float32, car-major)."""
+        for k in range(n):
+            b = U(lo + k)
+            obs[b, U(0)] = np.float32(Wo[U(k)])
+            obs[b, U(1)] = np.float32(Wo[U(CHUNK + k)])
+            obs[b, U(2)] = np.float32(Wo[U(2 * CHUNK + k)])
+            obs[b, U(3)] = np.float32(Wo[U(3 * CHUNK + k)])
+            obs[b, U(4)] = np.float32(Wo[U(4 * CHUNK + k)])
+            obs[b, U(5)] = np.float32(Wo[U(5 * CHUNK + k)])
+            obs[b, U(6)] = np.float32(Wo[U(6 * CHUNK + k)])
+            obs[b, U(7)] = np.float32(Wo[U(7 * CHUNK + k)])
+
+    @_kjit
     def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
         n = hi - lo
         S = meta[M_S]
@@ -1076,9 +1133,13 @@ if HAVE_NUMBA:
         if meta[M_EFFORT] != 0:
             for k in range(n):
                 F[U(ab + A_TEFF), U(lo + k)] = W[ws, U(W_TEFF * CHUNK + k)]
-        for k in range(n):
-            for i in range(D):
-                obs[U(lo + k), U(i)] = np.float32(W[ws, U((WO + i) * CHUNK + k)])
+        if D == 8:  # the default observation: constant columns, which LLVM stores as a transpose
+            wv = W[ws]
+            _obs8(wv[WO * CHUNK:(WO + 8) * CHUNK], obs, lo, n)
+        else:
+            for k in range(n):
+                for i in range(D):
+                    obs[U(lo + k), U(i)] = np.float32(W[ws, U((WO + i) * CHUNK + k)])
         if mode == RECORD_WELCH:
             t0 = I[I_T, U(lo)]
             same = True
