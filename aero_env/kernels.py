@@ -263,13 +263,17 @@ def threaded(fn, threads: int):
 class AdaptiveStep:
     """Run the step with the serial or the parallel kernel, whichever was faster lately.
 
-    The slower kernel is timed again after ``probe`` calls; each time it loses, the interval
-    doubles (up to ``max_probe``), so that a parallel region that waits for a core busy with
-    another process is rarely paid for.  The running kernel's cost is an exponential average of
-    its wall time, the other's is its last probe.  Both give the same result bit for bit.
+    The other kernel is probed after ``probe`` calls: it runs ``PROBE_CALLS`` consecutive
+    steps and its cost is the fastest of them but the first (a parallel region after a serial
+    stretch first has to wake its sleeping threads, which would bias every probe against it).
+    Each time it loses, the interval doubles (up to ``max_probe``), so that a parallel region
+    that waits for a core busy with another process is rarely paid for.  The running kernel's
+    cost is an exponential average of its wall time.  Both give the same result bit for bit.
     """
 
-    def __init__(self, probe: int = 50, max_probe: int = 6400) -> None:
+    PROBE_CALLS = 3
+
+    def __init__(self, probe: int = 50, max_probe: int = 1600) -> None:
         import time
 
         self._clock = time.perf_counter
@@ -279,21 +283,32 @@ class AdaptiveStep:
         self.countdown = 1
         self.mode = 1  # 0 serial, 1 parallel
         self.cost = [math.inf, math.inf]
+        self._probe_left = 0
+        self._probe_best = math.inf
 
     def __call__(self, *args):
         mode = self.mode
-        self.countdown -= 1
-        probing = self.countdown <= 0 or self.cost[1 - mode] == math.inf
+        if self._probe_left == 0:
+            self.countdown -= 1
+            if self.countdown <= 0 or self.cost[1 - mode] == math.inf:
+                self._probe_left = self.PROBE_CALLS
+                self._probe_best = math.inf
+        probing = self._probe_left > 0
         if probing:
             mode = 1 - mode
         t0 = self._clock()
         out = step_parallel(*args) if mode else step_serial(*args)
         dt = self._clock() - t0
-        c = self.cost[mode]
-        # a probe replaces the other kernel's (stale) cost; the running kernel's is averaged
-        self.cost[mode] = dt if (probing or c == math.inf) else 0.8 * c + 0.2 * dt
-        if probing:
-            if self.cost[mode] < self.cost[1 - mode]:
+        if not probing:
+            c = self.cost[mode]
+            self.cost[mode] = dt if c == math.inf else 0.8 * c + 0.2 * dt
+            return out
+        self._probe_left -= 1
+        if self._probe_left < self.PROBE_CALLS - 1:  # the first call of a probe only warms up
+            self._probe_best = min(self._probe_best, dt)
+        if self._probe_left == 0:
+            self.cost[mode] = self._probe_best
+            if self._probe_best < self.cost[1 - mode]:
                 self.mode = mode
                 self.interval = self.min_probe
             else:
@@ -1228,57 +1243,61 @@ if HAVE_NUMBA:
 
 
 # ---------------------------------------------------------------- step prologue / epilogue
-def _load_actions_py(a, F, row):
+_FMAX = float(np.finfo(np.float64).max)
+
+
+def _load_actions_py(a, dst):
     if not (math.isfinite(a.max()) and math.isfinite(a.min())):  # max / min propagate NaN
         return False
-    F[row] = a
+    dst[:] = a
     return True
 
 
-def _finish_step_py(F, row, I, limit, reward, truncated):
-    reward[:] = F[row]
-    np.greater_equal(I[I_T], limit, out=truncated)
+def _finish_step_py(src, t, limit, reward, truncated):
+    reward[:] = src
+    np.greater_equal(t, limit, out=truncated)
     return int(np.count_nonzero(truncated))
 
 
 if HAVE_NUMBA:
     @njit(cache=True, error_model="numpy")
-    def _load_actions_nb(a, F, row):
-        for i in range(a.size):
-            v = a[i]
-            if not (v - v == 0.0):  # NaN or infinite
-                return False
-        for i in range(a.size):
-            F[row, i] = a[i]
-        return True
+    def _load_actions_nb(a, dst):
+        ok = True
+        for i in range(a.size):  # an and-reduction (vectorised; no early exit)
+            ok = ok & (abs(np.float64(a[i])) <= _FMAX)  # False for NaN and +-inf
+        if ok:
+            for i in range(a.size):
+                dst[i] = a[i]
+        return ok
 
     @njit(cache=True, error_model="numpy")
-    def _finish_step_nb(F, row, I, limit, reward, truncated):
+    def _finish_step_nb(src, t, limit, reward, truncated):
         c = 0
-        for i in range(reward.size):
-            reward[i] = F[row, i]
-            t = I[I_T, i] >= limit
-            truncated[i] = t
-            c += t
+        for i in range(src.size):
+            reward[i] = src[i]
+            e = t[i] >= limit
+            truncated[i] = e
+            c += np.int64(e)
         return c
 
 
-def load_actions(a: np.ndarray, F: np.ndarray, row: int, backend: str = "numba") -> bool:
-    """Copy the actions ``a`` (1-D float32 or float64, one per car) into ``F[row]``; False
-    (nothing copied) if any is NaN or infinite.  One pass instead of numpy's conversion, max,
-    min and copy (the vector env's step prologue)."""
+def load_actions(a: np.ndarray, dst: np.ndarray, backend: str = "numba") -> bool:
+    """Copy the actions ``a`` (1-D float32 or float64, one per car) into ``dst`` (the kernel's
+    action row); False (nothing copied) if any is NaN or infinite.  One compiled pass instead of
+    numpy's conversion, max, min and copy (the vector env's step prologue)."""
     if backend == "numba" and HAVE_NUMBA:
-        return bool(_load_actions_nb(a, F, row))
-    return _load_actions_py(a, F, row)
+        return bool(_load_actions_nb(a, dst))
+    return _load_actions_py(a, dst)
 
 
-def finish_step(F: np.ndarray, row: int, I: np.ndarray, limit: int, reward: np.ndarray, truncated: np.ndarray,
+def finish_step(src: np.ndarray, t: np.ndarray, limit: int, reward: np.ndarray, truncated: np.ndarray,
                 backend: str = "numba") -> int:
-    """Epilogue of a vector step: the rewards ``F[row]`` into ``reward`` (fresh, (N,)), the
-    truncation flags (step counter >= ``limit``) into ``truncated``; returns how many cars end."""
+    """Epilogue of a vector step: the rewards ``src`` into ``reward`` (fresh, (N,)), the
+    truncation flags (step counters ``t`` >= ``limit``) into ``truncated``; returns how many
+    cars end their episode."""
     if backend == "numba" and HAVE_NUMBA:
-        return int(_finish_step_nb(F, row, I, limit, reward, truncated))
-    return _finish_step_py(F, row, I, limit, reward, truncated)
+        return int(_finish_step_nb(src, t, limit, reward, truncated))
+    return _finish_step_py(src, t, limit, reward, truncated)
 
 
 # ---------------------------------------------------------------- numpy backend
@@ -1420,8 +1439,8 @@ def warm_up(parallel: bool = False) -> float:
         core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
         core.step(np.zeros(2))
         for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
-            load_actions(np.zeros(2, dtype=dt), core.F, core._ab + A_ACT)
-        finish_step(core.F, core._ab + A_REW, core.I, 1, np.empty(2), np.empty(2, dtype=bool))
+            load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
+        finish_step(core.F[core.reward_row], core.t, 1, np.empty(2), np.empty(2, dtype=bool))
     return time.perf_counter() - t0
 
 

@@ -135,6 +135,18 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] | None = None
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._any_reset = False
+        self._bind_views()
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        # contiguous 1-D views of the kernel's action, reward and step-counter rows (the step's
+        # prologue and epilogue read and write them; views do not survive pickling)
+        self._action_view = self.core.F[self.core.action_row]
+        self._reward_view = self.core.F[self.core.reward_row]
+        self._t_view = self.core.t
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -154,7 +166,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         core = self.core
         a = np.asarray(actions)
         if a.dtype in (np.float32, np.float64) and a.size == self.num_envs and \
-                kn.load_actions(a.reshape(-1), core.F, core.action_row, core.backend):
+                kn.load_actions(a.reshape(-1), self._action_view, core.backend):
             return
         core.set_actions(check_action(actions, self.num_envs))  # the size or the NaN / inf message
 
@@ -175,7 +187,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         core.kfn(*core.kargs, obs)
         reward = np.empty(n)
         truncated = np.empty(n, dtype=bool)
-        n_end = kn.finish_step(core.F, core.reward_row, core.I, self.limit, reward, truncated, core.backend)
+        n_end = kn.finish_step(self._reward_view, self._t_view, self.limit, reward, truncated, core.backend)
         terms = core.terms()
         infos: dict[str, Any] = {"reward_terms": terms}
         steps = core.t
