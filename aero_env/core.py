@@ -385,10 +385,15 @@ class QuarterCarBatch:
         if P_fixed is not None and not rnd.active:
             # fixed condition, shaped road (the common case): per car only its draws, then one
             # product for all (column by column, so that a car's state does not depend on N)
-            draws = [(rng.bit_generator.random_raw(2), rng.standard_normal(P_fixed.shape[1])) for rng in rngs[:idx.size]]
-            keys = np.array([d[0] for d in draws], dtype=np.uint64).T.reshape(2, idx.size)
-            Z = np.array([d[1] for d in draws]).T.reshape(P_fixed.shape[1], idx.size)
-            xs = _factor_times(P_fixed, Z)
+            # (into preallocated rows: no per-car Python containers, which would pile up for the
+            # cyclic garbage collector and cost a full collection of several ms later on)
+            kr = np.empty((idx.size, 2), dtype=np.uint64)
+            Z = np.empty((idx.size, P_fixed.shape[1]))
+            for k, rng in enumerate(rngs[:idx.size]):
+                kr[k] = rng.bit_generator.random_raw(2)
+                rng.standard_normal(out=Z[k])
+            keys = kr.T
+            xs = _factor_times(P_fixed, Z.T)
             xs *= sigma[idx]
         for k, i in enumerate(idx if P_fixed is None or rnd.active else ()):
             rng = rngs[k]
