@@ -71,6 +71,30 @@ def _stationary_factor(car, airfoil, servo, speed_mps, alpha_r):
     return dyn.covariance_factor(P, rel_tol=1e-12)
 
 
+#: Byte alignment of the kernel's arrays: a cache line (with rows of a multiple of 8 float64,
+#: ``kernels.padded_columns``, every row and every chunk of a row then starts on one, and no
+#: vector load straddles two lines: numpy's own large arrays start 16 bytes into a page).
+ALIGN = 64
+
+
+def aligned_zeros(shape, dtype=np.float64) -> np.ndarray:
+    """``np.zeros(shape, dtype)`` whose data starts on an ``ALIGN``-byte boundary."""
+    dt = np.dtype(dtype)
+    n = int(np.prod(shape))
+    buf = np.zeros(n * dt.itemsize + ALIGN, dtype=np.uint8)
+    off = (-buf.ctypes.data) % ALIGN
+    return buf[off:off + n * dt.itemsize].view(dt).reshape(shape)
+
+
+def aligned_copy(a: np.ndarray) -> np.ndarray:
+    """``a`` itself if aligned, else an aligned copy."""
+    if a.ctypes.data % ALIGN == 0:
+        return a
+    out = aligned_zeros(a.shape, a.dtype)
+    out[...] = a
+    return out
+
+
 def _factor_times(P: np.ndarray, Z: np.ndarray) -> np.ndarray:
     """``P @ Z`` summed column by column in a fixed order: the same bits for a car whatever
     else is in the batch (a BLAS product's rounding depends on the matrix sizes)."""
@@ -147,8 +171,8 @@ class QuarterCarBatch:
         self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
         # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
         npad = kn.padded_columns(n)
-        self._Fp = np.zeros((kn.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
-        self._Ip = np.zeros((4, npad), dtype=np.int64)
+        self._Fp = aligned_zeros((kn.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
+        self._Ip = aligned_zeros((4, npad), dtype=np.int64)
         self.F = self._Fp[:, :n]
         self.I = self._Ip[:, :n]
         self._ab = kn.f_aux_base(self.S, self.P, self.store_outputs)
@@ -156,7 +180,7 @@ class QuarterCarBatch:
         self.F[self._ab + kn.A_SIGMA] = [self._sigma(v) for v in self.iri]
         self.F[self._ab + kn.A_RHN: self._ab + kn.A_VN + 1] = 1.0
         T = self.max_steps
-        self._rec = (np.zeros((len(RECORDED), T, npad)) if (self.record and not self.streaming)
+        self._rec = (aligned_zeros((len(RECORDED), T, npad)) if (self.record and not self.streaming)
                      else np.zeros((1, 1, 1)))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
@@ -249,6 +273,8 @@ class QuarterCarBatch:
 
     def __setstate__(self, d):
         self.__dict__.update(d)
+        for name in ("_Fp", "_Ip", "_rec"):  # unpickled arrays lose the cache-line alignment
+            setattr(self, name, aligned_copy(getattr(self, name)))
         self.F = self._Fp[:, :self.n]  # views do not survive pickling
         self.I = self._Ip[:, :self.n]
         self._select_step_fn()
@@ -329,7 +355,7 @@ class QuarterCarBatch:
             self._step_fn = kn.step_serial
         slots = kn.n_blocks(self.n) if (self.backend == "numba" and self._step_fn is not kn.step_serial) else 1
         if getattr(self, "_W", None) is None or self._W.shape[0] != slots:
-            self._W = np.zeros((slots, kn.W_ROWS * kn.CHUNK))
+            self._W = aligned_zeros((slots, kn.W_ROWS * kn.CHUNK))
         self._bind()
 
     def _bind(self) -> None:
