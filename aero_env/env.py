@@ -96,8 +96,11 @@ class AeroQuarterCarEnv(gym.Env):
     Two keywords do not change the simulation: ``metrics="welch"`` (default: record the
     episode and compute the paper's Welch indexes at its end) or ``"streaming"`` (no
     recording; J_RH / J_C from running mean squares of the weighted signals of the car and
-    its twin, see ``docs/model.md``), and ``backend="auto" | "numba" | "numpy"`` (the step
-    implementation, :mod:`aero_env.kernels`).
+    its twin, see ``docs/model.md``; the native vector env's default), and
+    ``backend="auto" | "numba" | "numpy"`` (the step implementation, :mod:`aero_env.kernels`).
+    ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` gives the native vector env
+    (:class:`aero_env.vector_env.AeroQuarterCarVectorEnv`): car i equals this env seeded with
+    ``seed + i`` and the same ``metrics``.
 
     ## Version History
 

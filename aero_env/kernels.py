@@ -34,15 +34,19 @@ The numba kernel works on chunks of ``CHUNK`` cars with a scratch array of fixed
 every inner loop runs over the chunk's cars with a body of fixed structure, which LLVM turns
 into SIMD code (hence the branch-free, vectorisable ``log``, ``sin`` and ``cos`` below:
 fdlibm's polynomials, within an ulp or two of libm / numpy, and reciprocals instead of
-divisions by constants).  All array arguments are declared ``noalias`` (they never overlap),
-without which LLVM would not vectorise.  For the default configuration (5 sub-steps, noise
-rank 4) the transition, the held command, the residual lift and the noise are one pass per car
-(:func:`_fused_update`).  Multiply-adds are fused (numba's ``fastmath={"contract"}`` only: no
-reassociation), and every car goes through the same sequence of operations whatever N and its
-place in the batch, vector lane or scalar remainder: a batch of N cars reproduces N single
-environments bit for bit.  ``step_parallel`` spreads blocks of chunks over numba's threads
-(:func:`select_threads`; same results).  Cars whose models differ (speed / area
-randomisation, per-car conditions) are processed in runs of equal model.
+divisions by constants).  All array arguments are declared ``noalias`` (they never overlap;
+helpers get disjoint row views of the scratch), without which LLVM would not vectorise, and the
+kernels ask for 512-bit vectors (:data:`VECTOR_BITS`; AVX-512 where the CPU has it).  The
+arrays are cache-line aligned (``core.aligned_zeros``: no vector load straddles two lines).
+For the default configuration (5 sub-steps, noise rank 4) the transition, the held command,
+the residual lift and the noise are one vector loop per state row (:func:`_fused_update`: a
+row's coefficients stay in registers).  Multiply-adds are fused (numba's
+``fastmath={"contract"}`` only: no reassociation), and every car goes through the same
+sequence of operations whatever N and its place in the batch, vector lane or scalar
+remainder: a batch of N cars reproduces N single environments bit for bit.
+``step_parallel`` spreads blocks of chunks over numba's threads (:func:`select_threads`; same
+results).  Cars whose models differ (speed / area randomisation, per-car conditions) are
+processed in runs of equal model.
 
 The numpy backend does the same with dense matrix products (the pre-kernel implementation);
 the two agree to round-off (``tests/test_speed.py``).

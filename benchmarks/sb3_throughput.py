@@ -7,7 +7,8 @@ batch 64, 10 epochs; CPU, torch threads as set by --torch-threads) learns ``--ti
 steps on ``AeroQuarterCar-v0`` through ``aero_env.sb3.AeroSB3VecEnv`` and through
 ``DummyVecEnv([gym.make(...)] * n)``; steps/s is timesteps over the wall time of ``learn``
 (collection + training).  ``collect`` is the rollout collection alone (env + policy forward),
-measured with a callback.  The two runs see the same transitions (tests/test_sb3_adapter.py).
+measured with a callback.  Both use ``metrics="streaming"`` (the adapter's default); the two
+runs see the same transitions (tests/test_sb3_adapter.py).
 """
 
 from __future__ import annotations
@@ -68,8 +69,10 @@ def main(argv=None) -> int:
     torch.set_num_threads(args.torch_threads)
     kernels.warm_up()
     makers = {
-        "AeroSB3VecEnv (native)": lambda n: AeroSB3VecEnv(n),
-        "DummyVecEnv (single envs)": lambda n: DummyVecEnv([lambda: gym.make("AeroQuarterCar-v0") for _ in range(n)]),
+        # the same episode metrics on both sides (the adapter's default; single envs default to Welch)
+        "AeroSB3VecEnv (native)": lambda n: AeroSB3VecEnv(n, metrics="streaming"),
+        "DummyVecEnv (single envs)": lambda n: DummyVecEnv(
+            [lambda: gym.make("AeroQuarterCar-v0", metrics="streaming") for _ in range(n)]),
     }
     print(f"PPO MlpPolicy, {args.timesteps:,} timesteps, torch threads {args.torch_threads}")
     print("| N | vec env | learn steps/s | collect-only steps/s |")
