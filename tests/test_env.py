@@ -406,10 +406,14 @@ def test_nonfinite_actions_raise_and_leave_state_alone(bad):
         env.step(np.array([bad], np.float32))
     a = np.array([0.3], np.float32)
     assert env.step(a)[0].tobytes() == twin.step(a)[0].tobytes()
-    vec = make_vec(2, duration_s=0.25)
+    vec, vtwin = make_vec(2, duration_s=0.25), make_vec(2, duration_s=0.25)
     vec.reset(seed=0)
-    with pytest.raises(ValueError, match=r"(?i)nan|infinite"):
-        vec.step(np.array([[0.0], [bad]], np.float32))
+    vtwin.reset(seed=0)
+    for dtype in (np.float32, np.float64):  # the compiled one-pass check, both action dtypes
+        with pytest.raises(ValueError, match=r"(?i)nan|infinite"):
+            vec.step(np.array([[0.0], [bad]], dtype))
+    a2 = np.array([[0.3], [-0.2]], np.float32)
+    assert vec.step(a2)[0].tobytes() == vtwin.step(a2)[0].tobytes()  # the refused steps left no trace
 
 
 # ---------------------------------------------------------------- 8. bad input
@@ -690,3 +694,23 @@ def test_reset_key_draws_are_full_range_integers():
         ref = [a.integers(0, top, dtype=np.uint64, endpoint=True) for _ in range(2)]
         assert list(b.bit_generator.random_raw(2)) == ref
         assert a.standard_normal() == b.standard_normal()
+
+
+def test_vector_env_metrics_default_is_streaming_except_where_only_welch_defines_them():
+    from aero_env.vector_env import AeroQuarterCarVectorEnv
+
+    assert make_vec(2).unwrapped.metrics == "streaming"
+    assert AeroQuarterCarVectorEnv(2, metric_convention="psd_ratio_squared").metrics == "welch"
+    assert AeroQuarterCarVectorEnv(2, metrics="welch").metrics == "welch"
+
+
+def test_kernel_arrays_are_cache_line_aligned_also_after_pickling():
+    """No vector load straddles two cache lines (the kernel's arrays start on 64 bytes and
+    their rows are multiples of 8 float64); unpickled envs re-align their arrays."""
+    import pickle
+
+    vec = make_vec(5, duration_s=0.25, metrics="welch")
+    vec.reset(seed=0)
+    for core in (vec.unwrapped.core, pickle.loads(pickle.dumps(vec.unwrapped)).core):
+        for a in (core._Fp, core._Ip, core._rec, core._W):
+            assert a.ctypes.data % 64 == 0 and a.strides[-2] % 64 == 0 and a.flags.c_contiguous

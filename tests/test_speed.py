@@ -398,3 +398,25 @@ def test_per_car_conditions_reproduce_single_envs():
         AeroQuarterCarVectorEnv(1, conditions=[{"mass": 3}])
     with pytest.raises(ValueError, match="entries"):
         AeroQuarterCarVectorEnv(2, conditions=[{}])
+
+
+def test_adaptive_step_keeps_the_parallel_kernel_when_only_its_wake_up_is_slow(monkeypatch):
+    """A parallel region after a serial stretch first wakes its threads: the probe discards
+    that call, so a kernel that is faster in steady state is chosen (with a fake clock)."""
+    clock = [0.0]
+    last = {"mode": None}
+
+    def fake(cost_steady, cost_first, mode):
+        def fn(*args):
+            clock[0] += cost_first if last["mode"] != mode else cost_steady
+            last["mode"] = mode
+            return mode
+        return fn
+
+    monkeypatch.setattr(kn, "step_serial", fake(2.0, 2.0, 0))
+    monkeypatch.setattr(kn, "step_parallel", fake(1.0, 5.0, 1))
+    ad = kn.AdaptiveStep(probe=10, max_probe=40)
+    ad._clock = lambda: clock[0]
+    modes = [ad() for _ in range(500)]
+    assert ad.mode == 1
+    assert modes[-100:].count(1) >= 90  # parallel, but for the periodic serial probes
