@@ -705,10 +705,12 @@ if HAVE_NUMBA:
 
     # one state row each (r literal at the call site: after inlining all offsets are constants)
     @_rjit
-    def _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
-        """Quarter-car and road rows 0-3."""
+    def _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r, split, end):
+        """A row with airfoil, residual-lift and noise terms: the car and road (0-3, columns
+        0-9 summed as 0-``split`` + ``split``-``end``) and its road-holding filter (9-12)."""
         for k in range(k0, k1):
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 4, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 9, k, 0.0)
+            t = (_fdot(mtab, um, O_AD + r * NS, F, lo, 0, split, k, 0.0)
+                 + _fdot(mtab, um, O_AD + r * NS, F, lo, split, end, k, 0.0))
             g = _gsum_v(mtab, um, og, r, Wr, k)
             q = _lsum_v(mtab, um, ol, r, Wz, k)
             Wo[U(r * CHUNK + k)] = ((t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g) + q
@@ -719,15 +721,6 @@ if HAVE_NUMBA:
         for k in range(k0, k1):
             t = _fdot(mtab, um, O_AD + r * NS, F, lo, 5, 9, k, 0.0)
             Wo[U(r * CHUNK + k)] = t + Wc[U(k)] * mtab[um, U(O_BU + r)]
-
-    @_rjit
-    def _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
-        """Road-holding weight filter rows 9-12."""
-        for k in range(k0, k1):
-            t = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 6, k, 0.0) + _fdot(mtab, um, O_AD + r * NS, F, lo, 6, 13, k, 0.0)
-            g = _gsum_v(mtab, um, og, r, Wr, k)
-            q = _lsum_v(mtab, um, ol, r, Wz, k)
-            Wo[U(r * CHUNK + k)] = ((t + Wc[U(k)] * mtab[um, U(O_BU + r)]) + g) + q
 
     @_rjit
     def _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, r):
@@ -749,7 +742,7 @@ if HAVE_NUMBA:
 
     @_rjit
     def _row_fr(mtab, um, ol, F, Wz, Wo, lo, k0, k1, r):
-        """Twin road-holding filter rows 21-24: the car's rows 9-12 (``_row_r``) with the twin's
+        """Twin road-holding filter rows 21-24: the car's rows 9-12 (``_row_a``) with the twin's
         columns and without the airfoil terms, in the same order (a passive policy: same bits)."""
         for k in range(k0, k1):
             t = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0))
@@ -879,10 +872,10 @@ if HAVE_NUMBA:
             Wr[U(4 * CHUNK + k)] = _res(mtab[um, U(oe + 20)], mtab[um, U(oe + 21)], mtab[um, U(oe + 22)],
                                         mtab[um, U(oe + 23)], mtab[um, U(oe + 24)], x5, x6, x7, x8, cmd,
                                         kv, cla, a_s, inv3as2)
-        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 0)
-        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 1)
-        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 2)
-        _row_q(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 3)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 0, 4, 9)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 1, 4, 9)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 2, 4, 9)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 3, 4, 9)
         for k in range(k0, k1):
             t = F[U(4), U(lo + k)] * mtab[um, U(O_AD + 4 * NS + 4)]
             Wo[U(4 * CHUNK + k)] = t + _lsum_v(mtab, um, ol, 4, Wz, k)
@@ -890,10 +883,10 @@ if HAVE_NUMBA:
         _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 6)
         _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 7)
         _row_s(mtab, um, F, Wc, Wo, lo, k0, k1, 8)
-        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 9)
-        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 10)
-        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 11)
-        _row_r(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 12)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 9, 6, 13)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 10, 6, 13)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 11, 6, 13)
+        _row_a(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 12, 6, 13)
         _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 13)
         _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 14)
         _row_c(mtab, um, og, ol, F, Wc, Wz, Wr, Wo, lo, k0, k1, 15)
@@ -1037,15 +1030,6 @@ if HAVE_NUMBA:
             for k in range(k0, k1):
                 W[ws, U((WO + D - 1) * CHUNK + k)] = W[ws, U(W_ACT * CHUNK + k)] * sc
         else:
-            m_u = mtab[um, U(O_K + K_INVMU)]
-            s0 = mtab[um, U(O_ISC)]
-            s1 = mtab[um, U(O_ISC + 1)]
-            s2 = mtab[um, U(O_ISC + 2)]
-            s3 = mtab[um, U(O_ISC + 3)]
-            s4 = mtab[um, U(O_ISC + 4)]
-            s5 = mtab[um, U(O_ISC + 5)]
-            s6 = mtab[um, U(O_ISC + 6)]
-            s7 = mtab[um, U(O_ISC + 7)]
             _sensors_v(mtab, um, wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_ACT * CHUNK:(W_ACT + 1) * CHUNK],
                        wv[WO * CHUNK:(WO + 8) * CHUNK], k0, k1, kv, cla, a_s, three_as2, cubic)
         if sensor_noise:
