@@ -104,7 +104,10 @@ class AeroQuarterCarEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version.  Later within v0 (dynamics, observations and rewards unchanged): the
+      native vector env's ``info["metrics"]`` default to the streaming estimate
+      (``metrics="welch"`` gives the single env's); initial states are drawn with a fixed-order
+      product (round-off level differences from earlier commits).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
