@@ -113,7 +113,8 @@ def _add_leaderboard(sub) -> None:
     try:
         from aero_env.leaderboard import add_arguments
     except ImportError as exc:  # e.g. pyyaml missing
-        lb.set_defaults(func=lambda args: (_ for _ in ()).throw(ValueError(f"leaderboard unavailable: {exc}")))
+        msg = f"leaderboard unavailable: {exc}"  # (``exc`` itself is unbound after the except block)
+        lb.set_defaults(func=lambda args: (_ for _ in ()).throw(ValueError(msg)))
         return
     add_arguments(lb)
 

@@ -176,6 +176,16 @@ def _number(name: str, value: Any) -> float:
     return float(value)
 
 
+def config_from(config: Any, kwargs: dict[str, Any], make: Any = None) -> Any:
+    """The environments' ``config`` / ``**kwargs`` rule: ``config`` if given (then no keyword
+    arguments), else ``make(**kwargs)`` (default :func:`make_config`)."""
+    if config is None:
+        return (make or make_config)(**kwargs)
+    if kwargs:
+        raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+    return config
+
+
 def make_config(
     *,
     speed_kmh: float = 200.0,

@@ -62,7 +62,7 @@ def _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps,
 @functools.lru_cache(maxsize=512)
 def _cached_streaming_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
     m = _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
-    return dyn.streaming_model(m, car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
+    return dyn.streaming_model(m)
 
 
 @functools.lru_cache(maxsize=512)
@@ -236,7 +236,7 @@ class QuarterCarBatch:
     @property
     def prev_action(self) -> np.ndarray:
         """Clipped action of the last step (0 after reset) (a copy)."""
-        return np.clip(self.F[self._ab + kn.A_ACT], -1.0, 1.0)
+        return np.clip(self.F[self.action_row], -1.0, 1.0)
 
     @property
     def sigma(self) -> np.ndarray:
@@ -403,48 +403,47 @@ class QuarterCarBatch:
         rnd = cfg.randomize
         idx = np.asarray(idx)
         F = self.F
-        keys = np.empty((2, idx.size), dtype=np.uint64)
-        xs = np.zeros((dyn.N_STATES, idx.size))
         P_fixed = None if (self._per_car or self.profile_road) else _stationary_factor(
             cfg.car, cfg.airfoil, cfg.servo, cfg.task.speed_kmh / 3.6, cfg.road.alpha_r)
         sigma = self.sigma
+        # per car: its road-noise and sensor-noise keys, two full-range uint64 draws, i.e. two
+        # raw words of the bit generator (= rng.integers(0, 2**64 - 1, endpoint=True,
+        # dtype=np.uint64) twice, 10x cheaper; tests/test_env.py pins the equality), then any
+        # randomised condition, then the stationary initial state's normals.  Everything goes
+        # into preallocated rows: per-car Python containers would pile up for the cyclic garbage
+        # collector and cost a full collection of several ms later on.
+        keys = np.empty((idx.size, 2), dtype=np.uint64)
         if P_fixed is not None and not rnd.active:
-            # fixed condition, shaped road (the common case): per car only its draws, then one
-            # product for all (column by column, so that a car's state does not depend on N)
-            # (into preallocated rows: no per-car Python containers, which would pile up for the
-            # cyclic garbage collector and cost a full collection of several ms later on)
-            kr = np.empty((idx.size, 2), dtype=np.uint64)
+            # fixed condition, shaped road (the common case): one product for all cars
             Z = np.empty((idx.size, P_fixed.shape[1]))
             for k, rng in enumerate(rngs[:idx.size]):
-                kr[k] = rng.bit_generator.random_raw(2)
+                keys[k] = rng.bit_generator.random_raw(2)
                 rng.standard_normal(out=Z[k])
-            keys = kr.T
             xs = _factor_times(P_fixed, Z.T)
             xs *= sigma[idx]
-        for k, i in enumerate(idx if P_fixed is None or rnd.active else ()):
-            rng = rngs[k]
-            # road-noise key, sensor-noise key: two full-range uint64 draws, i.e. two raw words
-            # of the bit generator (= rng.integers(0, 2**64 - 1, endpoint=True, dtype=np.uint64)
-            # twice, 10x cheaper; tests/test_env.py pins the equality)
-            keys[:, k] = rng.bit_generator.random_raw(2)
-            if rnd.speed_kmh is not None:
-                self.speed_kmh[i] = float(np.round(rng.uniform(*rnd.speed_kmh)))
-            if rnd.airfoil_area is not None:
-                self.area[i] = float(np.round(rng.uniform(*rnd.airfoil_area), 3))
-            if rnd.iri is not None:
-                self.iri[i] = float(rng.uniform(*rnd.iri))
-                self.sigma[i] = self._sigma(self.iri[i])
-            if self._per_car:
-                self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
-            if not self.profile_road:
-                P_f = P_fixed if P_fixed is not None else _stationary_factor(
-                    cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
-                xs[:, k] = _factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
+        else:
+            xs = np.zeros((dyn.N_STATES, idx.size))
+            for k, i in enumerate(idx):
+                rng = rngs[k]
+                keys[k] = rng.bit_generator.random_raw(2)
+                if rnd.speed_kmh is not None:
+                    self.speed_kmh[i] = float(np.round(rng.uniform(*rnd.speed_kmh)))
+                if rnd.airfoil_area is not None:
+                    self.area[i] = float(np.round(rng.uniform(*rnd.airfoil_area), 3))
+                if rnd.iri is not None:
+                    self.iri[i] = float(rng.uniform(*rnd.iri))
+                    self.sigma[i] = self._sigma(self.iri[i])
+                if self._per_car:
+                    self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
+                if not self.profile_road:
+                    P_f = P_fixed if P_fixed is not None else _stationary_factor(
+                        cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
+                    xs[:, k] = _factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
         # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
         xs[dyn.AERO] = 0.0
         xs[dyn.TWIN] = xs[dyn.CAR]
-        self.noise_keys[idx] = keys[0]
-        self.sensor_keys[idx] = keys[1]
+        self.noise_keys[idx] = keys[:, 0]
+        self.sensor_keys[idx] = keys[:, 1]
         F[:self.S, idx] = 0.0
         F[:dyn.N_STATES, idx] = xs
         if self.streaming:  # the twin's weight filters start where the car's do (twin = car)
@@ -452,7 +451,7 @@ class QuarterCarBatch:
             F[dyn.TWIN_COMFORT_FILTER, idx] = xs[dyn.COMFORT_FILTER]
         if self._per_car:
             self._assign_models(idx)
-        F[self._ab + kn.A_ACT, idx] = 0.0
+        F[self.action_row, idx] = 0.0
         self.t[idx] = 0
         F[self._sb:self._sb + kn.N_STREAM, idx] = 0.0
         if self.profile_road:
@@ -532,12 +531,12 @@ class QuarterCarBatch:
         return self._ab + kn.A_REW
 
     def set_actions(self, action) -> None:
-        self.F[self._ab + kn.A_ACT] = action
+        self.F[self.action_row] = action
 
     @property
     def reward(self) -> np.ndarray:
         """Rewards of the last step (N,) (a view)."""
-        return self.F[self._ab + kn.A_REW]
+        return self.F[self.reward_row]
 
     @property
     def command(self) -> np.ndarray:

@@ -175,7 +175,7 @@ def continuous_plant(
     }
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation (matrix exponential of the block matrix)."""
     n, m = A.shape[0], B.shape[1]
     blk = np.zeros((n + m, n + m))
@@ -232,7 +232,7 @@ def build_discrete_model(
     n = A.shape[0]
     h = control_dt / substeps
     Bcols = np.stack([cp["b_u"], cp["b_res"], cp["b_slope"]], axis=1)
-    Phi_h, Gam_h = _zoh(A, Bcols, h)
+    Phi_h, Gam_h = zoh(A, Bcols, h)
     # transition over the whole period and the per-sub-step input responses
     powers = [np.eye(n)]
     for _ in range(substeps):
@@ -274,7 +274,7 @@ def build_discrete_model(
     ba = cp["b_u"][ia]
     E_mid = np.zeros((substeps, 5))
     for j in range(substeps):
-        Pa, Ga = _zoh(Aa, ba[:, None], (j + 0.5) * h)
+        Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
         E_mid[j, :4] = cp["c_eff"] @ Pa
         E_mid[j, 4] = cp["c_eff"] @ Ga[:, 0]
     rh_norm = comfort_norm = 0.0
@@ -453,18 +453,7 @@ TWIN_COMFORT_FILTER = slice(25, 29)
 STREAM_OUTPUT_NAMES = OUTPUT_NAMES + ("passive_road_holding_signal", "passive_comfort_signal")
 
 
-def streaming_model(
-    model: DiscreteModel,
-    car: QuarterCarParams,
-    airfoil: AirfoilParams,
-    servo: ServoParams,
-    speed_mps: float,
-    alpha_r: float,
-    control_dt: float,
-    substeps: int,
-    profile_road: bool = False,
-    band_hz: float = 20.0,
-) -> DiscreteModel:
+def streaming_model(model: DiscreteModel) -> DiscreteModel:
     """``model`` extended by the passive twin's two weight filters (29 states, 19 outputs).
 
     Rows and columns 0-20 are ``model``'s, unchanged (bit for bit), so the car, its twin and
@@ -476,8 +465,8 @@ def streaming_model(
     airfoil adds).  They are copied so, exactly: a passive policy (airfoil at rest) gives the
     twin's signals by the same arithmetic as the car's.  The outputs
     ``passive_road_holding_signal`` and ``passive_comfort_signal`` are c_w f_twin.
-    (``car`` ... ``band_hz`` are those ``model`` was built with; the copy needs only ``model``.)
     """
+    substeps = model.G_res.shape[0]
     n0, n = N_STATES, N_STREAM_STATES
     Ad = np.zeros((n, n))
     Ad[:n0, :n0] = model.Ad

@@ -10,8 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from aero_env import kernels as kn
-from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, make_config
+from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.dynamics import OUT
 from aero_env.observation import observation_names
@@ -114,10 +113,7 @@ class AeroQuarterCarEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, config: EnvConfig | None = None, backend: str | None = None,
                  metrics: str = "welch", **kwargs: Any) -> None:
-        if config is None:
-            config = make_config(**kwargs)
-        elif kwargs:
-            raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+        config = config_from(config, kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.config = config
@@ -137,7 +133,7 @@ class AeroQuarterCarEnv(gym.Env):
         self._renderer = None
         self._last_command = 0.0
         # hot-path constants
-        self._act_row = self.core.F[self.core._ab + kn.A_ACT]
+        self._act_row = self.core.F[self.core.action_row]
         self._obs_dim = d
         self._max_steps = self.core.max_steps
         r = config.reward
@@ -145,7 +141,7 @@ class AeroQuarterCarEnv(gym.Env):
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._act_row = self.core.F[self.core._ab + kn.A_ACT]  # views do not survive pickling
+        self._act_row = self.core.F[self.core.action_row]  # views do not survive pickling
 
     @property
     def condition(self) -> dict[str, Any]:

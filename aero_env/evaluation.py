@@ -61,22 +61,7 @@ def evaluate_policy(
         env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config, metrics="welch")
     if hasattr(policy, "check_config"):
         policy.check_config(config)  # e.g. refuses a controller discretised for another rate
-    if hasattr(policy, "reseed"):
-        policy.reseed(seeds[0])
-    obs, _ = env.reset(seed=seeds)
-    state = None
-    episode_start = np.ones(len(seeds), dtype=bool)
-    total = np.zeros(len(seeds))
-    steps = 0
-    while True:
-        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(np.asarray(action).reshape(len(seeds), -1))
-        total += reward
-        steps += 1
-        episode_start = terminated | truncated
-        if episode_start.all():
-            break
-    metrics = info["metrics"]
+    metrics, total, steps = run_episodes(policy, env, seeds)
     name = policy_name or getattr(policy, "name", type(policy).__name__)
     records = []
     for i, seed in enumerate(seeds):
@@ -91,6 +76,30 @@ def evaluate_policy(
         records.append(rec)
     env.close()
     return records
+
+
+def run_episodes(policy: Any, env: Any, seeds: list[int]) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
+    """One episode per car of the vector ``env`` (car i reset with ``seeds[i]``) under ``policy``.
+
+    Returns the episode-end ``info["metrics"]`` (one array entry per car), each car's summed
+    reward and the number of steps.  A policy with ``reseed`` is reseeded with ``seeds[0]``.
+    """
+    if hasattr(policy, "reseed"):
+        policy.reseed(seeds[0])
+    n = len(seeds)
+    obs, _ = env.reset(seed=seeds)
+    state = None
+    episode_start = np.ones(n, dtype=bool)
+    total = np.zeros(n)
+    steps = 0
+    while True:
+        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(np.asarray(action).reshape(n, -1))
+        total += reward
+        steps += 1
+        episode_start = terminated | truncated
+        if episode_start.all():
+            return info["metrics"], total, steps
 
 
 def summarize(records: list[dict[str, Any]]) -> dict[str, float]:

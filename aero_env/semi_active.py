@@ -57,7 +57,7 @@ from gymnasium.vector.utils import batch_space
 from aero_env import dynamics as dyn
 from aero_env import observation as obs_mod
 from aero_env import reward as reward_mod
-from aero_env.config import EnvConfig, make_config
+from aero_env.config import EnvConfig, config_from, make_config
 from aero_env.dynamics import OUT
 from aero_env.env import check_action
 from aero_env.observation import observation_names
@@ -126,15 +126,6 @@ def make_damper_config(damper: Any = None, **kwargs: Any) -> DamperEnvConfig:
     return DamperEnvConfig(base=base, damper=dp)
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    n, m = A.shape[0], B.shape[1]
-    blk = np.zeros((n + m, n + m))
-    blk[:n, :n] = A * h
-    blk[:n, n:] = B * h
-    e = scipy.linalg.expm(blk)
-    return e[:n, :n], e[:n, n:]
-
-
 class DamperBatch:
     """N damper-actuated cars (and their passive twins) on one configuration."""
 
@@ -163,8 +154,8 @@ class DamperBatch:
         b_f[3] = -1.0 / car.unsprung_mass
         self.b_f = b_f
         h = base.task.control_dt / self.M
-        Phi, Gam = _zoh(A, b_f[:, None], h)
-        Phi_half, Gam_half = _zoh(A, b_f[:, None], 0.5 * h)
+        Phi, Gam = dyn.zoh(A, b_f[:, None], h)
+        Phi_half, Gam_half = dyn.zoh(A, b_f[:, None], 0.5 * h)
         self.Phi_T, self.Gam = Phi.T, Gam[:, 0]
         # suspension velocity at the sub-step midpoint: v_mid = x . v_mid + dF g_mid
         self.v_mid = (Phi_half.T[:, 1] - Phi_half.T[:, 3])
@@ -328,10 +319,7 @@ class AeroQuarterCarDamperVectorEnv(VectorEnv):
                  config: DamperEnvConfig | None = None, **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"the vector env does not render; got render_mode={render_mode!r}")
-        if config is None:
-            config = make_damper_config(**kwargs)
-        elif kwargs:
-            raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+        config = config_from(config, kwargs, make_damper_config)
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.config = config
@@ -418,10 +406,7 @@ class AeroQuarterCarDamperEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, config: DamperEnvConfig | None = None, **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"{DAMPER_ENV_ID} does not render; got render_mode={render_mode!r}")
-        if config is None:
-            config = make_damper_config(**kwargs)
-        elif kwargs:
-            raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+        config = config_from(config, kwargs, make_damper_config)
         self.config = config
         self.core = DamperBatch(config, 1)
         self.observation_names = observation_names(config.base.observation.kind)

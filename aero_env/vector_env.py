@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from aero_env import kernels as kn
-from aero_env.config import EnvConfig, make_config
+from aero_env.config import EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.env import OBS_BOUND, check_action
 from aero_env.observation import observation_names
@@ -105,10 +105,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
                  conditions: list[dict[str, float]] | None = None, **kwargs: Any) -> None:
         if render_mode is not None:
             raise ValueError(f"the vector env does not render; got render_mode={render_mode!r}")
-        if config is None:
-            config = make_config(**kwargs)
-        elif kwargs:
-            raise TypeError(f"pass either config or keyword arguments, not both (got {sorted(kwargs)})")
+        config = config_from(config, kwargs)
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode)

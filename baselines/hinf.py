@@ -482,9 +482,6 @@ class DiscreteLTIPolicy(Policy):
             raise ValueError(f"policy {self.name!r} needs observation={self.observation_set!r}, "
                              f"the environment gives {config.observation.kind!r}")
 
-    def initial_state(self, n: int) -> np.ndarray:
-        return np.zeros((n, self.order))
-
     def linear_controller(self) -> dict[str, np.ndarray]:
         """The policy as a discrete LTI map from the simulator state to the command [rad]
         (:mod:`baselines.analysis`): measurement z_def = z_t - z_r, u = -(Cd xk + Dd z_def)."""
@@ -495,16 +492,7 @@ class DiscreteLTIPolicy(Policy):
         return {"Ak": self.Ad, "Bk": self.Bd, "Ck": -self.Cd, "Dk": -self.Dd, "Cm": Cm}
 
     def _act(self, obs, state, episode_start):
-        n = obs.shape[0]
-        if state is None or np.shape(state) != (n, self.order):
-            state = self.initial_state(n)
-        else:
-            state = np.array(state, dtype=float, copy=True)
-        if episode_start is not None:
-            reset = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if reset.size == 1 and n > 1:
-                reset = np.repeat(reset, n)
-            state[reset] = 0.0
+        state = self._controller_state(state, obs.shape[0], self.order, episode_start)
         y = obs[:, 0:1] * self.z_scale  # tyre deflection [m]
         out = state @ self.Cd.T + y @ self.Dd.T  # R output [rad]
         new_state = state @ self.Ad.T + y @ self.Bd.T

@@ -39,7 +39,6 @@ environment at another (``check_config``); ``make_policy("lqg", control_hz=f)`` 
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import numpy as np
@@ -236,16 +235,7 @@ class LQGPolicy(Policy):
                 "Ck": -a * K @ IMc, "Dk": -a * K @ M, "Cm": Cm}
 
     def _act(self, obs, state, episode_start):
-        n = obs.shape[0]
-        if state is None or np.shape(state) != (n, self.n):
-            xp = np.zeros((n, self.n))
-        else:
-            xp = np.array(state, dtype=float, copy=True)
-        if episode_start is not None:
-            reset = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if reset.size == 1 and n > 1:
-                reset = np.repeat(reset, n)
-            xp[reset] = 0.0
+        xp = self._controller_state(state, obs.shape[0], self.n, episode_start)
         y = obs[:, 0] * self.z_scale
         m = self.model
         innov = y - xp @ m["c_zdef"]

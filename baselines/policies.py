@@ -41,6 +41,22 @@ class Policy:
     def _act(self, obs: np.ndarray, state: Any, episode_start: Any):
         raise NotImplementedError
 
+    @staticmethod
+    def _controller_state(state: Any, n: int, order: int, episode_start: Any) -> np.ndarray:
+        """A linear controller's state (n, order) for this step: a fresh copy of ``state``
+        (zeros when it is missing or of another shape), zeroed for the cars whose episode
+        starts (``episode_start``: one flag per car, or one for all)."""
+        if state is None or np.shape(state) != (n, order):
+            x = np.zeros((n, order))
+        else:
+            x = np.array(state, dtype=float, copy=True)
+        if episode_start is not None:
+            reset = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if reset.size == 1 and n > 1:
+                reset = np.repeat(reset, n)
+            x[reset] = 0.0
+        return x
+
 
 class PassivePolicy(Policy):
     """alpha = 0: the passive car (the paper's nominal case)."""

@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from aero_env import kernels  # noqa: E402
 from aero_env.config import make_config  # noqa: E402
-from aero_env.evaluation import evaluate_policy  # noqa: E402
+from aero_env.evaluation import evaluate_policy, run_episodes  # noqa: E402
 from aero_env.vector_env import AeroQuarterCarVectorEnv  # noqa: E402
 
 GRID = (
@@ -97,25 +97,11 @@ def batched(name: str, seeds: list[int], duration: float) -> tuple[list[dict], T
     conds = [c for c in GRID for _ in seeds]
     all_seeds = [s for _ in GRID for s in seeds]
     env = AeroQuarterCarVectorEnv(len(conds), config=config, conditions=conds, metrics="welch")
-    if hasattr(policy.policy, "reseed"):
-        policy.policy.reseed(all_seeds[0])
-    obs, _ = env.reset(seed=all_seeds)
-    state = None
-    episode_start = np.ones(len(conds), dtype=bool)
-    total = np.zeros(len(conds))
-    steps = 0
-    while True:
-        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(np.asarray(action).reshape(len(conds), -1))
-        total += reward
-        steps += 1
-        episode_start = terminated | truncated
-        if episode_start.all():
-            break
+    metrics, total, steps = run_episodes(policy, env, all_seeds)
     records = []
     for i, (cond, seed) in enumerate(zip(conds, all_seeds)):
         rec = {"policy": name, "seed": seed}
-        rec.update({k: float(v[i]) for k, v in info["metrics"].items()})
+        rec.update({k: float(v[i]) for k, v in metrics.items()})
         rec["mean_reward"] = float(total[i] / steps)
         records.append(rec)
     env.close()
