@@ -5,7 +5,7 @@ per car), their passive twins and roads, and wires the plain functions of
 :mod:`aero_env.dynamics` (physics), :mod:`aero_env.observation` and :mod:`aero_env.reward`.
 The single environment is the case N = 1.  Per-car randomness comes from per-car
 ``numpy.random.Generator`` objects at reset only; in the step it is a pure function of a
-per-car key and the step counter (:func:`aero_env.dynamics.counter_normals`).
+per-car key and the step counter (:func:`aero_env.rng.counter_normals`).
 
 The step itself is one call of :mod:`aero_env.kernels` (numba, or the numpy fallback) on
 preallocated arrays: everything a car needs between steps lives in the columns of ``F``
@@ -38,15 +38,20 @@ import numpy as np
 from aero_env import dynamics as dyn
 from aero_env import kernels as kn
 from aero_env import observation as obs_mod
-from aero_env.airfoil import dynamic_pressure_area, lift_coefficient
+from aero_env.airfoil import (
+    hinge_gain,
+    inverse_drag_denominator,
+    lift_coefficient,
+    lift_params,
+    lift_residual_force_of,
+)
 from aero_env.config import EnvConfig
 from aero_env.dynamics import OUT
+from aero_env.kernels import layout as kl
+from aero_env.kernels.layout import RECORDED
 from aero_env.params import replace_checked
+from aero_env.rng import counter_normals_rows
 
-RECORDED = (
-    "tire_deflection", "passive_tire_deflection", "chassis_accel", "passive_chassis_accel",
-    "road_height", "alpha", "alpha_command", "power",
-)
 METRIC_MODES = ("welch", "streaming")
 _KEY_MAX = np.iinfo(np.uint64).max
 _P0 = len(dyn.OUTPUT_NAMES)
@@ -170,15 +175,15 @@ class QuarterCarBatch:
         self.S = dyn.N_STREAM_STATES if self.streaming else dyn.N_STATES
         self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
         # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
-        npad = kn.padded_columns(n)
-        self._Fp = aligned_zeros((kn.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
+        npad = kl.padded_columns(n)
+        self._Fp = aligned_zeros((kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
         self._Ip = aligned_zeros((4, npad), dtype=np.int64)
         self.F = self._Fp[:, :n]
         self.I = self._Ip[:, :n]
-        self._ab = kn.f_aux_base(self.S, self.P, self.store_outputs)
-        self._sb = self._ab + kn.N_AUX
-        self.F[self._ab + kn.A_SIGMA] = [self._sigma(v) for v in self.iri]
-        self.F[self._ab + kn.A_RHN: self._ab + kn.A_VN + 1] = 1.0
+        self._ab = kl.f_aux_base(self.S, self.P, self.store_outputs)
+        self._sb = self._ab + kl.N_AUX
+        self.F[self._ab + kl.A_SIGMA] = [self._sigma(v) for v in self.iri]
+        self.F[self._ab + kl.A_RHN: self._ab + kl.A_VN + 1] = 1.0
         T = self.max_steps
         self._rec = (aligned_zeros((len(RECORDED), T, npad)) if (self.record and not self.streaming)
                      else np.zeros((1, 1, 1)))
@@ -223,15 +228,15 @@ class QuarterCarBatch:
     @property
     def t(self) -> np.ndarray:
         """Steps taken in the current episode (N,) int64 (a view)."""
-        return self.I[kn.I_T]
+        return self.I[kl.I_T]
 
     @property
     def noise_keys(self) -> np.ndarray:
-        return self.I[kn.I_NKEY].view(np.uint64)
+        return self.I[kl.I_NKEY].view(np.uint64)
 
     @property
     def sensor_keys(self) -> np.ndarray:
-        return self.I[kn.I_SKEY].view(np.uint64)
+        return self.I[kl.I_SKEY].view(np.uint64)
 
     @property
     def prev_action(self) -> np.ndarray:
@@ -240,19 +245,19 @@ class QuarterCarBatch:
 
     @property
     def sigma(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_SIGMA]
+        return self.F[self._ab + kl.A_SIGMA]
 
     @property
     def rh_norm(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_RHN]
+        return self.F[self._ab + kl.A_RHN]
 
     @property
     def comfort_norm(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_CN]
+        return self.F[self._ab + kl.A_CN]
 
     @property
     def var_norm(self) -> np.ndarray:
-        return self.F[self._ab + kn.A_VN]
+        return self.F[self._ab + kl.A_VN]
 
     @property
     def buf(self) -> np.ndarray:
@@ -301,16 +306,13 @@ class QuarterCarBatch:
         return cfg.airfoil if area == cfg.airfoil.area else replace_checked(cfg.airfoil, {"area": area})
 
     def _constants(self, speed_kmh: float, area: float, model: dyn.DiscreteModel) -> dict:
+        """The model row's scalar constants (``kernels.layout.CONSTANTS``)."""
         cfg = self.config
         af = self._airfoil(area)
         speed = speed_kmh / 3.6 if self._per_car else cfg.task.speed_mps
-        arm = af.aero_center_chord_fraction - af.pivot_chord_fraction
-        a_s = cfg.airfoil.stall_angle
         return {
-            "kv": model.kv, "cla": cfg.airfoil.lift_slope, "a_s": a_s, "amax": self.alpha_max,
-            "three_as2": 3.0 * a_s * a_s, "m_u": cfg.car.unsprung_mass, "inertia": af.inertia,
-            "hk": dynamic_pressure_area(af, speed) * af.chord * arm, "cd0": af.cd0,
-            "cd_den": math.pi * af.oswald_efficiency * af.aspect_ratio,
+            "kv": model.kv, "amax": self.alpha_max, "inv_mu": 1.0 / cfg.car.unsprung_mass, "inertia": af.inertia,
+            "hk": hinge_gain(af, speed), "cd0": af.cd0, "inv_cd_den": inverse_drag_denominator(af),
             "static": cfg.car.static_tire_compression, "noise_std": cfg.observation.noise_std,
             "wc": cfg.reward.comfort_weight, "we": cfg.reward.effort_weight,
             "sat": self.alpha_max * (1.0 - 1e-9),
@@ -321,20 +323,21 @@ class QuarterCarBatch:
         cfg = self.config
         models = [self._kernel_model(*k) for k in keys]
         R = 0 if self.profile_road else max(m.noise_factor.shape[1] for m in models)
-        lay = kn.make_layout(models, self.obs_dim, R)
+        lift_kind, lift = lift_params(cfg.airfoil)
+        lay = kl.make_layout(models, self.obs_dim, R, lift.size)
         self._layout = lay
-        self.mtab = np.stack([kn.pack_model(lay, m, self.scales, self._constants(k[0], k[1], m))
+        self.mtab = np.stack([kl.pack_model(lay, m, self.scales, self._constants(k[0], k[1], m), lift)
                               for k, m in zip(keys, models)])
-        rec_mode = kn.RECORD_NONE if not self.record else (kn.RECORD_STREAMING if self.streaming else kn.RECORD_WELCH)
-        self.meta = kn.make_meta(
-            lay, obs_full=self.obs_kind == "full_state", cubic=cfg.airfoil.lift_curve != "linear",
+        rec_mode = kl.RECORD_NONE if not self.record else (kl.RECORD_STREAMING if self.streaming else kl.RECORD_WELCH)
+        self.meta = kl.make_meta(
+            lay, obs_full=self.obs_kind == "full_state", lift_kind=lift_kind,
             reward_variance=cfg.reward.mode != "j_rh", comfort=cfg.reward.comfort_weight > 0,
             effort=cfg.reward.effort_weight > 0, sensor_noise=cfg.observation.noise_std > 0, record=rec_mode,
             T=self.max_steps, profile=self.profile_road, store_outputs=self.store_outputs, n_cars=self.n,
         )
         self._table_keys = list(keys)
         self._table_index = {k: i for i, k in enumerate(keys)}
-        self._unpacked = [kn._unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
+        self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
         self._select_step_fn()
 
     def _select_step_fn(self) -> None:
@@ -348,14 +351,14 @@ class QuarterCarBatch:
             self._step_fn = fn
         elif self.threads == "auto" and self.n >= kn.PARALLEL_MIN_CARS and kn.numba.config.NUMBA_NUM_THREADS > 1:
             if not isinstance(getattr(self, "_step_fn", None), kn.AdaptiveStep):
-                self._step_fn = kn.AdaptiveStep()
+                self._step_fn = kn.AdaptiveStep(kn.step_serial, kn.step_parallel)
         elif self.threads != "auto" and self.threads > 1:
             self._step_fn = kn.threaded(kn.step_parallel, self.threads)
         else:
             self._step_fn = kn.step_serial
-        slots = kn.n_blocks(self.n) if (self.backend == "numba" and self._step_fn is not kn.step_serial) else 1
+        slots = kl.n_blocks(self.n) if (self.backend == "numba" and self._step_fn is not kn.step_serial) else 1
         if getattr(self, "_W", None) is None or self._W.shape[0] != slots:
-            self._W = aligned_zeros((slots, kn.W_ROWS * kn.CHUNK))
+            self._W = aligned_zeros((slots, kl.W_ROWS * kl.CHUNK))
         self._bind()
 
     def _bind(self) -> None:
@@ -373,10 +376,10 @@ class QuarterCarBatch:
             self._build_table(keep + missing)
             rows = np.array([self._table_index[(float(self.speed_kmh[i]), float(self.area[i]))]
                              for i in range(self.n)], dtype=np.int64)
-            self.I[kn.I_MODEL] = rows
+            self.I[kl.I_MODEL] = rows
         else:
             for i, k in zip(idx, keys):
-                self.I[kn.I_MODEL, i] = self._table_index[k]
+                self.I[kl.I_MODEL, i] = self._table_index[k]
 
     def _sigma(self, iri: float) -> float:
         if self.profile_road:
@@ -453,7 +456,7 @@ class QuarterCarBatch:
             self._assign_models(idx)
         F[self.action_row, idx] = 0.0
         self.t[idx] = 0
-        F[self._sb:self._sb + kn.N_STREAM, idx] = 0.0
+        F[self._sb:self._sb + kl.N_STREAM, idx] = 0.0
         if self.profile_road:
             self._reset_profiles(idx, rngs)
         if self._per_car or rnd.iri is not None or not self._norms_set:
@@ -523,12 +526,12 @@ class QuarterCarBatch:
     @property
     def action_row(self) -> int:
         """Row of ``F`` that holds the actions (the kernel's input)."""
-        return self._ab + kn.A_ACT
+        return self._ab + kl.A_ACT
 
     @property
     def reward_row(self) -> int:
         """Row of ``F`` that holds the last step's rewards."""
-        return self._ab + kn.A_REW
+        return self._ab + kl.A_REW
 
     def set_actions(self, action) -> None:
         self.F[self.action_row] = action
@@ -542,7 +545,7 @@ class QuarterCarBatch:
     def command(self) -> np.ndarray:
         """Angle command of the last step [rad] (N,)."""
         if self.store_outputs:
-            return self.F[self._ab + kn.A_CMD]
+            return self.F[self._ab + kl.A_CMD]
         return self.prev_action * self.alpha_max
 
     def outputs(self) -> np.ndarray:
@@ -556,11 +559,11 @@ class QuarterCarBatch:
         ab = self._ab
         r = self.config.reward
         only_road = not (self.store_outputs or r.comfort_weight > 0 or r.effort_weight > 0)
-        out = {"road_holding": self.F[ab + (kn.A_REW if only_road else kn.A_TROAD)].copy()}
+        out = {"road_holding": self.F[ab + (kl.A_REW if only_road else kl.A_TROAD)].copy()}
         if r.comfort_weight > 0:
-            out["comfort"] = self.F[ab + kn.A_TCOMF].copy()
+            out["comfort"] = self.F[ab + kl.A_TCOMF].copy()
         if r.effort_weight > 0:
-            out["effort"] = self.F[ab + kn.A_TEFF].copy()
+            out["effort"] = self.F[ab + kl.A_TEFF].copy()
         return out
 
     def step(self, action: np.ndarray) -> dict[str, Any]:
@@ -612,11 +615,9 @@ class QuarterCarBatch:
 
     def wheel_accel(self, y: np.ndarray, sub=None) -> np.ndarray:
         """Wheel acceleration [m/s^2] including the nonlinear lift residual."""
-        af = self.config.airfoil
-        ae = y[:, OUT["alpha_eff"]]
         kv = self.kv if sub is None else self.kv[sub]
-        res = kv * (lift_coefficient(ae, af) - af.lift_slope * ae)
-        return y[:, OUT["wheel_accel_linear"]] + res / self.config.car.unsprung_mass
+        res = lift_residual_force_of(y[:, OUT["alpha_eff"]], kv, *lift_params(self.config.airfoil))
+        return obs_mod.wheel_accel_of(y[:, OUT["wheel_accel_linear"]], res, 1.0 / self.config.car.unsprung_mass)
 
     def observe_reset(self, idx: np.ndarray | None = None) -> np.ndarray:
         """Observation right after reset (zero command, zero previous action) of cars ``idx`` (all)."""
@@ -626,7 +627,7 @@ class QuarterCarBatch:
         y = self._outputs(x, zeros, sub)
         noise = None
         if self.config.observation.noise_std > 0:
-            noise = kn.counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.obs_dim)
+            noise = counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.obs_dim)
             noise = noise * self.config.observation.noise_std
         return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), zeros, self.scales, noise)
 
@@ -675,10 +676,10 @@ class QuarterCarBatch:
         return out
 
     def _streaming_metrics(self, idx: np.ndarray, T: int) -> dict[str, Any]:
-        s = self.F[self._sb:self._sb + kn.N_STREAM][:, idx]
+        s = self.F[self._sb:self._sb + kl.N_STREAM][:, idx]
         with np.errstate(divide="ignore", invalid="ignore"):
-            j_rh = np.where(s[kn.ST_RHP] > 0, s[kn.ST_RH] / s[kn.ST_RHP], np.nan)
-            j_c = np.where(s[kn.ST_CP] > 0, s[kn.ST_C] / s[kn.ST_CP], np.nan)
+            j_rh = np.where(s[kl.ST_RHP] > 0, s[kl.ST_RH] / s[kl.ST_RHP], np.nan)
+            j_c = np.where(s[kl.ST_CP] > 0, s[kl.ST_C] / s[kl.ST_CP], np.nan)
         if self.config.metric_convention != "H2":
             # the weighted-signal ratio estimates the |H|^2 reading only
             j_rh = np.full(idx.size, np.nan)
@@ -687,11 +688,11 @@ class QuarterCarBatch:
         return {
             "J_RH": j_rh, "J_C": j_c,
             "road_holding_improvement_pct": 100.0 * (1.0 - j_rh), "comfort_improvement_pct": 100.0 * (1.0 - j_c),
-            "power_rms_w": rms(kn.ST_PW), "tire_deflection_rms_m": rms(kn.ST_TD),
-            "passive_tire_deflection_rms_m": rms(kn.ST_PTD), "chassis_accel_rms_mps2": rms(kn.ST_CA),
-            "passive_chassis_accel_rms_mps2": rms(kn.ST_PCA), "road_height_rms_m": rms(kn.ST_ZR),
-            "alpha_saturation_fraction": s[kn.ST_SAT] / T, "wheel_liftoff_fraction": s[kn.ST_LIFT] / T,
-            "passive_wheel_liftoff_fraction": s[kn.ST_PLIFT] / T,
+            "power_rms_w": rms(kl.ST_PW), "tire_deflection_rms_m": rms(kl.ST_TD),
+            "passive_tire_deflection_rms_m": rms(kl.ST_PTD), "chassis_accel_rms_mps2": rms(kl.ST_CA),
+            "passive_chassis_accel_rms_mps2": rms(kl.ST_PCA), "road_height_rms_m": rms(kl.ST_ZR),
+            "alpha_saturation_fraction": s[kl.ST_SAT] / T, "wheel_liftoff_fraction": s[kl.ST_LIFT] / T,
+            "passive_wheel_liftoff_fraction": s[kl.ST_PLIFT] / T,
             "metric_convention": self.config.metric_convention,
             "metrics_mode": "streaming",
         }

@@ -21,19 +21,18 @@ control period; on the eq. (6) road, linear results do not depend on ``physics_h
 
 Randomness: each car's road noise and sensor noise are pure functions of a 64-bit key
 (drawn from the environment's ``np_random`` at reset) and the step counter
-(:func:`counter_normals`), so a batch of N cars reproduces N single environments bit for
+(:func:`aero_env.rng.counter_normals`), so a batch of N cars reproduces N single environments bit for
 bit without a per-car generator in the hot path.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
-from aero_env.airfoil import dynamic_pressure_area, lift_coefficient
+from aero_env.airfoil import dynamic_pressure_area
 from aero_env.linear_model import aero_chain, band_weight_filter, quarter_car
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams
 
@@ -305,139 +304,6 @@ def stationary_covariance(
     cp = continuous_plant(car, airfoil, servo, speed_mps, a_t, a_t)
     P = scipy.linalg.solve_continuous_lyapunov(cp["A"], -2.0 * a_t * sigma**2 * np.outer(cp["b_noise"], cp["b_noise"]))
     return P, cp["C_out"]
-
-
-# ---------------------------------------------------------------------------------------
-# counter-based normal variates
-
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
-_TWO_M53 = 1.0 / 9007199254740992.0
-
-
-def _splitmix64(x: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser, elementwise on uint64 (wrapping arithmetic)."""
-    z = x ^ (x >> _S30)
-    z *= _M1
-    z ^= z >> _S27
-    z *= _M2
-    z ^= z >> _S31
-    return z
-
-
-_MASK64 = (1 << 64) - 1
-_OFFSETS: dict[int, np.ndarray] = {}
-
-
-def _offsets(half: int) -> np.ndarray:
-    """(i + 1) * golden mod 2**64 for i < 2 half (cached)."""
-    off = _OFFSETS.get(half)
-    if off is None:
-        off = np.array([((i + 1) * int(_GOLDEN)) & _MASK64 for i in range(2 * half)], dtype=np.uint64)
-        _OFFSETS[half] = off
-    return off
-
-
-def counter_normals(keys: np.ndarray, counter: int, r: int) -> np.ndarray:
-    """Standard normal variates (len(keys), r), a pure function of (key, counter, index).
-
-    SplitMix64 of ``key + golden * (2 h counter + i + 1)`` (h = ceil(r / 2)) gives 53-bit uniforms; Box-Muller
-    turns pairs of them into normals.  Vectorised over cars; one car's numbers do not
-    depend on which other cars share the batch.  (Arithmetic mod 2**64; the counter's part of
-    the offset is folded in Python, the rest is a cached table.)
-    """
-    keys = np.asarray(keys, dtype=np.uint64)
-    half = (r + 1) // 2
-    base = np.uint64((2 * half * int(counter) * int(_GOLDEN)) & _MASK64)
-    x = keys[:, None] + (_offsets(half) + base)
-    bits = _splitmix64(x)
-    bits >>= _S11
-    u = bits.astype(np.float64)
-    u += 0.5
-    u *= _TWO_M53
-    rad = np.log(u[:, 0:half])
-    rad *= -2.0
-    np.sqrt(rad, out=rad)
-    ang = u[:, half:2 * half] * (2.0 * math.pi)
-    out = np.empty((keys.shape[0], 2 * half))
-    np.multiply(rad, np.cos(ang), out=out[:, :half])
-    np.multiply(rad, np.sin(ang), out=out[:, half:])
-    return out[:, :r]
-
-
-def counter_normals_block(keys: np.ndarray, counter: int, r: int, m: int) -> np.ndarray:
-    """``counter_normals`` of the ``m`` consecutive counters ``counter .. counter + m - 1`` in one call.
-
-    Returns (len(keys), m, r): entry ``[:, j]`` equals ``counter_normals(keys, counter + j, r)``
-    bit for bit (the uniforms of consecutive counters are consecutive offsets of the same
-    SplitMix64 stream, and every later operation is elementwise).
-    """
-    keys = np.asarray(keys, dtype=np.uint64)
-    half = (r + 1) // 2
-    base = np.uint64((2 * half * int(counter) * int(_GOLDEN)) & _MASK64)
-    x = keys[:, None] + (_offsets(half * m) + base)
-    bits = _splitmix64(x)
-    bits >>= _S11
-    u = bits.astype(np.float64)
-    u += 0.5
-    u *= _TWO_M53
-    u = u.reshape(keys.shape[0], m, 2 * half)
-    rad = np.log(u[:, :, 0:half])
-    rad *= -2.0
-    np.sqrt(rad, out=rad)
-    ang = u[:, :, half:2 * half] * (2.0 * math.pi)
-    out = np.empty((keys.shape[0], m, 2 * half))
-    np.multiply(rad, np.cos(ang), out=out[:, :, :half])
-    np.multiply(rad, np.sin(ang), out=out[:, :, half:])
-    return out[:, :, :r]
-
-
-# ---------------------------------------------------------------------------------------
-# the batched step
-
-
-def step_batch(
-    x: np.ndarray,
-    command: np.ndarray,
-    model: DiscreteModel,
-    airfoil: AirfoilParams,
-    noise: np.ndarray | None,
-    slope_rate: np.ndarray | None = None,
-) -> np.ndarray:
-    """Advance the augmented states ``x`` (N, n) by one control period.
-
-    Parameters
-    ----------
-    x : (N, n) ndarray
-        States at the start of the period.
-    command : (N,) ndarray
-        Saturated angle command [rad], held over the period.
-    model : DiscreteModel
-    airfoil : AirfoilParams
-        For the static lift map.
-    noise : (N, n) ndarray or None
-        Road-noise response already scaled (``normals @ L.T * sigma``).
-    slope_rate : (N, M) ndarray or None
-        Road slope rate per sub-step [m/s] (profile roads).
-
-    Returns
-    -------
-    x_next : (N, n) ndarray
-    """
-    x_next = x @ model.Ad.T
-    x_next += command[:, None] * model.Bu
-    if airfoil.lift_curve != "linear":
-        chain = np.concatenate([x[:, AERO], command[:, None]], axis=1)
-        a_mid = chain @ model.E_mid.T
-        res = model.kv * (lift_coefficient(a_mid, airfoil) - airfoil.lift_slope * a_mid)
-        x_next += res @ model.G_res
-    if noise is not None:
-        x_next += noise
-    if slope_rate is not None:
-        x_next += slope_rate @ model.G_slope
-    return x_next
 
 
 # ---------------------------------------------------------------------------------------

@@ -33,6 +33,7 @@ import numpy as np
 
 from aero_env import dynamics as dyn
 from aero_env.dynamics import OUT
+from aero_env.elementwise import elementwise
 
 SENSOR_NAMES = (
     "tire_deflection", "suspension_deflection", "suspension_velocity", "chassis_accel",
@@ -44,6 +45,28 @@ FULL_STATE_NAMES = (
     "comfort_filter_1", "comfort_filter_2", "comfort_filter_3", "comfort_filter_4",
     "passive_z", "passive_z_dot", "passive_z_t", "passive_z_t_dot", "previous_action",
 )
+
+
+#: The outputs (``dynamics.OUTPUT_NAMES``) the "sensors" entries read; ``wheel_accel``
+#: (:func:`wheel_accel_of`) and ``previous_action`` are formed from them and the action.
+SENSOR_OUTPUTS = {
+    "tire_deflection": "tire_deflection", "suspension_deflection": "suspension_deflection",
+    "suspension_velocity": "suspension_velocity", "chassis_accel": "chassis_accel",
+    "wheel_accel": "wheel_accel_linear", "alpha": "alpha", "alpha_rate": "alpha_rate",
+}
+
+
+@elementwise
+def wheel_accel_of(wheel_accel_linear, lift_residual_force, inv_unsprung_mass):
+    """Hub accelerometer [m/s^2]: the linear model's wheel acceleration plus the nonlinear
+    lift residual's (``airfoil.lift_residual_force_of``) over the unsprung mass."""
+    return wheel_accel_linear + lift_residual_force * inv_unsprung_mass
+
+
+@elementwise
+def scaled_value(value, inv_scale):
+    """One observation entry: the physical value over its fixed scale (sensor noise adds on)."""
+    return value * inv_scale
 
 
 def observation_names(kind: str) -> tuple[str, ...]:
@@ -94,16 +117,18 @@ def build_observation(
     scales: np.ndarray,
     noise: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Observation batch (N, d) float32 from outputs ``y``, states ``x`` and the last action."""
+    """Observation batch (N, d) float32 from outputs ``y``, states ``x`` and the last action.
+
+    ``wheel_accel`` is :func:`wheel_accel_of` of the outputs; ``noise`` (N, d) the sensor
+    noise already times its standard deviation (or None).
+    """
     if kind == "sensors":
-        raw = np.stack([
-            y[:, OUT["tire_deflection"]], y[:, OUT["suspension_deflection"]],
-            y[:, OUT["suspension_velocity"]], y[:, OUT["chassis_accel"]], wheel_accel,
-            y[:, OUT["alpha"]], y[:, OUT["alpha_rate"]], prev_action,
-        ], axis=1)
+        cols = [wheel_accel if name == "wheel_accel" else prev_action if name == "previous_action"
+                else y[:, OUT[SENSOR_OUTPUTS[name]]] for name in SENSOR_NAMES]
+        raw = np.stack(cols, axis=1)
     else:
-        raw = np.concatenate([x, prev_action[:, None]], axis=1)
-    obs = raw / scales
+        raw = np.concatenate([x[:, :len(FULL_STATE_NAMES) - 1], prev_action[:, None]], axis=1)
+    obs = scaled_value(raw, 1.0 / np.asarray(scales, dtype=float))
     if noise is not None:
         obs = obs + noise
     return obs.astype(np.float32)

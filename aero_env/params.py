@@ -87,6 +87,10 @@ class QuarterCarParams:
         return self.sprung_mass * GRAVITY_MPS2 / self.spring_stiffness
 
 
+#: The built-in lift curves (``AirfoilParams.lift_curve`` may also be a table).
+LIFT_CURVES = ("cubic", "linear")
+
+
 @dataclass(frozen=True)
 class AirfoilParams:
     """Airfoil on the wheel axle (Sec. II-B) and its aerodynamics.
@@ -105,9 +109,12 @@ class AirfoilParams:
         130 N at 200 km/h, S = 0.1 m^2, rho = 1.275).
     stall_angle : float
         Angle of maximum lift [rad] (15 deg); commands are saturated there.
-    lift_curve : str
+    lift_curve : str or LiftTable
         ``"cubic"``: C_L(a) = C_La a (1 - a^2 / (3 a_s^2)) for |a| <= a_s, C_L,max beyond
-        (zero slope at stall, NACA0014-like rounding); ``"linear"``: C_La a for all a.
+        (zero slope at stall, NACA0014-like rounding); ``"linear"``: C_La a for all a; or a
+        user polar: a :class:`~aero_env.lift_table.LiftTable`, a 2-column array of
+        (angle [deg], C_L) or the path of a CSV file of it (PCHIP, odd extension of a
+        positive-angle table, stall beyond its last angle; ``aero_env.lift_table``).
     unsteady_model : str
         ``"jones"`` (standard Jones approximation of the Wagner function, DC gain 1),
         ``"paper_eq5"`` (eq. 5 as printed: no direct term, DC gain A1 + A2 = 0.5) or
@@ -131,7 +138,7 @@ class AirfoilParams:
     chord: float = 0.16  # m
     cl_max: float = 0.66  # -
     stall_angle: float = math.radians(15.0)  # rad
-    lift_curve: str = "cubic"
+    lift_curve: Any = "cubic"  # "cubic" | "linear" | LiftTable
     unsteady_model: str = "jones"
     jones_a1: float = 0.165
     jones_a2: float = 0.335
@@ -149,7 +156,10 @@ class AirfoilParams:
             "jones_b2", "oswald_efficiency", "mass",
         )
         _require_nonnegative(self, "jones_a1", "jones_a2", "cd0")
-        _require_choice(self, "lift_curve", ("cubic", "linear"))
+        if not (isinstance(self.lift_curve, str) and self.lift_curve in LIFT_CURVES):
+            from aero_env.lift_table import LiftTable
+
+            object.__setattr__(self, "lift_curve", LiftTable.from_any(self.lift_curve))
         _require_choice(self, "unsteady_model", ("jones", "paper_eq5", "quasi_steady"))
         if not 0.0 <= self.pivot_chord_fraction <= 1.0:
             raise ValueError(
@@ -168,7 +178,9 @@ class AirfoilParams:
 
     @property
     def lift_slope(self) -> float:
-        """C_La, slope of the static lift curve at alpha = 0 [1/rad] (both curves)."""
+        """C_La, slope of the static lift curve at alpha = 0 [1/rad] (the table's, for a table)."""
+        if not isinstance(self.lift_curve, str):
+            return self.lift_curve.slope_at_zero
         return 1.5 * self.cl_max / self.stall_angle
 
     @property

@@ -21,6 +21,26 @@ import numpy as np
 
 from aero_env.config import RewardParams
 from aero_env.dynamics import OUT
+from aero_env.elementwise import elementwise
+
+
+@elementwise
+def road_holding_term(signal, norm):
+    """-y^2 / E_passive[y^2] [-]: ``signal`` the weighted tyre deflection (or the plain one for
+    ``reward="variance"``), ``norm`` the passive car's stationary mean square of it."""
+    return -(signal * signal) / norm
+
+
+@elementwise
+def comfort_term(signal, norm, weight):
+    """-w_c y_c^2 / E_passive[y_c^2] [-]: the comfort-weighted chassis motion."""
+    return -weight * (signal * signal) / norm
+
+
+@elementwise
+def effort_term(action, weight):
+    """-w_e a^2 [-]: ``action`` the clipped normalised action."""
+    return -weight * (action * action)
 
 
 def reward_terms(
@@ -33,14 +53,14 @@ def reward_terms(
 ) -> dict[str, np.ndarray]:
     """Each reward term (N,), already signed and weighted."""
     if params.mode == "j_rh":
-        road = -(y[:, OUT["road_holding_signal"]] ** 2) / rh_norm
+        road = road_holding_term(y[:, OUT["road_holding_signal"]], rh_norm)
     else:
-        road = -(y[:, OUT["tire_deflection"]] ** 2) / var_norm
+        road = road_holding_term(y[:, OUT["tire_deflection"]], var_norm)
     terms = {"road_holding": road}
     if params.comfort_weight > 0:
-        terms["comfort"] = -params.comfort_weight * y[:, OUT["comfort_signal"]] ** 2 / comfort_norm
+        terms["comfort"] = comfort_term(y[:, OUT["comfort_signal"]], comfort_norm, params.comfort_weight)
     if params.effort_weight > 0:
-        terms["effort"] = -params.effort_weight * action**2
+        terms["effort"] = effort_term(action, params.effort_weight)
     return terms
 
 

@@ -55,6 +55,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from aero_env import dynamics as dyn
+from aero_env import rng
 from aero_env import observation as obs_mod
 from aero_env import reward as reward_mod
 from aero_env.config import EnvConfig, config_from, make_config
@@ -203,11 +204,11 @@ class DamperBatch:
 
     def _normals(self, keys: np.ndarray, counter_of: np.ndarray, r: int) -> np.ndarray:
         if self._same_t():
-            return dyn.counter_normals(keys, int(counter_of[0]), r)
+            return rng.counter_normals(keys, int(counter_of[0]), r)
         out = np.empty((self.n, r))
         for tv in np.unique(counter_of):
             sel = counter_of == tv
-            out[sel] = dyn.counter_normals(keys[sel], int(tv), r)
+            out[sel] = rng.counter_normals(keys[sel], int(tv), r)
         return out
 
     def _road_noise(self) -> np.ndarray:
@@ -216,11 +217,11 @@ class DamperBatch:
         sub-step)."""
         M, r = self.M, self.rank
         if self._same_t():
-            return dyn.counter_normals_block(self.noise_keys, int(self.t[0]) * M, r, M)
+            return rng.counter_normals_block(self.noise_keys, int(self.t[0]) * M, r, M)
         out = np.empty((self.n, M, r))
         for tv in np.unique(self.t):
             sel = self.t == tv
-            out[sel] = dyn.counter_normals_block(self.noise_keys[sel], int(tv) * M, r, M)
+            out[sel] = rng.counter_normals_block(self.noise_keys[sel], int(tv) * M, r, M)
         return out
 
     def step(self, action: np.ndarray) -> dict[str, Any]:

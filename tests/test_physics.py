@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from aero_env import dynamics as dyn
+from aero_env import rng
 from aero_env.airfoil import dynamic_pressure_area, lift_coefficient
 from aero_env.config import make_config
 from aero_env.core import QuarterCarBatch, sigma_for_iri
@@ -175,18 +176,18 @@ def test_reward_estimates_minus_j_rh_and_ranks_like_it():
 
 def test_counter_normals_are_standard_and_batch_independent():
     keys = np.arange(1, 50001, dtype=np.uint64) * np.uint64(7919)
-    z = dyn.counter_normals(keys, 3, 4)
+    z = rng.counter_normals(keys, 3, 4)
     assert abs(z.mean()) < 0.01 and abs(z.std() - 1) < 0.01
     assert abs(np.corrcoef(z[:, 0], z[:, 1])[0, 1]) < 0.02
-    np.testing.assert_array_equal(dyn.counter_normals(keys[10:12], 3, 4), z[10:12])
-    assert not np.array_equal(dyn.counter_normals(keys[:5], 4, 4), z[:5])
+    np.testing.assert_array_equal(rng.counter_normals(keys[10:12], 3, 4), z[10:12])
+    assert not np.array_equal(rng.counter_normals(keys[:5], 4, 4), z[:5])
 
 
 @pytest.mark.parametrize("r", [1, 3, 4, 8])
 def test_counter_normals_block_equals_consecutive_counters(r):
     """The damper env draws a whole control step's sub-step normals in one call: same bits."""
     keys = np.random.default_rng(5).integers(0, 2**63, 37, dtype=np.uint64)
-    block = dyn.counter_normals_block(keys, 5 * 41, r, 5)
+    block = rng.counter_normals_block(keys, 5 * 41, r, 5)
     assert block.shape == (37, 5, r)
     for j in range(5):
-        np.testing.assert_array_equal(block[:, j], dyn.counter_normals(keys, 5 * 41 + j, r))
+        np.testing.assert_array_equal(block[:, j], rng.counter_normals(keys, 5 * 41 + j, r))

@@ -1,4 +1,11 @@
-"""Bit-identity with the stored reference episodes (recorded before the one-model redesign)."""
+"""Bit-identity with the stored reference episodes (recorded before the one-model redesign).
+
+The numba kernel (the default backend) and the damper env reproduce the recorded episodes bit
+for bit.  The numpy backend now evaluates the same documented functions as the kernel
+(``airfoil.lift_residual_force_of`` multiplies by 1 / (3 a_s^2) where the old numpy copy
+divided by 3 a_s^2), so its rewards moved by round-off: they are held to 1e-12 relative, its
+observations still bit for bit.
+"""
 
 import numpy as np
 import pytest
@@ -7,8 +14,13 @@ from reference_episodes import CASES, DATA, run_case
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_reference_episode_bit_identical(name):
+def test_reference_episode(name):
     ref = np.load(DATA)
     got = run_case(*CASES[name])
+    numpy_backend = CASES[name][1] == "numpy"
     for key, val in got.items():
-        np.testing.assert_array_equal(val, ref[f"{name}/{key}"], err_msg=f"{name}/{key}")
+        want = ref[f"{name}/{key}"]
+        if numpy_backend and key != "obs":
+            np.testing.assert_allclose(val, want, rtol=1e-12, atol=0, err_msg=f"{name}/{key}")
+        else:
+            np.testing.assert_array_equal(val, want, err_msg=f"{name}/{key}")

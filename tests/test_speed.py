@@ -21,7 +21,8 @@ import aero_env  # noqa: F401
 from aero_env import kernels as kn
 from aero_env.config import make_config
 from aero_env.core import QuarterCarBatch
-from aero_env.dynamics import OUT, counter_normals
+from aero_env.dynamics import OUT
+from aero_env.rng import counter_normals, counter_normals_rows
 from aero_env.vector_env import AeroQuarterCarVectorEnv
 
 ENV_ID = "AeroQuarterCar-v0"
@@ -53,7 +54,7 @@ def test_backend_selection_is_explicit(monkeypatch):
     monkeypatch.delenv("AERO_ENV_BACKEND")
     assert kn.select_backend() == ("numba" if kn.HAVE_NUMBA else "numpy")
     # without numba, "auto" falls back to numpy and "numba" is an error
-    monkeypatch.setattr(kn, "HAVE_NUMBA", False)
+    monkeypatch.setattr(kn.backend, "HAVE_NUMBA", False)
     assert kn.select_backend("auto") == "numpy"
     with pytest.raises(ImportError, match="needs numba"):
         kn.select_backend("numba")
@@ -100,7 +101,7 @@ def test_kernel_normals_match_counter_normals():
     keys[::7] = -keys[::7]  # high bit set: uint64 keys above 2**63
     t = np.random.default_rng(1).integers(0, 10**6, 3000).astype(np.int64)
     got = kn.normals_kernel(keys, t, 4)
-    ref = kn.counter_normals_rows(keys.view(np.uint64), t, 4)
+    ref = counter_normals_rows(keys.view(np.uint64), t, 4)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
     np.testing.assert_allclose(kn.normals_kernel(keys[:5], np.full(5, 3), 8),
                                counter_normals(keys[:5].view(np.uint64), 3, 8), rtol=0, atol=1e-14)
@@ -293,10 +294,10 @@ def test_streaming_twin_signals_are_the_passive_cars():
             ys.append(core.F[core.S:core.S + core.P].T.copy())
         cores.append(np.array(ys))
     act, pas = cores
-    for twin, car in ((kn.Y_PRH, kn.Y_RH), (kn.Y_PCS, kn.Y_CS)):
+    for twin, car in ((kn.layout.Y_PRH, kn.layout.Y_RH), (kn.layout.Y_PCS, kn.layout.Y_CS)):
         scale = np.abs(pas[..., car]).max()
         assert np.abs(act[..., twin] - pas[..., car]).max() < 1e-12 * scale
-    assert np.abs(act[..., kn.Y_RH] - pas[..., kn.Y_RH]).max() > 1e-3 * np.abs(pas[..., kn.Y_RH]).max()
+    assert np.abs(act[..., kn.layout.Y_RH] - pas[..., kn.layout.Y_RH]).max() > 1e-3 * np.abs(pas[..., kn.layout.Y_RH]).max()
 
 
 def test_streaming_mode_rejects_unknown_names():
@@ -413,9 +414,7 @@ def test_adaptive_step_keeps_the_parallel_kernel_when_only_its_wake_up_is_slow(m
             return mode
         return fn
 
-    monkeypatch.setattr(kn, "step_serial", fake(2.0, 2.0, 0))
-    monkeypatch.setattr(kn, "step_parallel", fake(1.0, 5.0, 1))
-    ad = kn.AdaptiveStep(probe=10, max_probe=40)
+    ad = kn.AdaptiveStep(fake(2.0, 2.0, 0), fake(1.0, 5.0, 1), probe=10, max_probe=40)
     ad._clock = lambda: clock[0]
     modes = [ad() for _ in range(500)]
     assert ad.mode == 1

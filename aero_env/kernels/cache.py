@@ -1,0 +1,81 @@
+"""numba's on-disk cache of the kernel, stamped with every module the kernel is built from.
+
+numba keys a cached function by its own source file only.  The kernel is compiled from the
+documented functions in other modules (:mod:`aero_env.airfoil`, :mod:`aero_env.reward`, ...)
+and reads the layout constants of :mod:`aero_env.kernels.layout`, so a cache entry is valid
+only while *all* of those files are unchanged: the locators below add their digest to the
+stamp of the kernel's functions, and an edit of any of them recompiles the kernel.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib.util
+import os
+
+from numba.core import caching
+
+#: Modules whose source the compiled kernel depends on.
+DEPENDENCIES = (
+    "aero_env.airfoil", "aero_env.elementwise", "aero_env.rng", "aero_env.reward", "aero_env.observation",
+    "aero_env.dynamics", "aero_env.kernels.layout", "aero_env.kernels.fmath", "aero_env.kernels.jit",
+    "aero_env.kernels.epilogue", "aero_env.kernels.numba_step",
+)
+_KERNEL_DIR = os.path.dirname(os.path.abspath(__file__))
+
+
+def _file_stamp(path: str) -> tuple[str, float, int]:
+    st = os.stat(path)
+    return path, st.st_mtime, st.st_size
+
+
+@functools.lru_cache(maxsize=8)
+def _digest_of(stamps: tuple) -> str:
+    h = hashlib.sha256()
+    for path, _, _ in stamps:
+        with open(path, "rb") as f:
+            h.update(f.read())
+    return h.hexdigest()
+
+
+def dependency_digest() -> str:
+    """SHA-256 of the sources of :data:`DEPENDENCIES` (re-read when a file changes)."""
+    paths = [importlib.util.find_spec(m).origin for m in DEPENDENCIES]
+    return _digest_of(tuple(_file_stamp(p) for p in paths))
+
+
+class _DependencyStamp:
+    """Locator mixin: only for the kernel's own files; their stamp includes the dependencies."""
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if os.path.dirname(os.path.abspath(py_file)) != _KERNEL_DIR:
+            return None
+        return super().from_function(py_func, py_file)
+
+    def get_source_stamp(self):
+        return (super().get_source_stamp(), dependency_digest())
+
+
+class InTreeDependencyLocator(_DependencyStamp, caching.InTreeCacheLocator):
+    """``__pycache__`` next to the kernel (a writable install)."""
+
+
+class UserWideDependencyLocator(_DependencyStamp, caching.UserWideCacheLocator):
+    """numba's user-wide cache directory (a read-only install)."""
+
+
+class UserProvidedDependencyLocator(_DependencyStamp, caching.UserProvidedCacheLocator):
+    """``NUMBA_CACHE_DIR``."""
+
+
+def install() -> None:
+    """Put the dependency-stamped locators first in numba's search order (idempotent)."""
+    classes = caching.CacheImpl._locator_classes
+    for cls in (InTreeDependencyLocator, UserWideDependencyLocator, UserProvidedDependencyLocator):
+        if cls not in classes:
+            classes.insert(0, cls)
+    # numba's own order: a user-provided directory wins over the tree
+    classes.remove(UserProvidedDependencyLocator)
+    classes.insert(0, UserProvidedDependencyLocator)

@@ -1,0 +1,207 @@
+"""The numpy backend: the kernel contract with dense matrix products (no numba needed).
+
+It evaluates the same documented functions as the numba kernel (lift residual and power of
+:mod:`aero_env.airfoil`, reward terms of :mod:`aero_env.reward`, the observation of
+:mod:`aero_env.observation`, the normals of :mod:`aero_env.rng`) on whole batches.  The two
+backends agree to round-off (the kernel fuses multiply-adds and uses fdlibm's log, sin and
+cos): ``tests/test_speed.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aero_env import observation as obs_mod
+from aero_env.airfoil import LIFT_LINEAR, actuator_power_of, lift_residual_force_of
+from aero_env.dynamics import STREAM_OUTPUT_NAMES
+from aero_env.kernels.layout import (
+    A_ACT,
+    A_CMD,
+    A_CN,
+    A_REW,
+    A_RHN,
+    A_SIGMA,
+    A_TCOMF,
+    A_TEFF,
+    A_TROAD,
+    A_VN,
+    I_MODEL,
+    I_NKEY,
+    I_SKEY,
+    I_T,
+    K_AMAX,
+    K_CD0,
+    K_HK,
+    K_INERTIA,
+    K_INVCDDEN,
+    K_INVMU,
+    K_KV,
+    K_NSTD,
+    K_SAT,
+    K_STATIC,
+    K_WC,
+    K_WE,
+    M_ABASE,
+    M_COMFORT,
+    M_EFFORT,
+    M_LIFT,
+    M_N,
+    M_OBS_FULL,
+    M_PROFILE,
+    M_RECORD,
+    M_REWARD_VAR,
+    M_SENSOR_NOISE,
+    M_STBASE,
+    M_STORE_Y,
+    M_T,
+    M_YBASE,
+    N_K,
+    NP,
+    NS,
+    O_AD,
+    O_BU,
+    O_C,
+    O_DU,
+    O_K,
+    O_SC,
+    RECORD_NONE,
+    RECORD_WELCH,
+    RECORDED,
+    ST_LIFT,
+    ST_PLIFT,
+    ST_SAT,
+    STREAMED,
+    Y_AACC,
+    Y_AEFF,
+    Y_ARATE,
+    Y_CS,
+    Y_PTD,
+    Y_RH,
+    Y_TD,
+    Y_WAL,
+    Layout,
+)
+from aero_env.reward import comfort_term, effort_term, road_holding_term
+from aero_env.rng import counter_normals_rows
+
+
+def unpack(lay: Layout, row: np.ndarray) -> dict:
+    """Dense matrices of a packed model row."""
+    S, M, R, P = lay.S, lay.M, lay.R, lay.P
+    Rp = max(R, 1)
+    return {
+        "Ad_T": row[O_AD:O_AD + NS * NS].reshape(NS, NS)[:S, :S].T.copy(), "Bu": row[O_BU:O_BU + S].copy(),
+        "G_res": row[lay.o_gres:lay.o_gres + M * NS].reshape(M, NS)[:, :S].copy(),
+        "G_slope": row[lay.o_gs:lay.o_gs + M * NS].reshape(M, NS)[:, :S].copy(),
+        "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(Rp, NS)[:R, :S].copy(),
+        "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
+        "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
+        "scales": row[O_SC:O_SC + lay.D].copy(),
+        "k": row[O_K:O_K + N_K].copy(), "lift": row[lay.o_lift:lay.o_lift + lay.n_lift].copy(),
+    }
+
+
+def step_numpy(lay: Layout, unpacked: list, meta, F, I, rec, slopes, obs):
+    """The numpy implementation of the kernel contract (dense matrix products)."""
+    n = int(meta[M_N])
+    models = I[I_MODEL, :n]
+    groups = [np.arange(n)] if len(unpacked) == 1 else [np.flatnonzero(models == m) for m in np.unique(models)]
+    for g in groups:
+        u = unpacked[int(models[g[0]])] if len(unpacked) > 1 else unpacked[0]
+        _step_group(lay, u, meta, F, I, obs, rec, slopes, g)
+    ab = int(meta[M_ABASE])
+    yb = int(meta[M_YBASE])
+    if not meta[M_STORE_Y]:
+        return (float(F[ab + A_REW, 0]), float(F[ab + A_REW, 0]), 0.0, 0.0, 0.0, 0.0, int(I[I_T, 0]))
+    return (float(F[ab + A_REW, 0]), float(F[ab + A_TROAD, 0]), float(F[ab + A_TCOMF, 0]),
+            float(F[ab + A_TEFF, 0]), float(F[yb + Y_TD, 0]), float(F[ab + A_CMD, 0]), int(I[I_T, 0]))
+
+
+def _advance(lay, u, meta, F, I, slopes, g, x, command, kind):
+    """The new states of the cars ``g``: transition, held command, lift residual, noise, slope."""
+    k = u["k"]
+    t = I[I_T, g]
+    x_next = x @ u["Ad_T"]
+    x_next += command[:, None] * u["Bu"]
+    if kind != LIFT_LINEAR:
+        chain = np.concatenate([x[:, 5:9], command[:, None]], axis=1)
+        x_next += lift_residual_force_of(chain @ u["E_mid_T"], k[K_KV], kind, u["lift"]) @ u["G_res"]
+    if lay.R > 0:
+        noise = counter_normals_rows(I[I_NKEY, g].view(np.uint64), t, lay.R)
+        noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None]
+        x_next += noise @ u["L_T"]
+    if meta[M_PROFILE]:
+        x_next += slopes[g, np.minimum(t, int(meta[M_T]) - 1)] @ u["G_slope"]
+    return x_next
+
+
+def _observe(lay, u, meta, I, y, x_next, a, kind, g):
+    """The observation (``observation.build_observation``) of the cars ``g``."""
+    k = u["k"]
+    wa = obs_mod.wheel_accel_of(y[:, Y_WAL], lift_residual_force_of(y[:, Y_AEFF], k[K_KV], kind, u["lift"]), k[K_INVMU])
+    noise = None
+    if meta[M_SENSOR_NOISE]:
+        noise = counter_normals_rows(I[I_SKEY, g].view(np.uint64), I[I_T, g], lay.D) * k[K_NSTD]
+    kind_obs = "full_state" if meta[M_OBS_FULL] else "sensors"
+    return obs_mod.build_observation(kind_obs, y, x_next, wa, a, u["scales"], noise)
+
+
+def _reward(u, meta, F, y, a, g):
+    ab = int(meta[M_ABASE])
+    k = u["k"]
+    if meta[M_REWARD_VAR]:
+        road = road_holding_term(y[:, Y_TD], F[ab + A_VN, g])
+    else:
+        road = road_holding_term(y[:, Y_RH], F[ab + A_RHN, g])
+    total = road.copy()
+    F[ab + A_TROAD, g] = road
+    if meta[M_COMFORT]:
+        c = comfort_term(y[:, Y_CS], F[ab + A_CN, g], k[K_WC])
+        F[ab + A_TCOMF, g] = c
+        total += c
+    if meta[M_EFFORT]:
+        e = effort_term(a, k[K_WE])
+        F[ab + A_TEFF, g] = e
+        total += e
+    F[ab + A_REW, g] = total
+
+
+def _record(u, meta, F, I, rec, y, command, kind, g):
+    k = u["k"]
+    pw = actuator_power_of(y[:, Y_AEFF], y[:, Y_ARATE], y[:, Y_AACC], kind, u["lift"], k[K_INERTIA], k[K_HK],
+                           k[K_CD0], k[K_INVCDDEN])
+    signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
+               "alpha_command": command, "power": pw}
+    if int(meta[M_RECORD]) == RECORD_WELCH:
+        ti = np.minimum(I[I_T, g], int(meta[M_T]) - 1)
+        for j, name in enumerate(RECORDED):
+            rec[j, ti, g] = signals[name]
+        return
+    sb = int(meta[M_STBASE])
+    for row, name in enumerate(STREAMED):
+        sig = signals[name]
+        F[sb + row, g] += sig * sig
+    F[sb + ST_SAT, g] += np.abs(command) >= k[K_SAT]
+    F[sb + ST_LIFT, g] += y[:, Y_TD] >= k[K_STATIC]
+    F[sb + ST_PLIFT, g] += y[:, Y_PTD] >= k[K_STATIC]
+
+
+def _step_group(lay, u, meta, F, I, obs, rec, slopes, g):
+    """One step of the cars ``g`` (one model)."""
+    S, P = lay.S, lay.P
+    ab, yb = int(meta[M_ABASE]), int(meta[M_YBASE])
+    kind = int(meta[M_LIFT])
+    x = F[:S, g].T
+    a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
+    command = a * u["k"][K_AMAX]
+    x_next = _advance(lay, u, meta, F, I, slopes, g, x, command, kind)
+    y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
+    F[:S, g] = x_next.T
+    if meta[M_STORE_Y]:
+        F[yb:yb + P, g] = y.T
+        F[ab + A_CMD, g] = command
+    obs[g] = _observe(lay, u, meta, I, y, x_next, a, kind, g)
+    _reward(u, meta, F, y, a, g)
+    if int(meta[M_RECORD]) != RECORD_NONE:
+        _record(u, meta, F, I, rec, y, command, kind, g)
+    I[I_T, g] += 1

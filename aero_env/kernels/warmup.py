@@ -1,0 +1,26 @@
+"""Compile (or load from numba's cache) the kernels ahead of time: ``python -m aero_env.kernels``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from aero_env.kernels.backend import HAVE_NUMBA
+from aero_env.kernels.epilogue import finish_step, load_actions
+
+
+def warm_up(parallel: bool = False) -> float:
+    """Compile (or load from numba's on-disk cache) the kernels; returns the seconds it took."""
+    import time
+
+    t0 = time.perf_counter()
+    if HAVE_NUMBA:
+        from aero_env.config import make_config
+        from aero_env.core import QuarterCarBatch
+
+        core = QuarterCarBatch(make_config(duration_s=0.5), 2, backend="numba", threads=2 if parallel else 1)
+        core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
+        core.step(np.zeros(2))
+        for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
+            load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
+        finish_step(core.F[core.reward_row], core.t, 1, np.empty(2), np.empty(2, dtype=bool))
+    return time.perf_counter() - t0
