@@ -51,7 +51,7 @@ class NamedStateSpace:
     def state_index(self, name: str) -> int:
         return _index(self.states, name, "state")
 
-    def subsystem(self, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...]) -> "NamedStateSpace":
+    def subsystem(self, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...]) -> NamedStateSpace:
         """The same states with a subset of inputs and outputs (by name)."""
         iu = [self.input_index(n) for n in inputs]
         iy = [self.output_index(n) for n in outputs]
@@ -170,7 +170,9 @@ def aero_chain(airfoil: AirfoilParams, servo: ServoParams, speed_mps: float) -> 
     return NamedStateSpace(A, B, C, D, AERO_STATES, ("alpha_command",), AERO_OUTPUTS)
 
 
-def band_weight_filter(corner_rad_s: float, band_hz: float = 20.0, order: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def band_weight_filter(
+    corner_rad_s: float, band_hz: float = 20.0, order: int = 4
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State space (A, B, C) of y = (s + a) B(s) u with B an analog Butterworth low-pass.
 
     Weighting a signal by (s + a) is dividing it by the eq. (6) road-shaping filter
@@ -271,7 +273,7 @@ def linear_plant(
     return NamedStateSpace(A, B, np.array(C_rows), np.array(D_rows), states, tuple(inputs), outputs)
 
 
-def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, speed_mps: float) -> dict[str, "object"]:
+def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, speed_mps: float) -> dict[str, object]:
     """G1, G2, H1OL, H2OL of eqs. (2)-(3) as python-control transfer functions.
 
     G1 = z_def / C_lift and G2 = z_ddot / C_lift (C_lift scaled by k_v = 1/2 rho V^2 S);
@@ -290,7 +292,7 @@ def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, spee
     return {"G1": td, "G2": ta, "H1OL": h1, "H2OL": h2}
 
 
-def printed_paper_transfer_functions() -> dict[str, "object"]:
+def printed_paper_transfer_functions() -> dict[str, object]:
     """The transfer functions exactly as printed in eqs. (2)-(3) of the paper."""
     import control
 

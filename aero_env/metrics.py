@@ -45,7 +45,7 @@ Spectral estimation choices (all named parameters, see :func:`welch_psd` and
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from scipy import signal as _signal

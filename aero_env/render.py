@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from gymnasium import logger
@@ -317,7 +318,7 @@ class QuarterCarRenderer:
             xs = np.array([0.0, W - 1.0])
             ys = np.array([y_road0, y_road0])
             hscale = s
-        pts = [(float(x), float(y)) for x, y in zip(xs, ys)]
+        pts = [(float(x), float(y)) for x, y in zip(xs, ys, strict=True)]
         pygame.draw.polygon(surf, _GROUND, pts + [(W - 1.0, H - 1.0), (0.0, H - 1.0)])
         # Distance ticks every metre so that the motion is visible on a smooth road.
         travelled = time_s * speed_kmh / 3.6
@@ -402,7 +403,7 @@ class QuarterCarRenderer:
         ca, sa = math.cos(alpha), math.sin(alpha)
         xr = x * ca - y * sa
         yr = x * sa + y * ca
-        return [(float(px_ + a), float(py_ - b)) for a, b in zip(xr, yr)]
+        return [(float(px_ + a), float(py_ - b)) for a, b in zip(xr, yr, strict=True)]
 
     @staticmethod
     def _zigzag(pygame, surf, p0, p1, colour, n_coils: int, amp: float, width: int) -> None:
@@ -446,5 +447,9 @@ class QuarterCarRenderer:
         pygame.draw.polygon(
             surf,
             colour,
-            [(x1, y1), (base[0] + nx * head * 0.6, base[1] + ny * head * 0.6), (base[0] - nx * head * 0.6, base[1] - ny * head * 0.6)],
+            [
+                (x1, y1),
+                (base[0] + nx * head * 0.6, base[1] + ny * head * 0.6),
+                (base[0] - nx * head * 0.6, base[1] - ny * head * 0.6),
+            ],
         )

@@ -35,7 +35,7 @@ import math
 import os
 import re
 from functools import lru_cache
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
@@ -692,7 +692,7 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     distance: list[float] = []
     elevation: list[float] = []
     first = True
-    with open(name, "r", encoding="utf-8-sig") as fh:
+    with open(name, encoding="utf-8-sig") as fh:
         for lineno, line in enumerate(fh, start=1):
             text = line.strip()
             if not text or text.startswith("#"):
@@ -713,7 +713,7 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
                     f"{name}: line {lineno} has {len(cells)} cells, expected 2 "
                     f"(distance_m, elevation_m): {text!r}"
                 )
-            for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed):
+            for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed, strict=True):
                 if p is None:
                     raise ValueError(
                         f"{name}: line {lineno}: {col} cell {cell!r} is not a number"

@@ -68,7 +68,9 @@ def spectral_radius(policy) -> float:
     return float(np.abs(np.linalg.eigvals(cl["A"])).max())
 
 
-def output_psd(cl: dict[str, np.ndarray], outputs: list[str], freq_hz: np.ndarray, control_hz: float) -> dict[str, np.ndarray]:
+def output_psd(
+    cl: dict[str, np.ndarray], outputs: list[str], freq_hz: np.ndarray, control_hz: float
+) -> dict[str, np.ndarray]:
     """PSD (up to a common constant) of the sampled outputs at ``freq_hz``."""
     T = 1.0 / control_hz
     A, Bw = cl["A"], cl["Bw"]
@@ -148,7 +150,7 @@ def predicted_indices(policy, method: str = "welch", f_hi: float = 20.0, speed_k
         rr = lambda t: rz[np.abs(t)]  # noqa: E731
         r_acc = hz**4 * (6.0 * rr(lag) - 4.0 * rr(lag - 1) - 4.0 * rr(lag + 1) + rr(lag - 2) + rr(lag + 2))
         f, S = _expected_welch(np.vstack([r[:, :N], r_acc[None, :]]), N, hz)
-        S = dict(zip(names + ["road_accel"], S))
+        S = dict(zip(names + ["road_accel"], S, strict=True))
         pos = (f > 0) & (f <= f_hi + 1e-9)
         f = f[pos]
         S = {k: v[pos] for k, v in S.items()}

@@ -28,8 +28,9 @@ import math
 import sys
 import time
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -156,7 +157,7 @@ def fig_plane(path: Path, plane: dict[str, Any]) -> None:
     for k, ax in enumerate(axes):
         pc = plane["damper"]
         ax.plot([s["J_C"] for s in pc], [s["J_RH"] for s in pc], "o-", color="0.3", label="passive damper sweep")
-        for c, s in zip(DAMPER_SWEEP, pc):
+        for c, s in zip(DAMPER_SWEEP, pc, strict=True):
             if k == 0 or 0.6 < s["J_C"] < 1.6:
                 ax.annotate(f"{c:g}", (s["J_C"], s["J_RH"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
         for hook, mk, col in (("sky-hook", "s", "tab:blue"), ("ground-hook", "^", "tab:green")):
@@ -218,7 +219,8 @@ def fig_rates(path: Path, rates: dict[str, list[dict]]) -> None:
 def _row(name: str, s: dict[str, float], extra: str = "") -> str:
     return (f"| {name} | {s['road_holding_improvement_pct']:+.2f} ± {s['road_holding_improvement_pct_ci95']:.2f} "
             f"| {s['comfort_improvement_pct']:+.2f} ± {s['comfort_improvement_pct_ci95']:.2f} "
-            f"| {s['J_RH']:.4f} | {s['J_C']:.4f} | {s['power_rms_w']:.1f} | {s['alpha_saturation_fraction']:.3f} |{extra}")
+            f"| {s['J_RH']:.4f} | {s['J_C']:.4f} | {s['power_rms_w']:.1f} "
+            f"| {s['alpha_saturation_fraction']:.3f} |{extra}")
 
 
 def write_doc(path: Path, ctx: dict[str, Any]) -> None:
@@ -254,8 +256,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
-    a("| `ground-hook` | damper | full_state[1], [3] | any | two-state ground-hook: c_max if -z_t_dot (z_dot - z_t_dot) > 0 "
-      "else c_min |")
+    a("| `ground-hook` | damper | full_state[1], [3] | any | two-state ground-hook: c_max if "
+      "-z_t_dot (z_dot - z_t_dot) > 0 else c_min |")
     a("")
     a("The LQ controllers are **not the paper's**: they are the strongest *linear* references for what the "
       "leaderboard scores (their cost is the reward's own road-holding signal). Rate-specific controllers "
@@ -294,13 +296,14 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "Controllers stored in `baselines/data/hinf_*.npz` (continuous, SI); `aero-bench synthesize` re-creates them "
       "(`--check` compares).")
     a("")
-    a("| design | order | gamma (achieved) | gamma_min | \\|\\|W1 S\\|\\|_inf | \\|\\|W2 R S\\|\\|_inf | max \\|S\\| (at Hz) "
-      "| J_RH, J_C continuous (eqs. 15-16) | J_RH, J_C sampled 200 Hz, linear |")
+    a("| design | order | gamma (achieved) | gamma_min | \\|\\|W1 S\\|\\|_inf | \\|\\|W2 R S\\|\\|_inf "
+      "| max \\|S\\| (at Hz) | J_RH, J_C continuous (eqs. 15-16) | J_RH, J_C sampled 200 Hz, linear |")
     a("|---|---|---|---|---|---|---|---|---|")
     for n, K in ctx["controllers"].items():
         lc, ls = ctx["hinf_lin"][n]
-        a(f"| {n} | {K['order']} | {K['gamma']:.4f} | {K['gamma_min']:.4f} | {K['norm_W1S']:.4f} | {K['norm_W2KS']:.4f} "
-          f"| {K['peak_S']:.3f} ({K['peak_S_hz']:.2f}) | {lc['J_RH']:.4f}, {lc['J_C']:.4f} | {ls['J_RH']:.4f}, {ls['J_C']:.4f} |")
+        a(f"| {n} | {K['order']} | {K['gamma']:.4f} | {K['gamma_min']:.4f} | {K['norm_W1S']:.4f} "
+          f"| {K['norm_W2KS']:.4f} | {K['peak_S']:.3f} ({K['peak_S_hz']:.2f}) "
+          f"| {lc['J_RH']:.4f}, {lc['J_C']:.4f} | {ls['J_RH']:.4f}, {ls['J_C']:.4f} |")
     a("")
     for n, K in ctx["controllers"].items():
         d = hinf.DESIGNS[n]
@@ -310,8 +313,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("Why two designs (`../shared/MODEL_NOTES.md`): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
       "with a dip to 0.86 near 7 Hz, so ||W_s S|| <= 1 is met by R = 0. `hinf-paper` reads it as the bound "
       "|S| <= |W_s| (W1 = 1/W_s, its pole at s = 0 moved to -1e-6 rad/s) with the smallest effort weight that keeps "
-      "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain keeps "
-      "rising to ~8e4 rad/m (~4.6 deg per um) above 50 Hz, so the angle is saturated almost all the time "
+      "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain "
+      "keeps rising to ~8e4 rad/m (~4.6 deg per um) above 50 Hz, so the angle is saturated almost all the time "
       "(see the nominal table). `hinf-wheelhop` weights S with a band-pass at the wheel hop and puts on R S an effort "
       "weight that is boosted 100x below 9 Hz (protects comfort: without it the waterbed lands on the body mode and "
       "comfort drops by several points), flat in the actuator band and rising 40 dB/decade above 100 Hz; its weights "
@@ -326,9 +329,9 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("")
     a("## LQR / LQG: effort weight")
     a("")
-    a(f"Cost E[y_rh^2 / E_passive[y_rh^2] + rho a^2] (a = normalised command; = the reward with `effort_weight = rho`), "
-      f"13 design states (car, road, airfoil chain, road-holding weight filter: the simulator's augmented "
-      f"`continuous_plant` minus the comfort filter and passive twin), exact ZOH at 200 Hz, "
+    a(f"Cost E[y_rh^2 / E_passive[y_rh^2] + rho a^2] (a = normalised command; = the reward with "
+      f"`effort_weight = rho`), 13 design states (car, road, airfoil chain, road-holding weight filter: "
+      f"the simulator's augmented `continuous_plant` minus the comfort filter and passive twin), exact ZOH at 200 Hz, "
       f"`scipy.linalg.solve_discrete_are`; Kalman filter process noise = exact discretised road noise, measurement "
       f"noise std = {lqg.MEAS_NOISE_REL:g} x passive z_def RMS (regularisation; the sensors are noiseless, and "
       f"1e-3..1e-1 changes lqg's road holding by < 0.02 points). Sweep of rho at the nominal condition "
@@ -347,7 +350,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("At a small roughness the saturation never binds and the simulated indexes must agree with the linear "
       "prediction of the sampled closed loop (`baselines/analysis.py`: exact ZOH plant + the discrete controller, "
       "expected Welch spectra from the closed loop's autocovariances, the metric's integration rule). "
-      f"Simulation: IRI {ctx['lin_iri']:g} (hinf-paper: IRI {ctx['lin_iri_paper']:g}, its gain saturates even at IRI 0.3; at 0.3 the cubic lift map already biases the LQ loops by ~0.3 %), "
+      f"Simulation: IRI {ctx['lin_iri']:g} (hinf-paper: IRI {ctx['lin_iri_paper']:g}, its gain saturates even at "
+      f"IRI 0.3; at 0.3 the cubic lift map already biases the LQ loops by ~0.3 %), "
       f"{cmd_seeds}.")
     a("")
     a("| policy | J_RH predicted | J_RH simulated | J_C predicted | J_C simulated | saturation |")
@@ -368,11 +372,11 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("| configuration | J_C | J_RH |")
     a("|---|---|---|")
     pl = ctx["plane"]
-    for c, s in zip(DAMPER_SWEEP, pl["damper"]):
+    for c, s in zip(DAMPER_SWEEP, pl["damper"], strict=True):
         a(f"| passive damper c = {c:g} N s/m | {s['J_C']:.4f} | {s['J_RH']:.4f} |")
     for hook in ("sky-hook", "ground-hook"):
         a(f"| {hook} (on-off) | {pl[hook]['J_C']:.4f} | {pl[hook]['J_RH']:.4f} |")
-        for g, s in zip(HOOK_GAINS, pl[hook + "-continuous"]):
+        for g, s in zip(HOOK_GAINS, pl[hook + "-continuous"], strict=True):
             a(f"| {hook} continuous, gain {g:g} N s/m | {s['J_C']:.4f} | {s['J_RH']:.4f} |")
     for n in ("hinf-paper", "hinf-wheelhop", "lqg", "lqr"):
         a(f"| {n} | {pl[n]['J_C']:.4f} | {pl[n]['J_RH']:.4f} |")

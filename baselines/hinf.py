@@ -53,9 +53,10 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import scipy.signal
@@ -226,7 +227,9 @@ def _scaled_plant(cond: DesignCondition):
     return control.ss(A, B * a_max, C / Z_UNIT, D * a_max / Z_UNIT)
 
 
-def synthesize(name: str, params: dict[str, float] | None = None, cond: DesignCondition | None = None) -> dict[str, Any]:
+def synthesize(
+    name: str, params: dict[str, float] | None = None, cond: DesignCondition | None = None
+) -> dict[str, Any]:
     """Synthesise design ``name`` (needs slycot); return the controller and its figures.
 
     Returns
@@ -424,7 +427,7 @@ def load_controller(name: str, path: str | os.PathLike | None = None) -> dict[st
         res = {k: np.array(z[k]) for k in ("A", "B", "C", "D")}
         for k in ("gamma", "gamma_min", "norm_W1S", "norm_W2KS", "norm_stack", "peak_S", "peak_S_hz"):
             res[k] = float(z[k])
-        res["params"] = {str(k): float(v) for k, v in zip(z["param_names"], z["param_values"])}
+        res["params"] = {str(k): float(v) for k, v in zip(z["param_names"], z["param_values"], strict=True)}
         res["design"] = str(z["design"])
     res["order"] = res["A"].shape[0]
     return res
@@ -531,7 +534,9 @@ class HinfWheelhopPolicy(HinfPolicy):
 # paper transfer functions of the closed loop (eqs. 15-16)
 
 
-def closed_loop_responses(K: dict[str, Any], freq_hz: np.ndarray, cond: DesignCondition | None = None) -> dict[str, np.ndarray]:
+def closed_loop_responses(
+    K: dict[str, Any], freq_hz: np.ndarray, cond: DesignCondition | None = None
+) -> dict[str, np.ndarray]:
     """H1OL, H1CL = H1OL S (eq. 15), H2OL, H2CL (eq. 16, our sign z_def = z_t - z_r), S, R.
 
     With alpha_command = -R z_def: z_def = H1OL S z_r and z_ddot / z_r_ddot =

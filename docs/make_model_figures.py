@@ -6,7 +6,6 @@ Writes docs/figures/model_airfoil.png and docs/figures/model_transfer_functions.
 
 from __future__ import annotations
 
-import math
 import os
 
 import matplotlib

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -136,7 +137,7 @@ def test_analytic_matches_spectral_quadrature():
         return h**2 * np.sinc(nu * BASE / (2 * np.pi)) ** 2 * sz / np.pi
 
     edges = [0.0, 0.1, 1.0, 3.0, 10.0, 30.0, 100.0, 1e3, 1e4, 1e5]
-    var = sum(integrate.quad(integrand, a, b, limit=400)[0] for a, b in zip(edges[:-1], edges[1:]))
+    var = sum(integrate.quad(integrand, a, b, limit=400)[0] for a, b in itertools.pairwise(edges))
     expected = 1000.0 * math.sqrt(2.0 / math.pi * var)
     assert iri_per_sigma_analytic(alpha) == pytest.approx(expected, rel=1e-6)
     assert 600.0 < expected < 700.0
@@ -206,7 +207,7 @@ def test_iso8608_gd_values_and_unknown_class():
     assert iso8608_gd_n0("A") == pytest.approx(16e-6)
     assert iso8608_gd_n0("C") == pytest.approx(256e-6)
     assert iso8608_gd_n0("H") == pytest.approx(262144e-6)
-    for lo, hi in zip(ISO8608_CLASSES[:-1], ISO8608_CLASSES[1:]):
+    for lo, hi in itertools.pairwise(ISO8608_CLASSES):
         assert iso8608_gd_n0(hi) == pytest.approx(4.0 * iso8608_gd_n0(lo))
     with pytest.raises(ValueError, match=r"iso_class.*'A'.*'H'.*'Z'"):
         iso8608_gd_n0("Z")
