@@ -7,7 +7,7 @@ discretises exactly the plant assembled here; the baselines design on it; the pa
 transfer functions (eqs. 2-3) are derived from it.
 
 Sign convention: tyre deflection ``z_def = z_t - z_r`` (Sec. II-D).  With it the printed
-G1 has the right sign and the printed H1OL the opposite one (MODEL_NOTES).
+G1 has the right sign and the printed H1OL the opposite one (``docs/model_notes.md`` §1.3).
 """
 
 from __future__ import annotations
@@ -278,7 +278,7 @@ def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, spee
 
     G1 = z_def / C_lift and G2 = z_ddot / C_lift (C_lift scaled by k_v = 1/2 rho V^2 S);
     H1OL = z_def / z_r (our sign: z_def = z_t - z_r, so this is minus the printed one);
-    H2OL = z_ddot / z_r_ddot.  Compare with the paper using rho = 1.2 (MODEL_NOTES).
+    H2OL = z_ddot / z_r_ddot.  Compare with the paper using rho = 1.2 (``docs/model_notes.md`` §1.2).
     """
     import control
 

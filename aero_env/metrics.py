@@ -9,7 +9,7 @@ Performance index (Corno et al., Sec. II-D)
 -------------------------------------------
 Eq. (8) forms the "approximate frequency response" ``F(f) = G_out(f) / G_in(f)``
 from two power spectral densities (PSDs) and eq. (9) integrates ``|F(f)|^2`` over
-0-20 Hz.  ``MODEL_NOTES.md`` ("Performance indexes") records that this can be read in
+0-20 Hz.  ``docs/model_notes.md`` (§4.1) records that this can be read in
 two ways, both supported and selected by a named ``convention``:
 
 ``"H2"`` (default)
@@ -22,7 +22,7 @@ the nominal car, which is the passive twin (alpha = 0) driven over the *same* ro
 realisation; the input PSD ``G_in`` is therefore the same in numerator and
 denominator.  For ``J_C`` the input is the road *acceleration*: its PSD is estimated
 from the road-acceleration signal itself (second difference of the road height),
-not as ``(2 pi f)^4 G_zr`` (biased by Welch leakage, see ``MODEL_NOTES.md``).
+not as ``(2 pi f)^4 G_zr`` (biased by Welch leakage, see ``docs/model_notes.md`` §4.3).
 
 Spectral estimation choices (all named parameters, see :func:`welch_psd` and
 :func:`performance_index`):

@@ -95,7 +95,7 @@ class AirfoilParams:
     Attributes
     ----------
     air_density : float
-        rho [kg/m^3]; Table I gives 1.275 (the printed G1, G2 use 1.2, MODEL_NOTES).
+        rho [kg/m^3]; Table I gives 1.275 (the printed G1, G2 use 1.2, docs/model_notes.md §1.2).
     area : float
         S, planform area [m^2].
     chord : float
@@ -256,7 +256,7 @@ class TaskParams:
     speed_kmh : float
         Vehicle speed [km/h] (200 nominal; the paper's grid spans 150-250).
     control_hz : float
-        Control (action) rate [Hz]; 200 by default (MODEL_NOTES: sample-and-hold delay).
+        Control (action) rate [Hz]; 200 by default (sample-and-hold delay, docs/model_notes.md §6.2).
     physics_hz : float
         Rate at which the nonlinear lift map is evaluated [Hz]; an integer multiple of
         ``control_hz``.  The linear dynamics are exact whatever its value.

@@ -7,8 +7,8 @@ Contents
 * :func:`iri_per_sigma_analytic`, :func:`iri_per_sigma_monte_carlo`,
   :func:`sigma_for_iri` -- calibration of the paper's eq. (6) road, a first-order
   process in *space* ``dz/dx = -alpha_r z + w`` of stationary variance ``sigma^2``
-  (MODEL_NOTES, "Road and IRI"), by the standard IRI (eq. (7) of the paper is a typo:
-  the IRI accumulates the suspension *velocity*).
+  (``docs/model_notes.md`` §3.1), by the standard IRI (eq. (7) of the paper is a typo:
+  the IRI accumulates the suspension *velocity*, ``docs/model_notes.md`` §3.2).
 * :func:`shaped_road_profile` -- exact samples of the eq. (6) road.
 * :func:`iso8608_gd_n0`, :func:`iso8608_profile` -- ISO 8608 class roads by spectral
   synthesis.

@@ -310,7 +310,7 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
         a(f"- **{n}**: {d.description}. W1 = {d.w1_text}; W2 = {d.w2_text}. Parameters: "
           + ", ".join(f"{k} = {v:g}" for k, v in sorted(K["params"].items())) + ".")
     a("")
-    a("Why two designs (`../shared/MODEL_NOTES.md`): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
+    a("Why two designs (`docs/model_notes.md` §5): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
       "with a dip to 0.86 near 7 Hz, so ||W_s S|| <= 1 is met by R = 0. `hinf-paper` reads it as the bound "
       "|S| <= |W_s| (W1 = 1/W_s, its pole at s = 0 moved to -1e-6 rad/s) with the smallest effort weight that keeps "
       "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain "

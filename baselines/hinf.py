@@ -20,7 +20,7 @@ Two designs (``DESIGNS``):
 
 ``hinf-paper``
     The most faithful non-degenerate reading of eqs. (13)-(14).  As printed, ||W_s S|| <= 1 is
-    met by R = 0 (|W_s| ~ 1 with a dip to 0.86 near 7 Hz, ``../shared/MODEL_NOTES.md``), so the
+    met by R = 0 (|W_s| ~ 1 with a dip to 0.86 near 7 Hz, ``docs/model_notes.md`` §5), so the
     weight is read as the bound |S| <= |W_s|, i.e. W1 = 1 / W_s.  1/W_s has a pole at s = 0
     (from the zero of W_s); the synthesis needs stable weights, so it is moved to
     s = -``integrator_eps`` (1e-6 rad/s; below 1e-4 rad/s only, irrelevant in the 0-20 Hz band).

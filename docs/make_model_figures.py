@@ -1,6 +1,6 @@
 """Figures of docs/model.md, computed from the package's own model code.
 
-Run from the repository root:  PYTHONPATH=. /work/venv/bin/python docs/make_model_figures.py
+Run from the repository root:  PYTHONPATH=. python docs/make_model_figures.py
 Writes docs/figures/model_airfoil.png and docs/figures/model_transfer_functions.png.
 """
 

@@ -47,7 +47,7 @@ def test_transfer_functions_match_paper_with_rho_1_2(name):
     printed = printed_paper_transfer_functions()[name]
     rel = np.abs(np.abs(mine(s)) / np.abs(printed(s)) - 1.0)
     assert rel.max() < 1e-3
-    # with Table I's rho = 1.275 the control paths are 6.25 % larger (MODEL_NOTES)
+    # with Table I's rho = 1.275 the control paths are 6.25 % larger (docs/model_notes.md §1.2)
     if name in ("G1", "G2"):
         mine_t1 = paper_transfer_functions(QuarterCarParams(), AirfoilParams(), 200 / 3.6)[name]
         ratio = np.abs(mine_t1(s)) / np.abs(printed(s))
