@@ -7,7 +7,7 @@ discretises exactly the plant assembled here; the baselines design on it; the pa
 transfer functions (eqs. 2-3) are derived from it.
 
 Sign convention: tyre deflection ``z_def = z_t - z_r`` (Sec. II-D).  With it the printed
-G1 has the right sign and the printed H1OL the opposite one (MODEL_NOTES).
+G1 has the right sign and the printed H1OL the opposite one (``docs/model_notes.md`` §1.3).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class NamedStateSpace:
     def state_index(self, name: str) -> int:
         return _index(self.states, name, "state")
 
-    def subsystem(self, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...]) -> "NamedStateSpace":
+    def subsystem(self, inputs: list[str] | tuple[str, ...], outputs: list[str] | tuple[str, ...]) -> NamedStateSpace:
         """The same states with a subset of inputs and outputs (by name)."""
         iu = [self.input_index(n) for n in inputs]
         iy = [self.output_index(n) for n in outputs]
@@ -170,7 +170,9 @@ def aero_chain(airfoil: AirfoilParams, servo: ServoParams, speed_mps: float) -> 
     return NamedStateSpace(A, B, C, D, AERO_STATES, ("alpha_command",), AERO_OUTPUTS)
 
 
-def band_weight_filter(corner_rad_s: float, band_hz: float = 20.0, order: int = 4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def band_weight_filter(
+    corner_rad_s: float, band_hz: float = 20.0, order: int = 4
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State space (A, B, C) of y = (s + a) B(s) u with B an analog Butterworth low-pass.
 
     Weighting a signal by (s + a) is dividing it by the eq. (6) road-shaping filter
@@ -271,12 +273,12 @@ def linear_plant(
     return NamedStateSpace(A, B, np.array(C_rows), np.array(D_rows), states, tuple(inputs), outputs)
 
 
-def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, speed_mps: float) -> dict[str, "object"]:
+def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, speed_mps: float) -> dict[str, object]:
     """G1, G2, H1OL, H2OL of eqs. (2)-(3) as python-control transfer functions.
 
     G1 = z_def / C_lift and G2 = z_ddot / C_lift (C_lift scaled by k_v = 1/2 rho V^2 S);
     H1OL = z_def / z_r (our sign: z_def = z_t - z_r, so this is minus the printed one);
-    H2OL = z_ddot / z_r_ddot.  Compare with the paper using rho = 1.2 (MODEL_NOTES).
+    H2OL = z_ddot / z_r_ddot.  Compare with the paper using rho = 1.2 (``docs/model_notes.md`` §1.2).
     """
     import control
 
@@ -290,7 +292,7 @@ def paper_transfer_functions(car: QuarterCarParams, airfoil: AirfoilParams, spee
     return {"G1": td, "G2": ta, "H1OL": h1, "H2OL": h2}
 
 
-def printed_paper_transfer_functions() -> dict[str, "object"]:
+def printed_paper_transfer_functions() -> dict[str, object]:
     """The transfer functions exactly as printed in eqs. (2)-(3) of the paper."""
     import control
 

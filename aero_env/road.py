@@ -7,8 +7,8 @@ Contents
 * :func:`iri_per_sigma_analytic`, :func:`iri_per_sigma_monte_carlo`,
   :func:`sigma_for_iri` -- calibration of the paper's eq. (6) road, a first-order
   process in *space* ``dz/dx = -alpha_r z + w`` of stationary variance ``sigma^2``
-  (MODEL_NOTES, "Road and IRI"), by the standard IRI (eq. (7) of the paper is a typo:
-  the IRI accumulates the suspension *velocity*).
+  (``docs/model_notes.md`` §3.1), by the standard IRI (eq. (7) of the paper is a typo:
+  the IRI accumulates the suspension *velocity*, ``docs/model_notes.md`` §3.2).
 * :func:`shaped_road_profile` -- exact samples of the eq. (6) road.
 * :func:`iso8608_gd_n0`, :func:`iso8608_profile` -- ISO 8608 class roads by spectral
   synthesis.
@@ -35,7 +35,7 @@ import math
 import os
 import re
 from functools import lru_cache
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
@@ -692,7 +692,7 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     distance: list[float] = []
     elevation: list[float] = []
     first = True
-    with open(name, "r", encoding="utf-8-sig") as fh:
+    with open(name, encoding="utf-8-sig") as fh:
         for lineno, line in enumerate(fh, start=1):
             text = line.strip()
             if not text or text.startswith("#"):
@@ -713,7 +713,7 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
                     f"{name}: line {lineno} has {len(cells)} cells, expected 2 "
                     f"(distance_m, elevation_m): {text!r}"
                 )
-            for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed):
+            for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed, strict=True):
                 if p is None:
                     raise ValueError(
                         f"{name}: line {lineno}: {col} cell {cell!r} is not a number"

@@ -1,12 +1,11 @@
 """Figures of docs/model.md, computed from the package's own model code.
 
-Run from the repository root:  PYTHONPATH=. /work/venv/bin/python docs/make_model_figures.py
+Run from the repository root:  PYTHONPATH=. python docs/make_model_figures.py
 Writes docs/figures/model_airfoil.png and docs/figures/model_transfer_functions.png.
 """
 
 from __future__ import annotations
 
-import math
 import os
 
 import matplotlib
