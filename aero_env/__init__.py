@@ -22,12 +22,13 @@ if ENV_ID not in registry:
 DAMPER_ENV_ID = "AeroQuarterCarDamper-v0"
 
 if DAMPER_ENV_ID not in registry:
-    # the same car with a semi-active damper instead of the airfoil (aero_env.semi_active)
+    # the same car, core and envs with a semi-active damper as the actuator (aero_env.semi_active)
     register(
         id=DAMPER_ENV_ID,
-        entry_point="aero_env.semi_active:AeroQuarterCarDamperEnv",
-        vector_entry_point="aero_env.semi_active:AeroQuarterCarDamperVectorEnv",
+        entry_point="aero_env.env:AeroQuarterCarEnv",
+        vector_entry_point="aero_env.vector_env:AeroQuarterCarVectorEnv",
         max_episode_steps=2000,
+        kwargs={"actuator": "damper"},
     )
 
 __all__ = ["ENV_ID", "DAMPER_ENV_ID", "__version__"]

@@ -18,6 +18,7 @@ from aero_env.params import (
     ISO8608_CLASSES,
     ROAD_MODELS,
     AirfoilParams,
+    DamperParams,
     QuarterCarParams,
     RoadParams,
     ServoParams,
@@ -31,6 +32,7 @@ OBSERVATION_SETS = ("sensors", "full_state")
 REWARD_MODES = ("j_rh", "variance")
 METRIC_CONVENTIONS = ("H2", "psd_ratio_squared")
 RANDOMIZABLE = ("speed_kmh", "iri", "airfoil_area")
+ACTUATORS = ("airfoil", "damper")
 DEFAULT_EPISODE_STEPS = 2000  # the registered max_episode_steps
 
 
@@ -138,19 +140,15 @@ class EnvConfig:
     randomize: Randomization = field(default_factory=Randomization)
     metric_convention: str = "H2"
     record_metrics: bool = True
+    damper: DamperParams | None = None
 
     def __post_init__(self) -> None:
         _require_choice(self, "metric_convention", METRIC_CONVENTIONS)
 
-    def condition(self) -> dict[str, Any]:
-        """The driving condition as a plain dict."""
-        return {
-            "speed_kmh": self.task.speed_kmh,
-            "iri": self.road.iri if self.road.model == "shaped" else None,
-            "road_model": self.road.model,
-            "airfoil_area": self.airfoil.area,
-            "control_hz": self.task.control_hz,
-        }
+    @property
+    def actuator(self) -> str:
+        """``"airfoil"`` (AeroQuarterCar-v0) or ``"damper"`` (the semi-active damper variant)."""
+        return "airfoil" if self.damper is None else "damper"
 
 
 def _params_override(cls_obj: Any, value: Any, name: str) -> Any:
@@ -209,6 +207,8 @@ def make_config(
     car: Any = None,
     airfoil: Any = None,
     servo: Any = None,
+    actuator: str = "airfoil",
+    damper: Any = None,
     **unknown: Any,
 ) -> EnvConfig:
     """Validate keyword arguments into an :class:`EnvConfig`.
@@ -247,17 +247,14 @@ def make_config(
         Record signals and report the paper's metrics at episode end.
     car, airfoil, servo : dataclass or dict, optional
         Overrides of :class:`QuarterCarParams`, :class:`AirfoilParams`, :class:`ServoParams`.
+    actuator : {"airfoil", "damper"}
+        What the action drives: the airfoil's angle (``AeroQuarterCar-v0``) or a semi-active
+        damper (``AeroQuarterCarDamper-v0``, airfoil at rest; :mod:`aero_env.semi_active`).
+    damper : DamperParams or dict, optional
+        The damper's coefficient range (``actuator="damper"`` only).
     """
-    if unknown:
-        import difflib
-        import inspect
-
-        known = [p for p in inspect.signature(make_config).parameters if p != "unknown"]
-        parts = []
-        for k, v in unknown.items():
-            close = difflib.get_close_matches(k, known, n=1)
-            parts.append(f"{k}={v!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-        raise TypeError(f"unknown keyword argument(s) {', '.join(parts)}; known keywords: {known}")
+    _refuse_unknown(unknown)
+    damper_p = _damper(actuator, damper, road_model, randomize)
     road_model = _choice("road_model", road_model, ROAD_MODELS)
     iso_class = _choice("iso_class", iso_class, ISO8608_CLASSES)
     observation = _choice("observation", observation, OBSERVATION_SETS)
@@ -332,7 +329,44 @@ def make_config(
                             effort_weight=_number("effort_weight", effort_weight)),
         observation=ObservationParams(kind=observation, noise_std=_number("sensor_noise", sensor_noise)),
         randomize=rand, metric_convention=metric_convention, record_metrics=bool(record_metrics),
+        damper=damper_p,
     )
+
+
+def _refuse_unknown(unknown: dict[str, Any]) -> None:
+    """A TypeError naming each unknown keyword (with the closest known one)."""
+    if not unknown:
+        return
+    import difflib
+    import inspect
+
+    known = [p for p in inspect.signature(make_config).parameters if p != "unknown"]
+    parts = []
+    for k, v in unknown.items():
+        close = difflib.get_close_matches(k, known, n=1)
+        parts.append(f"{k}={v!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    raise TypeError(f"unknown keyword argument(s) {', '.join(parts)}; known keywords: {known}")
+
+
+def _damper(actuator: Any, damper: Any, road_model: Any, randomize: Any) -> DamperParams | None:
+    """The damper parameters of ``actuator="damper"`` (None for the airfoil car)."""
+    actuator = _choice("actuator", actuator, ACTUATORS)
+    if actuator == "airfoil":
+        if damper is not None:
+            raise ValueError(f"damper={damper!r} needs actuator='damper' (AeroQuarterCarDamper-v0)")
+        return None
+    if road_model != "shaped":
+        raise ValueError(f"actuator='damper' supports road_model='shaped' only, got {road_model!r}")
+    if damper is None:
+        return DamperParams()
+    if isinstance(damper, DamperParams):
+        return damper
+    if isinstance(damper, Mapping):
+        unknown = sorted(set(damper) - {"c_min", "c_max"})
+        if unknown:
+            raise TypeError(f"damper has unknown field(s) {unknown}; known: ['c_max', 'c_min']")
+        return DamperParams(**{k: _number(f"damper[{k!r}]", v) for k, v in damper.items()})
+    raise TypeError(f"damper must be a DamperParams or a dict, got {type(damper).__name__}")
 
 
 def _check_metrics_possible(task: TaskParams, convention: str) -> None:

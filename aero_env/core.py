@@ -51,6 +51,7 @@ from aero_env.kernels import layout as kl
 from aero_env.kernels.layout import RECORDED
 from aero_env.params import replace_checked
 from aero_env.rng import counter_normals_rows
+from aero_env.semi_active import EXTRA_METRICS, EXTRA_SIGNALS, damper_model, rest_action
 
 METRIC_MODES = ("welch", "streaming")
 _KEY_MAX = np.iinfo(np.uint64).max
@@ -148,10 +149,11 @@ class QuarterCarBatch:
             raise ValueError(f"num_cars must be >= 1, got {num_cars!r}")
         if metrics not in METRIC_MODES:
             raise ValueError(f"metrics must be one of {list(METRIC_MODES)}, got {metrics!r}")
-        self.backend = kn.select_backend(backend)
+        self.config = config
+        self.damper = config.damper
+        self.backend = self._choose_backend(backend)
         self.threads = kn.select_threads(threads)
         self.metrics_mode = metrics
-        self.config = config
         self.n = num_cars
         self.task = config.task
         self.profile_road = config.road.model != "shaped"
@@ -162,6 +164,8 @@ class QuarterCarBatch:
         self.record = config.record_metrics
         self.store_outputs = bool(store_outputs)
         self.streaming = self.record and metrics == "streaming"
+        self.extra_signals = EXTRA_SIGNALS if self.damper else ()
+        self.rest_action = rest_action(self.damper, config.car.damping) if self.damper else 0.0
         self._per_car = config.randomize.changes_model
         self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
         n = num_cars
@@ -176,7 +180,8 @@ class QuarterCarBatch:
         self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
         # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
         npad = kl.padded_columns(n)
-        self._Fp = aligned_zeros((kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming), npad))
+        n_rows = kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming, len(self.extra_signals))
+        self._Fp = aligned_zeros((n_rows, npad))
         self._Ip = aligned_zeros((4, npad), dtype=np.int64)
         self.F = self._Fp[:, :n]
         self.I = self._Ip[:, :n]
@@ -185,7 +190,7 @@ class QuarterCarBatch:
         self.F[self._ab + kl.A_SIGMA] = [self._sigma(v) for v in self.iri]
         self.F[self._ab + kl.A_RHN: self._ab + kl.A_VN + 1] = 1.0
         T = self.max_steps
-        self._rec = (aligned_zeros((len(RECORDED), T, npad)) if (self.record and not self.streaming)
+        self._rec = (aligned_zeros((len(RECORDED) + len(self.extra_signals), T, npad)) if (self.record and not self.streaming)
                      else np.zeros((1, 1, 1)))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
@@ -285,21 +290,30 @@ class QuarterCarBatch:
         self._select_step_fn()
 
     # ------------------------------------------------------------------ models
-    def _condition_model(self, speed_kmh: float, area: float) -> dyn.DiscreteModel:
-        cfg = self.config
-        return _cached_model(
-            cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
-            cfg.task.substeps, self.profile_road, cfg.reward.band_hz,
-        )
+    def _choose_backend(self, backend: str | None) -> str:
+        """The configuration's backend: the damper's sequential scheme runs on numpy only."""
+        if self.damper is None:
+            return kn.select_backend(backend)
+        if backend == "numba":
+            raise ValueError("actuator='damper' runs on the numpy backend (the numba kernel implements the "
+                             "airfoil car's collapsed sub-step scheme only); got backend='numba'")
+        if backend not in (None, "auto", "numpy"):
+            kn.select_backend(backend)  # the message for an unknown name
+        return "numpy"
 
-    def _kernel_model(self, speed_kmh: float, area: float) -> dyn.DiscreteModel:
-        if not self.streaming:
-            return self._condition_model(speed_kmh, area)
+    def _condition_model(self, speed_kmh: float, area: float, streaming: bool = False):
+        """The discrete model of the condition (a DiscreteModel, or the damper's DamperModel)."""
         cfg = self.config
-        return _cached_streaming_model(
-            cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
-            cfg.task.substeps, self.profile_road, cfg.reward.band_hz,
-        )
+        args = (cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
+                cfg.task.substeps)
+        if self.damper is not None:
+            return damper_model(*args, cfg.reward.band_hz, streaming)
+        if streaming:
+            return _cached_streaming_model(*args, self.profile_road, cfg.reward.band_hz)
+        return _cached_model(*args, self.profile_road, cfg.reward.band_hz)
+
+    def _kernel_model(self, speed_kmh: float, area: float):
+        return self._condition_model(speed_kmh, area, self.streaming)
 
     def _airfoil(self, area: float):
         cfg = self.config
@@ -322,12 +336,16 @@ class QuarterCarBatch:
         """Pack the distinct models ``keys`` (speed, area) for the kernel."""
         cfg = self.config
         models = [self._kernel_model(*k) for k in keys]
-        R = 0 if self.profile_road else max(m.noise_factor.shape[1] for m in models)
+        linear = [m.sub if self.damper else m for m in models]
+        R = 0 if self.profile_road else max(m.noise_factor.shape[1] for m in linear)
         lift_kind, lift = lift_params(cfg.airfoil)
-        lay = kl.make_layout(models, self.obs_dim, R, lift.size)
+        lay = kl.make_layout(linear, self.obs_dim, R, lift.size)
         self._layout = lay
-        self.mtab = np.stack([kl.pack_model(lay, m, self.scales, self._constants(k[0], k[1], m), lift)
-                              for k, m in zip(keys, models)])
+        consts = [self._constants(k[0], k[1], m) for k, m in zip(keys, models)]
+        if self.damper is None:
+            self.mtab = np.stack([kl.pack_model(lay, m, self.scales, c, lift) for m, c in zip(models, consts)])
+        else:  # the numpy backend's data only (the kernel's packing is for the collapsed scheme)
+            self.mtab = np.zeros((len(models), 1))
         rec_mode = kl.RECORD_NONE if not self.record else (kl.RECORD_STREAMING if self.streaming else kl.RECORD_WELCH)
         self.meta = kl.make_meta(
             lay, obs_full=self.obs_kind == "full_state", lift_kind=lift_kind,
@@ -337,7 +355,11 @@ class QuarterCarBatch:
         )
         self._table_keys = list(keys)
         self._table_index = {k: i for i, k in enumerate(keys)}
-        self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
+        if self.damper is not None:
+            self._unpacked = [kn.unpack_substeps(m, self.scales, c, lift, self.damper, cfg.car.damping)
+                              for m, c in zip(models, consts)]
+        else:
+            self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
         self._select_step_fn()
 
     def _select_step_fn(self) -> None:
@@ -454,9 +476,9 @@ class QuarterCarBatch:
             F[dyn.TWIN_COMFORT_FILTER, idx] = xs[dyn.COMFORT_FILTER]
         if self._per_car:
             self._assign_models(idx)
-        F[self.action_row, idx] = 0.0
+        F[self.action_row, idx] = self.rest_action
         self.t[idx] = 0
-        F[self._sb:self._sb + kl.N_STREAM, idx] = 0.0
+        F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals), idx] = 0.0
         if self.profile_road:
             self._reset_profiles(idx, rngs)
         if self._per_car or rnd.iri is not None or not self._norms_set:
@@ -598,7 +620,9 @@ class QuarterCarBatch:
         return names
 
     def _outputs(self, x, command, sub=None):
-        """Outputs (numpy) of states ``x`` (N, 21) under ``command``."""
+        """Outputs (numpy) of states ``x`` (N, 21) under ``command`` (the damper: under the last action)."""
+        if self.damper is not None:
+            return self._damper_outputs(x, sub)
         if not self._per_car:
             m = self._nominal
             # einsum, not matmul: at large N a matmul is a multithreaded BLAS call, whose worker
@@ -606,6 +630,20 @@ class QuarterCarBatch:
             return np.einsum("ns,ps->np", x, m.C_out) + command[:, None] * m.D_u
         s = range(self.n) if sub is None else sub
         return np.stack([x[j] @ self.models[i].C_out.T + command[j] * self.models[i].D_u for j, i in enumerate(s)])
+
+    def _damper_outputs(self, x, sub=None) -> np.ndarray:
+        s = np.arange(self.n) if sub is None else np.asarray(sub)
+        dc = self.damper.coefficient(self.prev_action[s]) - self.config.car.damping
+        rows = self.I[kl.I_MODEL, s]
+        y = np.empty((s.size, len(dyn.OUTPUT_NAMES)))
+        for r in np.unique(rows):
+            sel = rows == r
+            u = self._unpacked[int(r)]
+            xs = np.ascontiguousarray(x[sel])
+            if xs.shape[1] != u["C_T"].shape[0]:  # the 21 states of a streaming model's 29
+                xs = np.concatenate([xs, np.zeros((xs.shape[0], u["C_T"].shape[0] - xs.shape[1]))], axis=1)
+            y[sel] = kn.substep_outputs(u, xs, dc[sel])[:, :y.shape[1]]
+        return y
 
     def lift_force(self, y: np.ndarray, sub=None) -> np.ndarray:
         """Lift force [N] at the sampling instants (static map of alpha_eff)."""
@@ -629,7 +667,8 @@ class QuarterCarBatch:
         if self.config.observation.noise_std > 0:
             noise = counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.obs_dim)
             noise = noise * self.config.observation.noise_std
-        return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), zeros, self.scales, noise)
+        rest = np.full(sub.size, self.rest_action)
+        return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), rest, self.scales, noise)
 
     def episode_metrics(self, idx: np.ndarray, length: int | None = None) -> list[dict[str, Any]]:
         """The paper's metrics of the finished episodes of cars ``idx`` (one dict per car).
@@ -638,12 +677,12 @@ class QuarterCarBatch:
         """
         idx = np.asarray(idx)
         if not self.record:
-            return [dict(self._condition(i)) for i in idx]
+            return [dict(self.condition(i)) for i in idx]
         m = self._metric_arrays(idx, length)
         out = []
         for j, i in enumerate(idx):
             d = {k: (float(v[j]) if isinstance(v, np.ndarray) else v) for k, v in m.items()}
-            d.update(self._condition(i))
+            d.update(self.condition(i))
             out.append(d)
         return out
 
@@ -652,13 +691,21 @@ class QuarterCarBatch:
 
         T = self.max_steps if length is None else int(length)
         if self.streaming:
-            return self._streaming_metrics(idx, T)
-        rec = self._rec
-        sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(RECORDED)}
-        return metrics.episode_metrics(
-            sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
-            convention=self.config.metric_convention,
-        )
+            out = self._streaming_metrics(idx, T)
+            sums = self.F[self._sb + kl.N_STREAM:self._sb + kl.N_STREAM + len(self.extra_signals)][:, idx]
+            extra = dict(zip(self.extra_signals, sums / T, strict=True))
+        else:
+            rec = self._rec
+            names = RECORDED + self.extra_signals
+            sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(names)}
+            out = metrics.episode_metrics(
+                sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
+                convention=self.config.metric_convention,
+            )
+            extra = {name: sig[name].mean(axis=-1) for name in self.extra_signals}
+        if self.extra_signals:
+            out.update({metric: extra[name] for metric, name in EXTRA_METRICS.items()})
+        return out
 
     def episode_metric_arrays(self, idx: np.ndarray, length: int | None = None) -> dict[str, np.ndarray]:
         """The numeric entries of :meth:`episode_metrics` as arrays over the cars ``idx``
@@ -669,11 +716,18 @@ class QuarterCarBatch:
             for k, v in self._metric_arrays(idx, length).items():
                 if isinstance(v, np.ndarray):
                     out[k] = np.asarray(v, dtype=float)
-        out["speed_kmh"] = self.speed_kmh[idx].astype(float)
-        out["iri"] = self.iri[idx].astype(float) if not self.profile_road else np.full(idx.size, np.nan)
-        out["airfoil_area"] = self.area[idx].astype(float)
-        out["control_hz"] = np.full(idx.size, float(self.config.task.control_hz))
+        out.update(self.condition_arrays(idx))
         return out
+
+    def condition_arrays(self, idx: np.ndarray) -> dict[str, np.ndarray]:
+        """The numeric condition of the cars ``idx`` (``iri`` NaN on profile roads)."""
+        idx = np.asarray(idx)
+        return {
+            "speed_kmh": self.speed_kmh[idx].astype(float),
+            "iri": self.iri[idx].astype(float) if not self.profile_road else np.full(idx.size, np.nan),
+            "airfoil_area": self.area[idx].astype(float),
+            "control_hz": np.full(idx.size, float(self.config.task.control_hz)),
+        }
 
     def _streaming_metrics(self, idx: np.ndarray, T: int) -> dict[str, Any]:
         s = self.F[self._sb:self._sb + kl.N_STREAM][:, idx]
@@ -697,13 +751,12 @@ class QuarterCarBatch:
             "metrics_mode": "streaming",
         }
 
-    def _condition(self, i: int) -> dict[str, Any]:
+    def condition(self, i: int) -> dict[str, Any]:
+        """The driving condition of car ``i`` (:meth:`condition_arrays` plus the road model and
+        the metric convention; ``iri`` None on profile roads)."""
+        c = {k: float(v[0]) for k, v in self.condition_arrays(np.array([i])).items()}
         cfg = self.config
         return {
-            "speed_kmh": float(self.speed_kmh[i]),
-            "iri": float(self.iri[i]) if not self.profile_road else None,
-            "road_model": cfg.road.model,
-            "airfoil_area": float(self.area[i]),
-            "control_hz": float(cfg.task.control_hz),
-            "metric_convention": cfg.metric_convention,
+            "speed_kmh": c["speed_kmh"], "iri": None if self.profile_road else c["iri"], "road_model": cfg.road.model,
+            "airfoil_area": c["airfoil_area"], "control_hz": c["control_hz"], "metric_convention": cfg.metric_convention,
         }

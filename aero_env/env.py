@@ -145,7 +145,7 @@ class AeroQuarterCarEnv(gym.Env):
 
     @property
     def condition(self) -> dict[str, Any]:
-        return self.core._condition(0)
+        return self.core.condition(0)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -175,6 +175,8 @@ class AeroQuarterCarEnv(gym.Env):
         if self._term_flags[1]:
             terms["effort"] = effort
         info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": tdef, "alpha_command_rad": command}
+        if core.damper is not None:
+            info["damper_coefficient"] = float(core.damper.coefficient(a))
         truncated = steps >= self._max_steps
         if truncated:
             info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]

@@ -49,16 +49,12 @@ def evaluate_policy(
     if isinstance(obs_set, str) and "observation" not in env_kwargs:
         env_kwargs["observation"] = obs_set
     env_id = getattr(policy, "env_id", None)
+    extra = policy.env_kwargs() if hasattr(policy, "env_kwargs") else {}
     if env_id == "AeroQuarterCarDamper-v0":
-        from aero_env.semi_active import AeroQuarterCarDamperVectorEnv, make_damper_config
-
-        extra = policy.env_kwargs() if hasattr(policy, "env_kwargs") else {}
-        config = make_damper_config(**{**extra, **env_kwargs})
-        env = AeroQuarterCarDamperVectorEnv(num_envs=len(seeds), config=config)
-    else:
-        config = make_config(**env_kwargs)
-        # the paper's Welch indexes (the vector env's own default is the streaming estimate)
-        env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config, metrics="welch")
+        extra = {**extra, "actuator": "damper"}
+    config = make_config(**{**extra, **env_kwargs})
+    # the paper's Welch indexes (the vector env's own default is the streaming estimate)
+    env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config, metrics="welch")
     if hasattr(policy, "check_config"):
         policy.check_config(config)  # e.g. refuses a controller discretised for another rate
     metrics, total, steps = run_episodes(policy, env, seeds)

@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 GRAVITY_MPS2 = 9.80665
 KMH = 1.0 / 3.6
 
@@ -311,6 +313,36 @@ class TaskParams:
         return int(round(self.duration_s * self.control_hz))
 
 
+@dataclass(frozen=True)
+class DamperParams:
+    """Semi-active damper of ``AeroQuarterCarDamper-v0`` (the actuator of Fig. 4's references).
+
+    The normalised action a in [-1, 1] sets the damper coefficient
+    ``c = c_min + (a + 1) / 2 (c_max - c_min)`` [N s/m], zero-order held over the control period.
+
+    Attributes
+    ----------
+    c_min, c_max : float
+        Range of the damper coefficient [N s/m] (500-6000 around Table I's 2500).
+    """
+
+    c_min: float = 500.0  # N s/m
+    c_max: float = 6000.0  # N s/m
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.c_min < self.c_max and math.isfinite(self.c_max)):
+            raise ValueError(f"DamperParams needs 0 <= c_min < c_max, got c_min={self.c_min!r}, c_max={self.c_max!r}")
+
+    def coefficient(self, action):
+        """c [N s/m] of a normalised action (clipped to [-1, 1])."""
+        a = np.clip(action, -1.0, 1.0)
+        return self.c_min + 0.5 * (a + 1.0) * (self.c_max - self.c_min)
+
+    def action(self, c):
+        """Normalised action of a damper coefficient c [N s/m]."""
+        return 2.0 * (np.asarray(c, dtype=float) - self.c_min) / (self.c_max - self.c_min) - 1.0
+
+
 def replace_checked(obj: Any, changes: Mapping[str, Any]) -> Any:
     """``dataclasses.replace`` that names an unknown field instead of a TypeError."""
     names = {f.name for f in dataclasses.fields(obj)}
@@ -326,6 +358,7 @@ __all__ = [
     "GRAVITY_MPS2",
     "QuarterCarParams",
     "AirfoilParams",
+    "DamperParams",
     "ServoParams",
     "RoadParams",
     "TaskParams",

@@ -38,7 +38,8 @@ CASES = {
     "vector_random_numpy": ("AeroQuarterCar-v0", "numpy", 8, dict(
         duration_s=2.0, randomize={"speed_kmh": (150, 250), "iri": (2, 6), "airfoil_area": (0.05, 0.2)})),
     "damper_single": ("AeroQuarterCarDamper-v0", None, 0, dict(duration_s=2.0)),
-    "damper_vector": ("AeroQuarterCarDamper-v0", None, 4, dict(duration_s=2.0, sensor_noise=0.01)),
+    # (the old damper vector env always recorded Welch metrics; the one vector env defaults to streaming)
+    "damper_vector": ("AeroQuarterCarDamper-v0", None, 4, dict(duration_s=2.0, sensor_noise=0.01, metrics="welch")),
 }
 
 

@@ -4,7 +4,11 @@ The numba kernel (the default backend) and the damper env reproduce the recorded
 for bit.  The numpy backend now evaluates the same documented functions as the kernel
 (``airfoil.lift_residual_force_of`` multiplies by 1 / (3 a_s^2) where the old numpy copy
 divided by 3 a_s^2), so its rewards moved by round-off: they are held to 1e-12 relative, its
-observations still bit for bit.
+observations still bit for bit.  The damper variant now runs on the one batch core: its initial
+state is the core's stationary draw (the airfoil chain exactly at rest, where the old damper
+core's factor product left ~1e-17 rad), its normalisers the core's, so it is held to the
+round-off of those (1e-9 relative, 1e-12 absolute; the metrics, percentages near zero among
+them, 1e-7).
 """
 
 import numpy as np
@@ -18,9 +22,13 @@ def test_reference_episode(name):
     ref = np.load(DATA)
     got = run_case(*CASES[name])
     numpy_backend = CASES[name][1] == "numpy"
+    damper = CASES[name][0] == "AeroQuarterCarDamper-v0"
     for key, val in got.items():
         want = ref[f"{name}/{key}"]
-        if numpy_backend and key != "obs":
+        if damper:
+            np.testing.assert_allclose(val, want, rtol=1e-9 if key != "metrics" else 1e-7, atol=1e-12,
+                                       err_msg=f"{name}/{key}")
+        elif numpy_backend and key != "obs":
             np.testing.assert_allclose(val, want, rtol=1e-12, atol=0, err_msg=f"{name}/{key}")
         else:
             np.testing.assert_array_equal(val, want, err_msg=f"{name}/{key}")

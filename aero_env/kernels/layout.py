@@ -250,8 +250,10 @@ def f_aux_base(S: int, P: int, store_outputs: bool) -> int:
     return S + (P if store_outputs else 0)
 
 
-def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True) -> int:
-    return f_aux_base(S, P, store_outputs) + N_AUX + (N_STREAM if streaming else 0)
+def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True, n_extra: int = 0) -> int:
+    """Rows of ``F``: state, outputs (if stored), per-car rows, streaming sums (and the sums of a
+    model's ``n_extra`` extra task signals)."""
+    return f_aux_base(S, P, store_outputs) + N_AUX + (N_STREAM + n_extra if streaming else 0)
 
 
 def padded_columns(n: int) -> int:

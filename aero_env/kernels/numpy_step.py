@@ -15,6 +15,8 @@ from aero_env import observation as obs_mod
 from aero_env.airfoil import LIFT_LINEAR, actuator_power_of, lift_residual_force_of
 from aero_env.dynamics import STREAM_OUTPUT_NAMES
 from aero_env.kernels.layout import (
+    CONSTANTS,
+    N_STREAM,
     A_ACT,
     A_CMD,
     A_CN,
@@ -82,7 +84,20 @@ from aero_env.kernels.layout import (
     Layout,
 )
 from aero_env.reward import comfort_term, effort_term, road_holding_term
-from aero_env.rng import counter_normals_rows
+from aero_env.rng import counter_normals_block, counter_normals_rows
+from aero_env.semi_active import damper_dissipation_of, damper_force_mid_of, damper_force_of
+
+
+def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray, damper, c0: float) -> dict:
+    """The numpy step data of a sequential-scheme model (:class:`aero_env.semi_active.DamperModel`)."""
+    sub = model.sub
+    return {
+        "scheme": "substeps", "Phi_T": sub.Ad.T, "Gam": sub.Bu, "L_T": sub.noise_factor.T, "C_T": sub.C_out.T,
+        "v_mid": model.v_mid, "g_mid": model.g_mid, "force_outputs": model.force_outputs, "M": model.substeps,
+        "velocity_states": model.velocity_states, "rank": sub.noise_factor.shape[1], "damper": damper, "c0": c0,
+        "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
+        "lift": lift,
+    }
 
 
 def unpack(lay: Layout, row: np.ndarray) -> dict:
@@ -96,7 +111,7 @@ def unpack(lay: Layout, row: np.ndarray) -> dict:
         "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(Rp, NS)[:R, :S].copy(),
         "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
         "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
-        "scales": row[O_SC:O_SC + lay.D].copy(),
+        "scheme": "collapsed", "scales": row[O_SC:O_SC + lay.D].copy(),
         "k": row[O_K:O_K + N_K].copy(), "lift": row[lay.o_lift:lay.o_lift + lay.n_lift].copy(),
     }
 
@@ -135,6 +150,45 @@ def _advance(lay, u, meta, F, I, slopes, g, x, command, kind):
     return x_next
 
 
+def _substep_normals(keys: np.ndarray, t: np.ndarray, r: int, m: int) -> np.ndarray:
+    """Road normals of a step's ``m`` sub-steps (n, m, r): sub-step j of a car uses counter t m + j."""
+    if t.size == 1 or (t[0] == t).all():
+        return counter_normals_block(keys, int(t[0]) * m, r, m)
+    out = np.empty((keys.size, m, r))
+    for tv in np.unique(t):
+        sel = t == tv
+        out[sel] = counter_normals_block(keys[sel], int(tv) * m, r, m)
+    return out
+
+
+def _advance_substeps(u, meta, F, I, g, x, a):
+    """The sequential scheme: sub-step by sub-step, the state-dependent input (the damper force,
+    ``semi_active.damper_force_mid_of``) held over each.  Returns the new states, the input's
+    task signals and the instantaneous-force parameter."""
+    M, g_mid = u["M"], u["g_mid"]
+    c = u["damper"].coefficient(a)
+    dc = c - u["c0"]
+    noise = _substep_normals(I[I_NKEY, g].view(np.uint64), I[I_T, g], u["rank"], M)
+    noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None, None]
+    diss = np.zeros(g.size)
+    for j in range(M):  # (einsum, not matmul: a car's bits do not depend on the batch size)
+        vm = np.einsum("ns,s->n", x, u["v_mid"])
+        f = damper_force_mid_of(vm, dc, g_mid)
+        diss += damper_dissipation_of(vm, f, c, g_mid)
+        x = np.einsum("ns,st->nt", x, u["Phi_T"]) + f[:, None] * u["Gam"] + np.einsum("nr,rs->ns", noise[:, j], u["L_T"])
+    return x, {"damper_power": diss / M, "damper_c": c}, dc
+
+
+def substep_outputs(u, x: np.ndarray, dc: np.ndarray) -> np.ndarray:
+    """Outputs of a sequential-scheme model: the linear ones plus the instantaneous extra force."""
+    y = np.einsum("ns,sp->np", x, u["C_T"])
+    i, j = u["velocity_states"]
+    f = damper_force_of(x[:, i] - x[:, j], dc)
+    for row, mass in u["force_outputs"].items():
+        y[:, row] += f / mass
+    return y
+
+
 def _observe(lay, u, meta, I, y, x_next, a, kind, g):
     """The observation (``observation.build_observation``) of the cars ``g``."""
     k = u["k"]
@@ -166,16 +220,21 @@ def _reward(u, meta, F, y, a, g):
     F[ab + A_REW, g] = total
 
 
-def _record(u, meta, F, I, rec, y, command, kind, g):
+def _record(u, meta, F, I, rec, y, command, kind, g, extra):
     k = u["k"]
-    pw = actuator_power_of(y[:, Y_AEFF], y[:, Y_ARATE], y[:, Y_AACC], kind, u["lift"], k[K_INERTIA], k[K_HK],
-                           k[K_CD0], k[K_INVCDDEN])
+    if extra:  # no airfoil: no angle power
+        pw = np.zeros(g.size)
+    else:
+        pw = actuator_power_of(y[:, Y_AEFF], y[:, Y_ARATE], y[:, Y_AACC], kind, u["lift"], k[K_INERTIA], k[K_HK],
+                               k[K_CD0], k[K_INVCDDEN])
     signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
                "alpha_command": command, "power": pw}
     if int(meta[M_RECORD]) == RECORD_WELCH:
         ti = np.minimum(I[I_T, g], int(meta[M_T]) - 1)
         for j, name in enumerate(RECORDED):
             rec[j, ti, g] = signals[name]
+        for j, sig in enumerate(extra.values(), start=len(RECORDED)):
+            rec[j, ti, g] = sig
         return
     sb = int(meta[M_STBASE])
     for row, name in enumerate(STREAMED):
@@ -184,6 +243,8 @@ def _record(u, meta, F, I, rec, y, command, kind, g):
     F[sb + ST_SAT, g] += np.abs(command) >= k[K_SAT]
     F[sb + ST_LIFT, g] += y[:, Y_TD] >= k[K_STATIC]
     F[sb + ST_PLIFT, g] += y[:, Y_PTD] >= k[K_STATIC]
+    for j, sig in enumerate(extra.values(), start=N_STREAM):  # the extra signals' sums (their means)
+        F[sb + j, g] += sig
 
 
 def _step_group(lay, u, meta, F, I, obs, rec, slopes, g):
@@ -191,11 +252,16 @@ def _step_group(lay, u, meta, F, I, obs, rec, slopes, g):
     S, P = lay.S, lay.P
     ab, yb = int(meta[M_ABASE]), int(meta[M_YBASE])
     kind = int(meta[M_LIFT])
-    x = F[:S, g].T
     a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
-    command = a * u["k"][K_AMAX]
-    x_next = _advance(lay, u, meta, F, I, slopes, g, x, command, kind)
-    y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
+    if u["scheme"] == "substeps":
+        x_next, extra, dc = _advance_substeps(u, meta, F, I, g, np.ascontiguousarray(F[:S, g].T), a)
+        command = np.zeros(g.size)
+        y = substep_outputs(u, x_next, dc)
+    else:
+        command = a * u["k"][K_AMAX]
+        x_next = _advance(lay, u, meta, F, I, slopes, g, F[:S, g].T, command, kind)
+        extra = {}
+        y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
     F[:S, g] = x_next.T
     if meta[M_STORE_Y]:
         F[yb:yb + P, g] = y.T
@@ -203,5 +269,5 @@ def _step_group(lay, u, meta, F, I, obs, rec, slopes, g):
     obs[g] = _observe(lay, u, meta, I, y, x_next, a, kind, g)
     _reward(u, meta, F, y, a, g)
     if int(meta[M_RECORD]) != RECORD_NONE:
-        _record(u, meta, F, I, rec, y, command, kind, g)
+        _record(u, meta, F, I, rec, y, command, kind, g, extra)
     I[I_T, g] += 1
