@@ -7,7 +7,9 @@ from typing import Any, Iterable
 
 import numpy as np
 
+from aero_env import DAMPER_ENV_ID, ENV_ID
 from aero_env.config import make_config
+from aero_env.policy import Policy, as_policy
 from aero_env.vector_env import AeroQuarterCarVectorEnv
 
 SUMMARY_KEYS = (
@@ -28,8 +30,10 @@ def evaluate_policy(
 
     Parameters
     ----------
-    policy : object with ``predict(obs, state, episode_start, deterministic)``
-        A classical policy or a stable-baselines3 model.
+    policy : aero_env.policy.Policy
+        Any controller; an object with only ``predict`` (e.g. a stable-baselines3 model) is
+        adapted by :func:`aero_env.policy.as_policy`.  Its ``observation_set``, ``env_id``,
+        ``env_kwargs()``, ``check_config`` and ``reseed`` are applied.
     seeds : iterable of int
         Road seeds; car i is reset with seed ``seeds[i]`` (as a single env would be).
     env_kwargs : dict
@@ -42,50 +46,55 @@ def evaluate_policy(
         plus ``mean_reward``.
     """
     seeds = [int(s) for s in seeds]
+    policy = as_policy(policy)
     env_kwargs = dict(env_kwargs or {})
-    # a policy may declare the observation set and the environment it needs (classical
-    # baselines: ``observation_set``, ``env_id``, ``env_kwargs()``, ``check_config``)
-    obs_set = getattr(policy, "observation_set", None)
-    if isinstance(obs_set, str) and "observation" not in env_kwargs:
-        env_kwargs["observation"] = obs_set
-    env_id = getattr(policy, "env_id", None)
-    if env_id == "AeroQuarterCarDamper-v0":
-        from aero_env.semi_active import AeroQuarterCarDamperVectorEnv, make_damper_config
-
-        extra = policy.env_kwargs() if hasattr(policy, "env_kwargs") else {}
-        config = make_damper_config(**{**extra, **env_kwargs})
-        env = AeroQuarterCarDamperVectorEnv(num_envs=len(seeds), config=config)
-    else:
-        config = make_config(**env_kwargs)
-        # the paper's Welch indexes (the vector env's own default is the streaming estimate)
-        env = AeroQuarterCarVectorEnv(num_envs=len(seeds), config=config, metrics="welch")
-    if hasattr(policy, "check_config"):
+    # the policy's observation set, unless the caller chose one
+    env_kwargs.setdefault("observation", policy.observation_set)
+    env, config = _make_vector_env(policy, env_kwargs, len(seeds))
+    try:
         policy.check_config(config)  # e.g. refuses a controller discretised for another rate
-    metrics, total, steps = run_episodes(policy, env, seeds)
-    name = policy_name or getattr(policy, "name", type(policy).__name__)
+        metrics, total, steps = run_episodes(policy, env, seeds)
+    finally:
+        env.close()
+    name = policy_name or policy.name
     records = []
     for i, seed in enumerate(seeds):
         rec: dict[str, Any] = {"policy": name, "seed": seed}
         for k, v in metrics.items():
             rec[k] = float(v[i])
         rec["mean_reward"] = float(total[i] / steps)
-        rec["env_id"] = env_id or "AeroQuarterCar-v0"
+        rec["env_id"] = policy.env_id
         rec["iri"] = config.road.iri if config.road.model == "shaped" else None
         rec["road_model"] = config.road.model
         rec["metric_convention"] = config.metric_convention
         records.append(rec)
-    env.close()
     return records
+
+
+def _make_vector_env(policy: Policy, env_kwargs: dict[str, Any], n: int) -> tuple[Any, Any]:
+    """(vector env, its config) of ``policy.env_id`` for ``n`` cars (the policy's own keywords first)."""
+    if policy.env_id == DAMPER_ENV_ID:
+        from aero_env.semi_active import AeroQuarterCarDamperVectorEnv, make_damper_config
+
+        config = make_damper_config(**{**policy.env_kwargs(), **env_kwargs})
+        return AeroQuarterCarDamperVectorEnv(num_envs=n, config=config), config
+    if policy.env_id != ENV_ID:
+        raise ValueError(f"policy {policy.name!r}: env_id must be {ENV_ID!r} or {DAMPER_ENV_ID!r}, "
+                         f"got {policy.env_id!r}")
+    config = make_config(**{**policy.env_kwargs(), **env_kwargs})
+    # the paper's Welch indexes (the vector env's own default is the streaming estimate)
+    return AeroQuarterCarVectorEnv(num_envs=n, config=config, metrics="welch"), config
 
 
 def run_episodes(policy: Any, env: Any, seeds: list[int]) -> tuple[dict[str, np.ndarray], np.ndarray, int]:
     """One episode per car of the vector ``env`` (car i reset with ``seeds[i]``) under ``policy``.
 
     Returns the episode-end ``info["metrics"]`` (one array entry per car), each car's summed
-    reward and the number of steps.  A policy with ``reseed`` is reseeded with ``seeds[0]``.
+    reward and the number of steps.  The policy is reset and reseeded with ``seeds[0]``.
     """
-    if hasattr(policy, "reseed"):
-        policy.reseed(seeds[0])
+    policy = as_policy(policy)
+    policy.reset()
+    policy.reseed(seeds[0])
     n = len(seeds)
     obs, _ = env.reset(seed=seeds)
     state = None

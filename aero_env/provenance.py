@@ -27,21 +27,32 @@ def package_versions() -> dict[str, str | None]:
 
 
 def git_commit(path: str | os.PathLike | None = None) -> str | None:
-    """Commit of the source tree (with ``-dirty`` when it has uncommitted changes), or None."""
+    """Commit of the git checkout the code runs from (``-dirty`` with uncommitted changes), or None.
+
+    ``path`` defaults to this package's directory.  None when that directory is not a tracked
+    part of a git work tree (an installed wheel, even one inside some other repository's
+    virtual environment) or git is unavailable.
+    """
     here = Path(path) if path else Path(__file__).resolve().parent
+
+    def git(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(["git", *args], cwd=here, capture_output=True, text=True, timeout=5)
+
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
+        tracked = git("ls-files", "--error-unmatch", "--", ".")
+        if tracked.returncode != 0 or not tracked.stdout.strip():
+            return None
+        sha = git("rev-parse", "HEAD")
         if sha.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5)
+        dirty = git("status", "--porcelain", "--untracked-files=no")
         return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return None
 
 
 def provenance(**extra: Any) -> dict[str, Any]:
-    """Versions, commit, command line, plus ``extra``."""
+    """Versions (including aero-env's), commit (None outside a git checkout), command line, plus ``extra``."""
     return {"versions": package_versions(), "commit": git_commit(), "argv": list(sys.argv), **extra}
 
 
@@ -70,6 +81,7 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
+    """Write ``obj`` as indented JSON (numpy scalars/arrays and paths converted) atomically."""
     atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n")
 
 

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from aero_env.policy import Policy
 from aero_env.provenance import atomic_write_bytes
 
 FORMAT = "aero-env/weights-only-policy"
@@ -204,8 +205,8 @@ def _activation_module(name: str):
             "silu": nn.SiLU, "gelu": nn.GELU}[name]()
 
 
-class WeightsOnlyPolicy:
-    """A deterministic MLP actor (+ observation normalisation) behind SB3's ``predict``.
+class WeightsOnlyPolicy(Policy):
+    """A deterministic MLP actor (+ observation normalisation) behind :class:`aero_env.policy.Policy`.
 
     Attributes
     ----------
@@ -525,37 +526,16 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
 SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 
 
-def find_vecnormalize(model_path: Path) -> Path | None:
-    """The VecNormalize statistics next to an SB3 zip, by the usual names."""
-    for cand in (model_path.with_name(model_path.stem + "_vecnormalize.pkl"),
-                 model_path.with_name(model_path.stem + ".vecnormalize.pkl"),
-                 model_path.with_name("vecnormalize.pkl"), model_path.with_name("vec_normalize.pkl")):
-        if cand.is_file():
-            return cand
-    return None
-
-
 def resolve_sb3_files(ref: str | os.PathLike) -> tuple[Path, Path | None, dict[str, Any]]:
     """(model.zip, VecNormalize .pkl or None, meta dict) of a zip, a model directory or a run.
 
-    Uses :func:`agents.zoo.resolve_model` when available (shipped names, run directories,
-    rl_zoo3 logs); otherwise a ``.zip`` with the statistics looked up beside it.  Opens no pickle.
+    Resolved by :func:`agents.zoo.resolve_model` (shipped names, run directories, rl_zoo3
+    logs, a ``.zip`` with the statistics beside it).  Opens no pickle.
     """
-    try:
-        from agents.zoo import resolve_model
-    except ImportError:
-        resolve_model = None
-    if resolve_model is not None:
-        zp, vn, meta = resolve_model(ref)
-        return Path(zp), (Path(vn) if vn else None), dict(meta or {})
-    p = Path(ref)
-    if p.is_dir():
-        p = p / "model.zip"
-    if p.suffix.lower() != ".zip" or not p.is_file():
-        raise AgentFormatError(f"{ref}: expected an SB3 .zip model or a directory holding model.zip")
-    meta_f = p.parent / "meta.json"
-    meta = json.loads(meta_f.read_text()) if meta_f.is_file() else {}
-    return p, find_vecnormalize(p), meta
+    from agents.zoo import resolve_model
+
+    zp, vn, meta = resolve_model(ref)
+    return Path(zp), (Path(vn) if vn else None), dict(meta or {})
 
 
 def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | None = None,

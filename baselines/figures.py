@@ -33,9 +33,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-FIG_DIR = ROOT / "docs" / "figures"
-DOC_PATH = ROOT / "docs" / "baselines.md"
+DOCS_DIR = Path("docs")  # relative to the working directory: run from the repository root to refresh its docs
 
 DAMPER_SWEEP = (500.0, 750.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 5000.0, 6000.0)
 HOOK_GAINS = (2000.0, 4000.0, 8000.0, 16000.0, 32000.0)
@@ -404,22 +402,26 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
-def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sys.stdout) -> dict[str, Any]:
+def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sys.stdout,
+        docs_dir: str | Path = DOCS_DIR) -> dict[str, Any]:
+    """Compute everything, write ``docs_dir/figures/*.png`` and ``docs_dir/baselines.md``."""
     from baselines import analysis, hinf
     from baselines.policies import make_policy
 
+    fig_dir = Path(docs_dir) / "figures"
+    doc_path = Path(docs_dir) / "baselines.md"
     t0 = time.perf_counter()
-    FIG_DIR.mkdir(parents=True, exist_ok=True)
+    fig_dir.mkdir(parents=True, exist_ok=True)
     sd = list(range(first_seed, first_seed + seeds))
     base = {"duration_s": duration_s}
 
     def log(msg: str) -> None:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=out, flush=True)
 
-    fig_bode(FIG_DIR / "fig2_bode_G1_G2.png")
+    fig_bode(fig_dir / "fig2_bode_G1_G2.png")
     controllers = {n: hinf.load_controller(n) for n in hinf.known_designs()}
-    fig_hinf(FIG_DIR / "fig6_H1_open_closed.png", FIG_DIR / "fig7_H2_open_closed.png",
-             FIG_DIR / "fig_hinf_sensitivity.png", controllers)
+    fig_hinf(fig_dir / "fig6_H1_open_closed.png", fig_dir / "fig7_H2_open_closed.png",
+             fig_dir / "fig_hinf_sensitivity.png", controllers)
     hinf_lin = {n: (analysis.continuous_hinf_indices(K), analysis.predicted_indices(make_policy(n)))
                 for n, K in controllers.items()}
     log("frequency-domain figures")
@@ -433,12 +435,12 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
         plane[hook + "-continuous"] = [evaluate(hook, sd, base, mode="continuous", gain=g) for g in HOOK_GAINS]
     for n in ("hinf-paper", "hinf-wheelhop", "lqg", "lqr"):
         plane[n] = nominal[n]
-    fig_plane(FIG_DIR / "fig4_comfort_road_holding.png", plane)
+    fig_plane(fig_dir / "fig4_comfort_road_holding.png", plane)
     log("Fig. 4")
 
     rates = {n: [evaluate(n, sd, {**base, "control_hz": hz, "physics_hz": max(1000.0, hz)}) for hz in RATES]
              for n in ("hinf-wheelhop", "lqg", "lqr")}
-    fig_rates(FIG_DIR / "fig_control_rate.png", rates)
+    fig_rates(fig_dir / "fig_control_rate.png", rates)
     log("control rate")
 
     lq_sweep = {rho: (evaluate("lqr", sd, base, effort_weight=rho), evaluate("lqg", sd, base, effort_weight=rho))
@@ -456,8 +458,8 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
            "nominal": nominal, "plane": plane, "rates": rates, "lq_sweep": lq_sweep, "linear_check": linear_check,
            "lin_iri": lin_iri, "lin_iri_paper": lin_iri_paper,
            "stamp": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "wall_s": time.perf_counter() - t0}
-    write_doc(DOC_PATH, ctx)
-    log(f"wrote {DOC_PATH} and {FIG_DIR}/*.png")
+    write_doc(doc_path, ctx)
+    log(f"wrote {doc_path} and {fig_dir}/*.png")
     return ctx
 
 
@@ -466,10 +468,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--first-seed", type=int, default=1000)
     p.add_argument("--duration-s", type=float, default=60.0)
+    p.add_argument("--out", default=str(DOCS_DIR), help="docs directory (default ./docs)")
     args = p.parse_args(argv)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        run(args.seeds, args.first_seed, args.duration_s)
+        run(args.seeds, args.first_seed, args.duration_s, docs_dir=args.out)
     return 0
 
 

@@ -62,7 +62,7 @@ import scipy.signal
 
 from aero_env.linear_model import linear_plant, paper_transfer_functions
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams, TaskParams
-from baselines.policies import Policy
+from baselines.policies import ClassicalPolicy
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 Z_UNIT = 1e-3  # m: synthesis unit of the tyre deflection
@@ -447,7 +447,7 @@ def _rate_mismatch(policy_name: str, designed: float, env_hz: float) -> ValueErr
     )
 
 
-class DiscreteLTIPolicy(Policy):
+class DiscreteLTIPolicy(ClassicalPolicy):
     """alpha_command = -y_R with y_R the output of a discrete LTI system driven by z_def.
 
     Reads only sensors entry 0 (``tire_deflection``, multiplied back by its observation

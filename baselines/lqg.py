@@ -46,7 +46,7 @@ import scipy.linalg
 
 from aero_env import dynamics as dyn
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams, TaskParams
-from baselines.policies import Policy
+from baselines.policies import ClassicalPolicy
 
 DESIGN_STATES = np.arange(13)  # car 0-3, road 4, aero 5-8, road-holding filter 9-12
 EFFORT_WEIGHT = 0.02  # rho, chosen by the sweep of docs/baselines.md (best J_RH under saturation)
@@ -139,7 +139,7 @@ def kalman_gain(model: dict[str, Any], meas_noise_rel: float = MEAS_NOISE_REL) -
     return M.reshape(-1) * d, Rv
 
 
-def _rate_check(policy: Policy, config) -> None:
+def _rate_check(policy: ClassicalPolicy, config) -> None:
     hz = float(config.task.control_hz)
     if abs(hz - policy.control_hz) > 1e-9 * policy.control_hz:
         raise ValueError(
@@ -151,7 +151,7 @@ def _rate_check(policy: Policy, config) -> None:
                          f"the environment gives {config.observation.kind!r}")
 
 
-class LQRPolicy(Policy):
+class LQRPolicy(ClassicalPolicy):
     """``lqr``: a = -K x on the true simulator state (``full_state`` observation).
 
     Reads full_state entries 0-12 (car, road height, airfoil chain, road-holding filter),
@@ -191,7 +191,7 @@ class LQRPolicy(Policy):
         return -(x @ self.K)[:, None], state
 
 
-class LQGPolicy(Policy):
+class LQGPolicy(ClassicalPolicy):
     """``lqg``: the LQR gain on a Kalman filter fed the tyre deflection and the applied command.
 
     Reads sensors entry 0 (``tire_deflection``).  ``state`` is the one-step prediction
@@ -246,7 +246,7 @@ class LQGPolicy(Policy):
         return a[:, None], xp_next
 
 
-def closed_loop_matrices(policy: Policy) -> dict[str, np.ndarray]:
+def closed_loop_matrices(policy: ClassicalPolicy) -> dict[str, np.ndarray]:
     """Discrete closed loop of the design model (no saturation), for stability checks.
 
     For ``lqr``: x+ = (Phi - Gam K) x.  For ``lqg``: the pair (x, x_{k|k-1}).

@@ -1,10 +1,9 @@
-"""Reference policies behind the one policy interface.
+"""The classical reference policies and their registry (``make_policy(name)``).
 
-Every policy — classical or learned — is used through stable-baselines3's call::
-
-    action, state = policy.predict(observation, state=None, episode_start=None, deterministic=True)
-
-for one observation (d,) or a batch (N, d); the action is normalised to [-1, 1].
+Every policy implements the controller interface :class:`aero_env.policy.Policy` (SB3's
+``predict`` plus the attributes the evaluator reads).  :class:`ClassicalPolicy` adds the batch
+handling the baselines share.  Learned agents are not known here: the benchmark application
+(:mod:`aero_bench.registry`) resolves names across the baselines and the agents.
 """
 
 from __future__ import annotations
@@ -13,21 +12,18 @@ from typing import Any
 
 import numpy as np
 
+from aero_env.policy import Policy
 
-class Policy:
-    """Base class of the classical policies (stateless by default).
+
+class ClassicalPolicy(Policy):
+    """Base class of the classical policies: batch handling around ``_act`` (stateless by default).
 
     Attributes
     ----------
-    name : str
-    observation_set : str
-        The observation set the policy reads (``"sensors"`` or ``"full_state"``).
     uses : tuple of str
-        The observation entries the policy reads (documentation, checked by the evaluator).
+        The observation entries the policy reads (documentation, checked by the tests).
     """
 
-    name = "policy"
-    observation_set = "sensors"
     uses: tuple[str, ...] = ()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -58,7 +54,7 @@ class Policy:
         return x
 
 
-class PassivePolicy(Policy):
+class PassivePolicy(ClassicalPolicy):
     """alpha = 0: the passive car (the paper's nominal case)."""
 
     name = "passive"
@@ -67,7 +63,7 @@ class PassivePolicy(Policy):
         return np.zeros((obs.shape[0], 1)), state
 
 
-class RandomPolicy(Policy):
+class RandomPolicy(ClassicalPolicy):
     """Uniform random actions in [-1, 1], reproducible from ``seed``.
 
     A sanity floor: white-noise angle commands.
@@ -91,7 +87,7 @@ POLICIES = {"passive": PassivePolicy, "random": RandomPolicy}
 
 class _LazyPolicyClass:
     """A registry entry that imports its class on first use (the classical baselines import
-    this module for :class:`Policy`, so they cannot be imported here eagerly)."""
+    this module for :class:`ClassicalPolicy`, so they cannot be imported here eagerly)."""
 
     def __init__(self, module: str, attr: str) -> None:
         self.module, self.attr = module, attr
@@ -133,7 +129,7 @@ def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, A
     for ``control_hz``; other policies get no keywords.
     """
     cls = POLICIES.get(name)
-    if cls is None or control_hz is None or not getattr(cls, "rate_specific", False):
+    if cls is None or control_hz is None or not cls.rate_specific:
         return {}
     return {"control_hz": float(control_hz)}
 
@@ -143,17 +139,8 @@ def known_policies() -> list[str]:
     return sorted(POLICIES)
 
 
-def make_policy(name: str, **kwargs: Any) -> Policy:
-    """A policy by name; an unknown name lists the known ones.
-
-    Learned agents resolve through :func:`agents.zoo.load_agent`: ``ppo``, ``sac``, ``td3`` (the
-    shipped agents in ``zoo/``) or a path to a training run, a model directory or a model .zip.
-    """
-    if name not in POLICIES:
-        from agents.zoo import is_agent_reference, load_agent
-
-        if is_agent_reference(name):
-            return load_agent(name, **{k: v for k, v in kwargs.items() if k == "device"})
+def make_policy(name: str, **kwargs: Any) -> ClassicalPolicy:
+    """A classical policy by name; an unknown name lists the known ones."""
     try:
         cls = POLICIES[name]
     except KeyError:

@@ -26,10 +26,10 @@ from __future__ import annotations
 import numpy as np
 
 from aero_env.semi_active import DAMPER_ENV_ID, DamperParams
-from baselines.policies import Policy
+from baselines.policies import ClassicalPolicy
 
 
-class _DamperPolicy(Policy):
+class _DamperPolicy(ClassicalPolicy):
     env_id = DAMPER_ENV_ID
 
     def __init__(self, c_min: float | None = None, c_max: float | None = None) -> None:

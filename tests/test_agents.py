@@ -125,7 +125,7 @@ def test_config_missing_file_and_section(tmp_path):
 
 
 def test_cli_rejects_bad_config_before_training(tmp_path, capsys):
-    from aero_env.cli import main
+    from aero_bench.cli import main
 
     p = _write(tmp_path, {"n_steps": "many"})
     run_dir = tmp_path / "run"
@@ -184,7 +184,7 @@ def test_tiny_training_run_gives_an_evaluable_policy(tmp_path, algo):
     assert (rd / "best.json").exists() and (rd / "latest.json").exists()
     assert not [p for p in rd.rglob("*") if ".tmp" in p.name]  # no temporaries left
 
-    from baselines.policies import make_policy
+    from aero_bench.registry import make_policy
 
     for ref in (rd, rd / json.loads((rd / "latest.json").read_text())["path"] / "model.zip"):
         agent = make_policy(str(ref))
@@ -271,7 +271,7 @@ def test_sigterm_leaves_a_loadable_checkpoint(tmp_path):
     run_dir = tmp_path / "run"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "aero_env.cli", "train", "--algo", "ppo", "--config", str(cfg), "--seed", "0",
+        [sys.executable, "-m", "aero_bench.cli", "train", "--algo", "ppo", "--config", str(cfg), "--seed", "0",
          "--run-dir", str(run_dir), "--no-progress-bar"],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -301,7 +301,7 @@ def test_sigterm_leaves_a_loadable_checkpoint(tmp_path):
 
 
 def test_shipped_names_resolve_or_say_not_shipped():
-    from baselines.policies import make_policy
+    from aero_bench.registry import make_policy
 
     for name in ("ppo", "sac"):
         if (ZOO_DIR / name).exists():

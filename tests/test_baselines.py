@@ -43,7 +43,7 @@ def test_unknown_policy_lists_the_known_ones():
 
 
 def test_cli_evaluate_accepts_every_name(capsys):
-    from aero_env.cli import main
+    from aero_bench.cli import main
 
     names = known_policies()
     argv = ["evaluate", "--seeds", "1", "--duration-s", "2"]

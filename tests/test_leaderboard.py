@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 import yaml
 
-from aero_env import leaderboard as lb
+from aero_bench import leaderboard as lb
+from aero_bench.leaderboard import runner
 from aero_env.stats import bootstrap_ci, iqm, stratified_bootstrap
 
 TINY = {
@@ -176,13 +177,13 @@ def test_normalised_score_passive_zero_reference_one(tmp_path):
 @pytest.fixture
 def counting(monkeypatch):
     calls = []
-    real = lb.evaluate_policy
+    real = runner.evaluate_policy
 
     def wrapped(policy, seeds, env_kwargs=None, policy_name=None):
         calls.append((policy_name, env_kwargs["speed_kmh"], tuple(seeds)))
         return real(policy, seeds, env_kwargs, policy_name)
 
-    monkeypatch.setattr(lb, "evaluate_policy", wrapped)
+    monkeypatch.setattr(runner, "evaluate_policy", wrapped)
     return calls
 
 
@@ -246,7 +247,7 @@ def test_outputs_exist_and_contain_the_rows(tmp_path):
 
 
 def test_cli_leaderboard_subcommand(tmp_path, capsys):
-    from aero_env.cli import main
+    from aero_bench.cli import main
 
     rc = main(["leaderboard", "--suite", str(write_suite(tmp_path, TINY)), "--out", str(tmp_path / "o"),
                "--only", "--no-shipped", "--policy", "passive"])
@@ -292,7 +293,7 @@ def test_payload_is_live_when_unpickled(tmp_path):
 
 
 def test_pickle_files_are_refused_without_executing(tmp_path, counting, capsys):
-    from aero_env.cli import main
+    from aero_bench.cli import main
     from agents.weights_only import UnsafeAgentFile, load_agent
 
     marker, files = _evil_files(tmp_path)

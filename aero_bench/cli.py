@@ -1,4 +1,6 @@
-"""``aero-bench``: the command-line entry point."""
+"""``aero-bench``: the command-line entry point (``evaluate``, ``leaderboard``, ``train``,
+``synthesize``, ``figures``).  ``main(argv)`` returns the exit code: 0, or 2 for bad input (the
+message names the field or file)."""
 
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ TABLE_COLUMNS = (
 
 
 def _format_table(rows: list[tuple[str, dict]]) -> str:
+    """The ``evaluate`` table: one Markdown row per policy, the columns of :data:`TABLE_COLUMNS`."""
     header = ["policy"] + [c[1] for c in TABLE_COLUMNS]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, summ in rows:
@@ -36,13 +39,15 @@ def _format_table(rows: list[tuple[str, dict]]) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    """``aero-bench evaluate``: every ``--policy`` on one condition, the paper's metrics."""
     from aero_env.evaluation import evaluate_policy, summarize
     from aero_env.provenance import atomic_write_json, provenance
-    from baselines.policies import make_policy, policy_kwargs_for
+
+    from aero_bench.registry import make_policy
 
     names = args.policy or ["passive", "random"]
     # unknown names fail before any work; rate-specific controllers are built for --control-hz
-    policies = [(n, make_policy(n, **policy_kwargs_for(n, args.control_hz))) for n in names]
+    policies = [(n, make_policy(n, control_hz=args.control_hz)) for n in names]
     env_kwargs = {
         "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
         "control_hz": args.control_hz, "duration_s": args.duration_s,
@@ -71,6 +76,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
     v = int(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
@@ -78,10 +84,12 @@ def _positive_int(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``aero-bench`` parser with every subcommand."""
     p = argparse.ArgumentParser(prog="aero-bench", description="AeroQuarterCar benchmark commands")
     sub = p.add_subparsers(dest="command", required=True)
     ev = sub.add_parser("evaluate", help="evaluate policies on road seeds and print the paper's metrics")
-    ev.add_argument("--policy", action="append", help="policy name (repeatable); default: passive and random")
+    ev.add_argument("--policy", action="append",
+                    help="policy name, shipped agent or agent path (repeatable); default: passive and random")
     ev.add_argument("--speed-kmh", type=float, default=200.0)
     ev.add_argument("--iri", type=float, default=3.5, help="road roughness, m/km")
     ev.add_argument("--airfoil-area", type=float, default=0.1, help="m^2")
@@ -108,21 +116,11 @@ def _add_train(sub) -> None:
 
 
 def _add_leaderboard(sub) -> None:
-    """``aero-bench leaderboard``: delegated to :mod:`aero_env.leaderboard` (imported only when used)."""
+    """``aero-bench leaderboard``: options and work live in :mod:`aero_bench.leaderboard.command`."""
+    from aero_bench.leaderboard.command import add_arguments, run
+
     lb = sub.add_parser("leaderboard", help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)")
-    try:
-        from aero_env.leaderboard import add_arguments
-    except ImportError as exc:  # e.g. pyyaml missing
-        msg = f"leaderboard unavailable: {exc}"  # (``exc`` itself is unbound after the except block)
-        lb.set_defaults(func=lambda args: (_ for _ in ()).throw(ValueError(msg)))
-        return
     add_arguments(lb)
-
-    def run(args: argparse.Namespace) -> int:
-        from aero_env.leaderboard import cli
-
-        return cli(args)
-
     lb.set_defaults(func=run)
 
 
@@ -142,17 +140,20 @@ def _add_baselines(sub) -> None:
     fg.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
     fg.add_argument("--first-seed", type=int, default=1000, help="first road seed")
     fg.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
+    fg.add_argument("--out", default="docs", help="docs directory to write figures/ and baselines.md into "
+                                                  "(default ./docs: run from the repository root)")
 
     def run_figs(args: argparse.Namespace) -> int:
         from baselines.figures import main as figures_main
 
         return figures_main(["--seeds", str(args.seeds), "--first-seed", str(args.first_seed),
-                             "--duration-s", str(args.duration_s)])
+                             "--duration-s", str(args.duration_s), "--out", args.out])
 
     fg.set_defaults(func=run_figs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``aero-bench`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -8,7 +8,8 @@ they use any baseline.
 
 ``ref`` may be
 
-* ``ppo`` / ``sac`` / ``td3``: the shipped agent in ``zoo/<algo>/`` of the repository;
+* ``ppo`` / ``sac`` / ``td3``: the shipped agent in ``agents/zoo/<algo>/`` (package data, found
+  with :mod:`importlib.resources`, so it works from an installed wheel);
 * a run directory of ``aero-bench train`` (its best model, else its latest checkpoint);
 * a model directory (``model.zip`` [+ ``vecnormalize.pkl``] [+ ``meta.json``]), e.g. a
   checkpoint or an exported agent;
@@ -27,19 +28,47 @@ import json
 import pickle
 import shutil
 import zipfile
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from aero_env import ENV_ID
+from aero_env.policy import Policy
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-ZOO_DIR = REPO_ROOT / "zoo"
+#: The shipped agents' directories (this package's data: ``agents/zoo/<name>/``).
+ZOO_DIR = Path(str(resources.files(__name__)))
+#: Names that refer to a shipped agent (a name whose directory is absent is "not shipped yet").
 SHIPPED = ("ppo", "sac", "td3")
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 META_FILE = "meta.json"
+WEIGHTS_ONLY_FILE = "policy.json"
+
+
+def shipped_dir(name: str) -> Path:
+    """The directory of shipped agent ``name`` (it may not exist: see :func:`shipped_agents`)."""
+    if name not in SHIPPED:
+        raise ValueError(f"unknown shipped agent {name!r}; shipped names: {', '.join(SHIPPED)}")
+    return ZOO_DIR / name
+
+
+def shipped_agents() -> list[str]:
+    """The names of :data:`SHIPPED` whose directory is present."""
+    return [n for n in SHIPPED if shipped_dir(n).is_dir()]
+
+
+def weights_only_file(name: str) -> Path | None:
+    """The weights-only manifest (``policy.json``) of shipped agent ``name``, or None."""
+    p = shipped_dir(name) / WEIGHTS_ONLY_FILE
+    return p if p.is_file() else None
+
+
+def pickle_file(name: str) -> Path | None:
+    """The SB3 zip (a pickle) of shipped agent ``name``, or None."""
+    p = shipped_dir(name) / MODEL_FILE
+    return p if p.is_file() else None
 
 
 class ObsNormalizer:
@@ -68,8 +97,11 @@ class ObsNormalizer:
         return out.astype(np.float32)
 
 
-class LearnedAgent:
-    """A trained SB3 model behind the common policy interface (normalisation included).
+class LearnedAgent(Policy):
+    """A trained SB3 model behind the controller interface :class:`aero_env.policy.Policy`.
+
+    The adapter from a raw ``BaseAlgorithm`` to the interface: the saved observation
+    normalisation is applied inside :meth:`predict`; the agent reads ``sensors`` at any rate.
 
     Attributes
     ----------
@@ -94,11 +126,12 @@ class LearnedAgent:
         self.path = path
 
     @property
-    def env_kwargs(self) -> dict[str, Any]:
+    def training_env_kwargs(self) -> dict[str, Any]:
         """The environment keyword arguments the agent was trained with (if recorded)."""
         return dict(self.meta.get("env_kwargs") or {})
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """SB3's ``predict`` on the normalised observation (see :meth:`aero_env.policy.Policy.predict`)."""
         obs = np.asarray(observation, dtype=np.float32)
         if self.normalizer is not None:
             obs = self.normalizer(obs)
@@ -115,7 +148,7 @@ def is_agent_reference(name: str) -> bool:
 def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
     """(model.zip, vecnormalize.pkl or None, meta) of a reference; ValueError if there is none."""
     if isinstance(ref, str) and ref in SHIPPED:
-        d = ZOO_DIR / ref
+        d = shipped_dir(ref)
         if not d.exists():
             raise ValueError(
                 f"the {ref!r} agent is not shipped yet ({d} does not exist): train one with "
@@ -192,7 +225,7 @@ def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None) ->
 def export_agent(run_or_model: str | Path, dest: str | Path) -> Path:
     """Copy a run's best model (with its normalisation, meta and the run's records) to ``dest``.
 
-    ``dest`` (e.g. ``zoo/ppo``) then loads with :func:`load_agent`; it holds ``model.zip``,
+    ``dest`` (e.g. ``agents/zoo/ppo``) then loads with :func:`load_agent`; it holds ``model.zip``,
     ``vecnormalize.pkl``, ``meta.json`` and, from the run directory, ``run.json``, ``config.yml``
     and ``eval.csv``.  Written into a temporary directory, then renamed.
     """
@@ -226,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m agents.zoo")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    ex = sub.add_parser("export", help="copy a run's best model to a shippable directory (e.g. zoo/ppo)")
+    ex = sub.add_parser("export", help="copy a run's best model to a shippable directory (e.g. agents/zoo/ppo)")
     ex.add_argument("run")
     ex.add_argument("dest")
     args = ap.parse_args(argv)

@@ -1,0 +1,13 @@
+"""aero-bench: the benchmark application on top of :mod:`aero_env`, :mod:`baselines` and :mod:`agents`.
+
+* :mod:`aero_bench.cli` — the ``aero-bench`` command (``main(argv)``).
+* :mod:`aero_bench.registry` — policy names: the classical baselines, the shipped agents and
+  agent references (run directories, model files).
+* :mod:`aero_bench.leaderboard` — every policy on one fixed, versioned suite (``docs/leaderboard.md``).
+
+The library (:mod:`aero_env`) imports nothing from here.
+"""
+
+from aero_env import __version__
+
+__all__ = ["__version__"]

@@ -1,0 +1,30 @@
+"""``aero-bench leaderboard``: its options and its run (:func:`aero_bench.leaderboard.run_leaderboard`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from aero_bench.leaderboard.pipeline import DEFAULT_OUT, DEFAULT_OUT_QUICK, run_leaderboard
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``leaderboard`` subcommand's options."""
+    p.add_argument("--suite", help="suite YAML (default: the built-in suite_v1.yml)")
+    p.add_argument("--policy", action="extend", nargs="+", default=[], metavar="NAME_OR_PATH",
+                   help="extra policy: a known name or a weights-only agent NAME.json (repeatable)")
+    p.add_argument("--out", help=f"output directory (default ./{DEFAULT_OUT}/, with --quick ./{DEFAULT_OUT_QUICK}/)")
+    p.add_argument("--quick", action="store_true", help="the suite's quick seeds/duration (same grid)")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="also load SB3 .zip agents (UNPICKLES them: they can run code; only for files you trust)")
+    p.add_argument("--only", action="store_true",
+                   help="evaluate only the --policy ones (plus passive and the reference policy)")
+    p.add_argument("--no-cache", action="store_true", help="recompute everything (and overwrite the cache)")
+    p.add_argument("--no-shipped", action="store_true", help="leave out the shipped agents")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the leaderboard for parsed ``args``; exit code 1 if some policy failed, else 0."""
+    res = run_leaderboard(suite=args.suite, policies=args.policy or [], out=args.out, quick=args.quick,
+                          trust_pickle=args.trust_pickle, only=args.only, use_cache=not args.no_cache,
+                          include_shipped=not args.no_shipped)
+    return 1 if res["stats"].failed else 0

@@ -1,0 +1,180 @@
+"""Policy resolution: which policies are on the leaderboard, how to build them, how they are identified.
+
+:func:`resolve_policies` gives every classical policy of :func:`aero_bench.registry.known_policies`,
+the shipped agents (:data:`agents.zoo.SHIPPED`, by their weights-only files; skipped with a note
+when absent) and the ``--policy`` items (names or weights-only ``NAME.json`` files; pickles are
+refused unless ``trust_pickle``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import re
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from aero_env import ENV_ID
+from aero_env.policy import Policy
+
+from aero_bench import registry
+from aero_bench.leaderboard.fingerprint import code_fingerprint
+
+
+@dataclasses.dataclass(frozen=True)
+class Entry:
+    """A policy on the leaderboard: how to build it and how its results are identified.
+
+    Attributes
+    ----------
+    name : str
+        Label in the tables (``NAME#2`` for a second, different agent of the same name).
+    policy_id : str
+        ``name@<code fingerprint>`` (+ the agent files' sha256 for agents): the cache key.
+    kind : str
+        ``"builtin"`` (``"builtin (<env id>)"`` off the airfoil env), ``"shipped"`` or ``"file"``.
+    observation : str
+        The policy's observation set.
+    build : callable
+        Environment keywords -> the :class:`aero_env.policy.Policy` to evaluate.
+    file_sha256, path : str or None
+        Of an agent file.
+    """
+
+    name: str
+    policy_id: str
+    kind: str
+    observation: str
+    build: Callable[[dict[str, Any]], Policy]
+    file_sha256: str | None = None
+    path: str | None = None
+
+
+def safe_id(text: str) -> str:
+    """``text`` with every character unsafe in a directory name replaced by ``_``."""
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", text)
+
+
+def _build_builtin(name: str, env_kwargs: dict[str, Any]) -> Policy:
+    """The classical policy ``name``, built for the suite's control rate when it is rate-specific."""
+    return registry.make_policy(name, control_hz=env_kwargs.get("control_hz"))
+
+
+def builtin_entry(name: str) -> Entry:
+    """The entry of a classical policy (its class declares the observation set and environment)."""
+    from baselines.policies import POLICIES
+
+    cls = POLICIES[name]
+    kind = "builtin" if cls.env_id == ENV_ID else f"builtin ({cls.env_id})"
+    return Entry(name=name, policy_id=f"{safe_id(name)}@{code_fingerprint()[:12]}", kind=kind,
+                 observation=cls.observation_set, build=functools.partial(_build_builtin, name))
+
+
+def file_entry(path: str | os.PathLike, trust_pickle: bool = False, kind: str = "file",
+               name: str | None = None) -> Entry:
+    """An agent file: weights-only pair (or, with ``trust_pickle``, an SB3 zip), loaded once."""
+    from agents.weights_only import load_agent
+
+    pol = load_agent(path, trust_pickle=trust_pickle, name=name)
+    fid = pol.files_sha256 or "nohash"
+    return Entry(name=pol.name, policy_id=f"{safe_id(pol.name)}@{fid[:12]}.{code_fingerprint()[:12]}", kind=kind,
+                 observation=pol.observation_set, build=lambda env_kwargs: pol, file_sha256=pol.files_sha256,
+                 path=pol.path)
+
+
+def _shipped_entry(name: str, trust_pickle: bool, notes: list[str]) -> Entry | None:
+    """The entry of shipped agent ``name`` (weights-only; its zip only with ``trust_pickle``), or None
+    with a note saying why."""
+    from agents import zoo
+
+    wo = zoo.weights_only_file(name)
+    if wo is not None:
+        try:
+            return file_entry(wo, kind="shipped", name=name)
+        except ValueError as exc:
+            notes.append(f"shipped agent {name!r}: {wo} could not be loaded ({exc}): skipped")
+            return None
+    pk = zoo.pickle_file(name)
+    if pk is not None and trust_pickle:
+        return file_entry(pk, trust_pickle=True, kind="shipped", name=name)
+    if pk is not None:
+        notes.append(f"shipped agent {name!r}: only {pk} (an SB3 zip: pickle) exists, not loaded; export it to "
+                     f"the weights-only format with `python -m agents.weights_only export {pk.parent}` "
+                     f"(or pass --trust-pickle)")
+    return None
+
+
+def shipped_entries(trust_pickle: bool, notes: list[str], only: Sequence[str] | None = None) -> list[Entry]:
+    """The shipped agents (all of :data:`agents.zoo.SHIPPED`, or those in ``only``); an absent one is a note."""
+    from agents import zoo
+
+    names = [n for n in zoo.SHIPPED if only is None or n in only]
+    out, missing = [], []
+    for name in names:
+        entry = _shipped_entry(name, trust_pickle, notes)
+        if entry is not None:
+            out.append(entry)
+        elif zoo.pickle_file(name) is None and zoo.weights_only_file(name) is None:
+            missing.append(name)
+    if missing:
+        notes.append(f"shipped agents {missing}: no weights-only files in agents/zoo/ yet: skipped")
+    return out
+
+
+def _extra_entries(item: str, known: Sequence[str], trust_pickle: bool, notes: list[str]) -> list[Entry]:
+    """The entries of one ``--policy`` item: a known name, a shipped agent or an agent file."""
+    from agents.zoo import SHIPPED
+
+    if item in known:
+        return [builtin_entry(item)]
+    if item in SHIPPED and not Path(item).exists():
+        got = shipped_entries(trust_pickle, notes, only=[item])
+        if not got:
+            raise ValueError(f"shipped agent {item!r} is not available: {notes[-1] if notes else 'no files'}")
+        return got
+    p = Path(item)
+    if not p.exists() and not p.suffix:
+        raise ValueError(f"unknown policy {item!r}: not one of {list(known)} and not an agent file "
+                         f"(NAME.json + NAME.safetensors)")
+    return [file_entry(p, trust_pickle=trust_pickle)]
+
+
+def _deduplicate(entries: Sequence[Entry]) -> list[Entry]:
+    """One entry per policy id; a second, different agent with a taken name becomes ``NAME#2``."""
+    seen_ids: set[str] = set()
+    names: dict[str, int] = {}
+    out = []
+    for e in entries:
+        if e.policy_id in seen_ids:
+            continue
+        seen_ids.add(e.policy_id)
+        if e.name in names:
+            names[e.name] += 1
+            e = dataclasses.replace(e, name=f"{e.name}#{names[e.name]}")
+        else:
+            names[e.name] = 1
+        out.append(e)
+    return out
+
+
+def resolve_policies(extra: Sequence[str] = (), trust_pickle: bool = False, only: bool = False,
+                     include_shipped: bool = True, reference: str | None = None,
+                     notes: list[str] | None = None) -> list[Entry]:
+    """Every known policy + the shipped agents + ``extra`` (names or agent files), de-duplicated.
+
+    With ``only``, just ``extra`` (+ ``passive`` and ``reference`` when known, for the score).
+    Notes (skipped agents) are appended to ``notes``.
+    """
+    notes = notes if notes is not None else []
+    known = registry.known_policies()
+    entries: list[Entry] = []
+    if not only:
+        entries += [builtin_entry(n) for n in known]
+        if include_shipped:
+            entries += shipped_entries(trust_pickle, notes)
+    else:
+        entries += [builtin_entry(n) for n in ("passive", reference) if n and n in known]
+    for item in extra:
+        entries += _extra_entries(item, known, trust_pickle, notes)
+    return _deduplicate(entries)

@@ -1,0 +1,132 @@
+"""The figures: the comfort - road-holding trade-off (the paper's Figs. 9-11 layout) and the scores.
+
+matplotlib is imported only here, when a figure is drawn (:func:`matplotlib_available`).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from aero_env.provenance import atomic_write_bytes
+
+from aero_bench.leaderboard.aggregate import ranked
+from aero_bench.leaderboard.paper import PAPER_TABLES, VARY_LABEL, paper_row
+from aero_bench.leaderboard.suite import Suite, SuiteTable
+
+
+def matplotlib_available() -> bool:
+    """Whether matplotlib (the ``plot`` extra) is installed."""
+    return importlib.util.find_spec("matplotlib") is not None
+
+
+def _save_figure(fig, path: Path) -> None:
+    """Render ``fig`` to PNG and write it atomically."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Sequence[str] | None = None) -> None:
+    """Comfort vs road-holding improvement, one point per policy per condition, one panel per table.
+
+    The axes are scaled to the ``focus`` policies (the airfoil ones) and the paper's points;
+    a policy outside that range (e.g. a damper reference far off) is marked "off-scale".
+    """
+    from matplotlib.figure import Figure
+
+    tables = list(suite.tables) or [SuiteTable("all", None, "speed_kmh", tuple(c.id for c in suite.conditions))]
+    fig = Figure(figsize=(5.4 * len(tables), 4.8))
+    axes = fig.subplots(1, len(tables), squeeze=False)[0]
+    pols = ranked(summary)
+    focus = [p for p in (focus or pols) if p in pols] or pols
+    markers = "osD^v<>PXh*"
+    for ax, t in zip(axes, tables):
+        label, vfmt = VARY_LABEL[t.vary]
+        vals = [getattr(suite.condition(c), t.vary) for c in t.conditions]
+        in_x, in_y = [0.0], [0.0]
+        drawn = []
+        for k, p in enumerate(pols):
+            per = summary["policies"][p]["conditions"]
+            xs = [per[c]["road_holding_improvement_pct"] for c in t.conditions]
+            ys = [per[c]["comfort_improvement_pct"] for c in t.conditions]
+            x = np.array([e["point"] for e in xs])
+            y = np.array([e["point"] for e in ys])
+            xerr = np.array([[e["point"] - e["lo"] for e in xs], [e["hi"] - e["point"] for e in xs]])
+            yerr = np.array([[e["point"] - e["lo"] for e in ys], [e["hi"] - e["point"] for e in ys]])
+            if p in focus:
+                in_x += list(x - xerr[0]) + list(x + xerr[1])
+                in_y += list(y - yerr[0]) + list(y + yerr[1])
+            drawn.append((k, p, x, y, xerr, yerr))
+        rows = []
+        if t.paper_table:
+            rows = [(r, v) for r, v in ((paper_row(t.paper_table, v), v) for v in vals) if r is not None]
+            in_x += [r[0] for r, _ in rows]
+            in_y += [r[1] for r, _ in rows]
+        px = 0.08 * (max(in_x) - min(in_x)) + 0.3
+        py = 0.08 * (max(in_y) - min(in_y)) + 0.3
+        xlim, ylim = (min(in_x) - px, max(in_x) + px), (min(in_y) - py, max(in_y) + py)
+        for k, p, x, y, xerr, yerr in drawn:
+            off = not np.any((x >= xlim[0]) & (x <= xlim[1]) & (y >= ylim[0]) & (y <= ylim[1]))
+            lab = p + (f" (off-scale: RH {x.mean():+.0f} %, comfort {y.mean():+.0f} %)" if off else "")
+            ax.errorbar(x, y, xerr=xerr, yerr=yerr, marker=markers[k % len(markers)], ms=5, lw=1, capsize=2,
+                        label=lab, color=f"C{k % 10}")
+            if not off:
+                for xi, yi, v in zip(x, y, vals):
+                    ax.annotate(f"{v:g}", (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6,
+                                color=f"C{k % 10}")
+        if rows:
+            ax.plot([r[0] for r, _ in rows], [r[1] for r, _ in rows], "k*--", ms=9, lw=1,
+                    label="paper H∞ (Tables V-VII)")
+            for r, v in rows:
+                ax.annotate(f"{v:g}", (r[0], r[1]), textcoords="offset points", xytext=(4, -9), fontsize=7)
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.axvline(0, color="0.6", lw=0.6)
+        fig_no = PAPER_TABLES[t.paper_table]["figure"] if t.paper_table else None
+        unit = VARY_LABEL[t.vary][1].split("} ")[-1]
+        ax.set_title(f"{label} [{unit}]" + (f" (cf. Fig. {fig_no}, Table {t.paper_table})" if fig_no else ""),
+                     fontsize=10)
+        ax.set_xlabel("road-holding improvement [%]")
+        ax.set_ylabel("comfort improvement [%]")
+        ax.grid(alpha=0.3)
+    handles, labels = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)), bbox_to_anchor=(0.5, -0.02))
+    conv = suite.env.get("metric_convention", "H2")
+    fig.suptitle(f"Comfort - road holding trade-off (mean [95 % CI] over roads), suite v{suite.version}, "
+                 f"metric_convention {conv}", fontsize=10)
+    fig.subplots_adjust(bottom=0.16 + 0.035 * math.ceil(len(labels) / 4))
+    _save_figure(fig, path)
+
+
+def score_figure(summary: dict[str, Any], path: Path) -> None:
+    """The score of every policy with its 95 % interval, best at the top."""
+    from matplotlib.figure import Figure
+
+    pols = ranked(summary)[::-1]
+    pts = np.array([summary["policies"][p]["score"]["point"] for p in pols])
+    lo = np.array([summary["policies"][p]["score"]["lo"] for p in pols])
+    hi = np.array([summary["policies"][p]["score"]["hi"] for p in pols])
+    fig = Figure(figsize=(6.5, 0.45 * len(pols) + 1.4))
+    ax = fig.subplots()
+    ax.barh(np.arange(len(pols)), pts, xerr=[pts - lo, hi - pts], color="C0", alpha=0.8, capsize=3)
+    ax.set_yticks(np.arange(len(pols)), pols)
+    ax.axvline(0, color="k", lw=0.8)
+    norm = summary["score_kind"] == "normalised"
+    if norm:
+        ax.axvline(1, color="C3", lw=0.8, ls="--", label=summary["reference_policy"])
+        ax.legend(fontsize=8)
+    ax.set_xlabel(f"normalised score (passive 0, {summary['reference_policy']} 1)" if norm
+                  else "road-holding improvement [%] (raw: reference absent)")
+    ax.set_title("Leaderboard score, mean [95 % bootstrap CI]", fontsize=10)
+    ax.grid(axis="x", alpha=0.3)
+    _save_figure(fig, path)

@@ -1,0 +1,35 @@
+"""The paper's reference numbers and the labels of the leaderboard's layouts."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: The paper's quarter-car results (Tables V-VII) of its H-infinity controller:
+#: value of the varied field -> (road holding %, comfort %, power RMS W).
+PAPER_TABLES: dict[str, dict[str, Any]] = {
+    "V": {"figure": 9, "title": "different velocities", "vary": "speed_kmh",
+          "rows": {150.0: (5.35, 1.31, 280.0), 200.0: (7.41, 1.71, 375.0), 250.0: (8.39, 1.87, 596.0)}},
+    "VI": {"figure": 10, "title": "different roughnesses", "vary": "iri",
+           "rows": {2.0: (9.45, 2.30, 210.0), 3.5: (7.41, 1.71, 375.0), 5.0: (5.80, 1.34, 467.0)}},
+    "VII": {"figure": 11, "title": "different airfoil surfaces", "vary": "airfoil_area",
+            "rows": {0.05: (3.82, 0.81, 368.0), 0.10: (7.41, 1.71, 375.0), 0.15: (10.85, 2.40, 390.0)}},
+}
+PAPER_CONVENTION_NOTE = ("the paper's numbers are Tables V-VII as printed; the paper writes |F|^2 with F a PSD "
+                         "ratio and does not say which reading it integrated (MODEL_NOTES)")
+CONVENTION_LABEL = {"H2": "|F|^2 read as |H|^2 (integral of G_out/G_in)",
+                    "psd_ratio_squared": "|F|^2 read literally (integral of (G_out/G_in)^2)"}
+
+#: The condition fields a table may vary, with their label and value format.
+VARY_FIELDS = ("speed_kmh", "iri", "airfoil_area")
+VARY_LABEL = {"speed_kmh": ("Speed", "{:g} km/h"), "iri": ("IRI", "{:g} m/km"), "airfoil_area": ("Surface", "{:g} m^2")}
+
+
+def paper_row(paper_table: str | None, value: float) -> tuple[float, float, float] | None:
+    """(RH %, comfort %, power W) of the paper's Table ``paper_table`` at ``value``, or None."""
+    if paper_table is None:
+        return None
+    for v, row in PAPER_TABLES[paper_table]["rows"].items():
+        if math.isclose(v, value, rel_tol=1e-9, abs_tol=1e-12):
+            return row
+    return None

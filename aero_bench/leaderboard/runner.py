@@ -1,0 +1,100 @@
+"""Running the suite: one :func:`aero_env.evaluation.evaluate_policy` call per (policy, condition)
+with all of its missing seeds, unless the cache already holds them."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from aero_env.evaluation import evaluate_policy
+from aero_env.provenance import git_commit
+
+from aero_bench.leaderboard.cache import cache_path, read_cache, write_cache
+from aero_bench.leaderboard.entries import Entry
+from aero_bench.leaderboard.fingerprint import code_fingerprint
+from aero_bench.leaderboard.suite import Condition, Suite
+
+
+@dataclass
+class RunStats:
+    """What a run did: computed and cached (policy, condition) pairs, failures, seconds per policy."""
+
+    computed: list[tuple[str, str]] = field(default_factory=list)  # (policy, condition) evaluated
+    cached: list[tuple[str, str]] = field(default_factory=list)  # fully served from cache
+    failed: dict[str, str] = field(default_factory=dict)  # policy -> error
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Stamp:
+    """Provenance added to every computed record."""
+
+    commit: str | None
+    fingerprint: str
+
+
+def _compute(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[int],
+             stamp: _Stamp) -> list[dict[str, Any]]:
+    """Evaluate ``entry`` on ``cond`` for the ``missing`` seeds; records with their provenance."""
+    new = evaluate_policy(entry.build(kw), missing, kw, policy_name=entry.name)
+    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    for r in new:
+        r.update({"condition_id": cond.id, "policy_id": entry.policy_id, "policy_kind": entry.kind,
+                  "policy_file_sha256": entry.file_sha256, "policy_path": entry.path,
+                  "observation": entry.observation, "duration_s": kw["duration_s"],
+                  "batch_seeds": f"{missing[0]}..{missing[-1]} ({len(missing)})",
+                  "computed_commit": stamp.commit, "code_fingerprint": stamp.fingerprint, "computed_at": now})
+    return new
+
+
+def _run_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, quick: bool, use_cache: bool,
+                   stamp: _Stamp) -> tuple[list[dict[str, Any]], bool]:
+    """(records of every suite seed for ``entry`` on ``cond``, whether anything was computed)."""
+    seeds = suite.seeds(quick)
+    kw = suite.env_kwargs(cond, quick, entry.observation)
+    path = cache_path(out_dir, entry, cond, kw)
+    have = read_cache(path, entry, kw) if use_cache else {}
+    missing = [s for s in seeds if str(s) not in have]
+    if missing:
+        for r in _compute(entry, cond, kw, missing, stamp):
+            have[str(r["seed"])] = r
+        write_cache(path, entry, cond, kw, have)
+    return [{**have[str(s)], "policy": entry.name} for s in seeds], bool(missing)
+
+
+def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike, quick: bool = False,
+              use_cache: bool = True, log: Callable[[str], None] = print) -> tuple[list[dict[str, Any]], RunStats]:
+    """Evaluate every (policy, condition) not in the cache; return all per-episode records.
+
+    A policy that fails (cannot be built, refuses the environment, raises) is reported in
+    ``RunStats.failed`` and left out; the others go on.
+    """
+    out_dir = Path(out_dir)
+    n_seeds = len(suite.seeds(quick))
+    stamp = _Stamp(git_commit(), code_fingerprint())
+    records: list[dict[str, Any]] = []
+    stats = RunStats()
+    for entry in entries:
+        t0 = time.perf_counter()
+        mine: list[dict[str, Any]] = []
+        n_comp = 0
+        try:
+            for cond in suite.conditions:
+                recs, computed = _run_condition(entry, cond, suite, out_dir, quick, use_cache, stamp)
+                (stats.computed if computed else stats.cached).append((entry.name, cond.id))
+                n_comp += computed
+                mine += recs
+        except Exception as exc:  # noqa: BLE001  (one broken policy must not sink the leaderboard)
+            stats.failed[entry.name] = f"{type(exc).__name__}: {exc}"
+            log(f"  {entry.name}: FAILED ({type(exc).__name__}: {exc}); left out")
+            continue
+        dt = time.perf_counter() - t0
+        stats.seconds[entry.name] = dt
+        records += mine
+        log(f"  {entry.name}: {len(suite.conditions)} conditions x {n_seeds} seeds "
+            f"({n_comp} computed, {len(suite.conditions) - n_comp} cached) {dt:.1f} s")
+    return records, stats

@@ -1,0 +1,146 @@
+"""The controller interface: everything the evaluator asks of a policy, declared in one place.
+
+Every policy (classical baseline, learned agent, a user's controller) is a :class:`Policy`.
+:func:`aero_env.evaluation.evaluate_policy` reads these attributes and calls these methods
+directly; nothing is probed by name.  The call is stable-baselines3's::
+
+    action, state = policy.predict(observation, state=None, episode_start=None, deterministic=True)
+
+for one observation ``(d,)`` or a batch ``(N, d)``; the action is normalised to ``[-1, 1]``.
+
+An object that only has ``predict`` (e.g. a raw stable-baselines3 model) is adapted by
+:func:`as_policy` with the defaults below (sensors observation, the airfoil environment, any
+control rate).
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+from aero_env import ENV_ID
+
+
+class Policy(abc.ABC):
+    """Base class of every controller evaluated on ``AeroQuarterCar-v0`` and its variants.
+
+    Subclasses implement :meth:`predict`; the attributes and the other methods have defaults
+    that suit a stateless airfoil controller reading the sensors at any rate.
+
+    Attributes
+    ----------
+    name : str
+        Label of the policy in records and tables (default ``"policy"``).
+    env_id : str
+        The environment the policy acts on: ``"AeroQuarterCar-v0"`` (default, the airfoil) or
+        ``"AeroQuarterCarDamper-v0"`` (the semi-active damper variant).
+    observation_set : str
+        The observation the policy reads: ``"sensors"`` (default) or ``"full_state"``.  The
+        evaluator builds the environment with it unless told otherwise.
+    control_hz : float or None
+        The control rate the policy was designed or discretised for; ``None`` (default) for a
+        policy that works at any rate.
+    rate_specific : bool
+        True if the policy must be rebuilt for another control rate (its constructor then takes
+        ``control_hz``); default False.
+    """
+
+    name: str = "policy"
+    env_id: str = ENV_ID
+    observation_set: str = "sensors"
+    control_hz: float | None = None
+    rate_specific: bool = False
+
+    @abc.abstractmethod
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        """The action for ``observation`` (stable-baselines3's signature).
+
+        Parameters
+        ----------
+        observation : array_like, shape (d,) or (N, d)
+            One observation or a batch (one row per car).
+        state : object, optional
+            The policy's recurrent state returned by the previous call (``None`` at the start).
+        episode_start : array_like of bool, shape (N,), optional
+            True for the cars whose episode starts with this observation (their state is reset).
+        deterministic : bool
+            Whether to return the deterministic action (the evaluator always passes True).
+
+        Returns
+        -------
+        action : ndarray, shape (1,) or (N, 1)
+            Normalised command(s) in ``[-1, 1]``.
+        state : object
+            The state to pass to the next call.
+        """
+
+    def reset(self) -> None:
+        """Forget anything remembered between evaluations (default: nothing to forget).
+
+        The per-episode state travels through ``predict``'s ``state``; this is for policies
+        that keep more (caches, counters).  Called by the evaluator before each batch.
+        """
+
+    def reseed(self, seed: int | None) -> None:
+        """Seed the policy's own randomness (default: it has none).
+
+        The evaluator calls it with the first road seed of a batch, so a stochastic policy is
+        reproducible per batch.
+        """
+
+    def check_config(self, config: Any) -> None:
+        """Refuse an environment the policy cannot act on (default: accept every one).
+
+        Parameters
+        ----------
+        config : aero_env.config.EnvConfig or aero_env.semi_active.DamperEnvConfig
+            The resolved configuration of the environment about to be run.
+
+        Raises
+        ------
+        ValueError
+            With a message naming the mismatch (rate, observation set, actuator ...).
+        """
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Environment keywords the policy needs beyond the caller's (default: none).
+
+        E.g. a damper policy's damper range; the caller's keywords take precedence.
+        """
+        return {}
+
+
+class PredictOnlyPolicy(Policy):
+    """Adapter giving an object with only ``predict`` (a raw SB3 model, a test stub) the interface.
+
+    Parameters
+    ----------
+    model : object
+        Anything with ``predict(observation, state=None, episode_start=None, deterministic=True)``.
+    name : str, optional
+        Label (default: the class name of ``model``).
+    """
+
+    def __init__(self, model: Any, name: str | None = None) -> None:
+        self.model = model
+        self.name = name or type(model).__name__
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def as_policy(obj: Any) -> Policy:
+    """``obj`` itself if it is a :class:`Policy`, else a :class:`PredictOnlyPolicy` around it.
+
+    Raises
+    ------
+    TypeError
+        If ``obj`` has no callable ``predict``.
+    """
+    if isinstance(obj, Policy):
+        return obj
+    if not callable(getattr(obj, "predict", None)):
+        raise TypeError(f"a policy needs predict(observation, state, episode_start, deterministic); "
+                        f"got {type(obj).__name__}")
+    return PredictOnlyPolicy(obj)
