@@ -28,7 +28,9 @@ streams continue.
 
 from __future__ import annotations
 
+import copy
 import hashlib
+import json
 import math
 import os
 import shlex
@@ -112,6 +114,238 @@ def canonical_command(algo: str, config: str, seed: int, timesteps: int | None, 
     return shlex.join(parts)
 
 
+@dataclass(frozen=True)
+class RunPlan:
+    """A validated training request (nothing is written yet).
+
+    Attributes
+    ----------
+    algo, seed : str, int
+    cfg : TrainConfig
+        The resolved config (``n_timesteps`` overridden by ``--timesteps``).
+    run_path : Path
+    timesteps, max_minutes : int or None, float or None
+        The command-line overrides (recorded in the canonical command).
+    prior : dict or None
+        ``run.json`` of the run being resumed (None for a new run).
+    latest : dict or None
+        Its ``latest.json`` pointer (the checkpoint to resume from).
+    """
+
+    algo: str
+    seed: int
+    cfg: TrainConfig
+    run_path: Path
+    timesteps: int | None
+    max_minutes: float | None
+    prior: dict[str, Any] | None = None
+    latest: dict[str, Any] | None = None
+
+    @property
+    def command(self) -> str:
+        return canonical_command(self.algo, self.cfg.source, self.seed, self.timesteps, self.run_path,
+                                 self.prior is not None, self.max_minutes)
+
+
+def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None, seed: int | None,
+                 timesteps: int | None, run_dir: str | Path | None, max_minutes: float | None) -> RunPlan:
+    """The plan to continue the run in ``resume`` (its own config; arguments must agree with run.json)."""
+    rd = Path(resume)
+    if config is not None:
+        raise ConfigError("--resume uses the run's own config.yml; do not pass --config")
+    if run_dir is not None and Path(run_dir).resolve() != rd.resolve():
+        raise ConfigError("--resume DIR continues DIR; do not pass a different --run-dir")
+    if not (rd / "run.json").is_file():
+        raise ConfigError(f"--resume {str(rd)!r}: no run.json there (not a run directory of aero-bench train)")
+    prior = json.loads((rd / "run.json").read_text())
+    if algo is not None and algo != prior["algo"]:
+        raise ConfigError(f"--algo {algo} does not match the run's algo {prior['algo']!r}")
+    if seed is not None and seed != prior["seed"]:
+        raise ConfigError(f"--seed {seed} does not match the run's seed {prior['seed']}")
+    cfg = load_config(rd / "config.yml", prior["algo"], n_timesteps=timesteps)
+    latest = ck.read_pointer(rd, "latest")
+    if latest is None or not (rd / latest["path"] / "model.zip").exists():
+        raise ConfigError(f"--resume {str(rd)!r}: the run has no checkpoint yet (latest.json)")
+    return RunPlan(prior["algo"], int(prior["seed"]), cfg, rd, timesteps, max_minutes, prior, latest)
+
+
+def _plan_new(algo: str | None, config: str | Path | None, seed: int | None, timesteps: int | None,
+              run_dir: str | Path | None, max_minutes: float | None) -> RunPlan:
+    """The plan of a new run (its directory must be new or empty)."""
+    if algo is None or config is None:
+        raise ConfigError("train needs --algo and --config (or --resume DIR)")
+    if algo not in ALGOS:
+        raise ConfigError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
+    seed = 0 if seed is None else seed
+    cfg = load_config(config, algo, n_timesteps=timesteps)
+    run_path = Path(run_dir) if run_dir is not None else (
+        Path("runs") / algo / f"{ENV_ID}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+    if run_path.exists() and any(run_path.iterdir()):
+        raise ConfigError(f"run directory {str(run_path)!r} exists and is not empty; "
+                          f"use --resume {run_path} to continue it, or another --run-dir")
+    return RunPlan(algo, seed, cfg, run_path, timesteps, max_minutes)
+
+
+def plan_run(algo: str | None = None, config: str | Path | None = None, seed: int | None = None,
+             timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
+             max_minutes: float | None = None) -> RunPlan:
+    """Validate every input of :func:`train` before anything is written; :class:`ConfigError` if one is bad."""
+    if max_minutes is not None and not (max_minutes > 0 and math.isfinite(max_minutes)):
+        raise ConfigError(f"--max-minutes must be positive, got {max_minutes!r}")
+    if resume is not None:
+        plan = _plan_resume(resume, algo, config, seed, timesteps, run_dir, max_minutes)
+    else:
+        plan = _plan_new(algo, config, seed, timesteps, run_dir, max_minutes)
+    try:
+        check_train_seed(plan.seed, plan.cfg.n_envs)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"--seed: {e}") from None
+    return plan
+
+
+class RunRecord:
+    """``run.json``, ``config.yml`` and ``train.log`` of a run: opened (written) by :meth:`open`."""
+
+    def __init__(self, plan: RunPlan, record: dict[str, Any], session: dict[str, Any],
+                 log: Callable[[str], None]) -> None:
+        self.plan, self.record, self.session, self.log = plan, record, session, log
+
+    @classmethod
+    def open(cls, plan: RunPlan, argv: Sequence[str], log: Callable[[str], None]) -> "RunRecord":
+        """Create the run directory, write the resolved config and the record with a new session."""
+        cfg, run_path, command = plan.cfg, plan.run_path, plan.command
+        run_path.mkdir(parents=True, exist_ok=True)
+        session = {"argv": list(argv), "command": command, "started": _now(), "status": "running"}
+        if plan.prior is None:
+            atomic_write_text(run_path / "config.yml",
+                              f"# resolved from {cfg.source} by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
+            record = _new_record(plan)
+        else:
+            record = copy.deepcopy(plan.prior)
+            record.update(config=cfg.to_yaml_dict(), target_timesteps=cfg.n_timesteps, versions=package_versions(),
+                          commit=git_commit(), status="running")
+            if plan.timesteps is not None:
+                atomic_write_text(run_path / "config.yml",
+                                  f"# resolved by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
+        record["sessions"].append(session)
+        atomic_write_json(run_path / "run.json", record)
+        return cls(plan, record, session, log)
+
+    def meta(self, model) -> dict[str, Any]:
+        """``meta.json`` of a model directory saved from ``model``."""
+        p, cfg = self.plan, self.plan.cfg
+        return {"algo": p.algo, "env_id": cfg.env_id, "num_timesteps": int(model.num_timesteps), "seed": p.seed,
+                "policy": cfg.policy, "env_kwargs": cfg.env_kwargs,
+                "normalize": asdict(cfg.normalize) if cfg.normalize else None, "run_dir": str(p.run_path)}
+
+    def event(self, msg: str) -> None:
+        """Log ``msg`` and append it to ``train.log``."""
+        self.log(msg)
+        with open(self.plan.run_path / "train.log", "a") as f:
+            f.write(f"{_now()} {msg}\n")
+
+    def update(self, status: str, n: int, wall: float, wall_offset: float, eval_s: float) -> None:
+        """Record the session's status, steps and timings and the current pointers in ``run.json``."""
+        start = self.session["start_timesteps"]
+        self.session.update(status=status, ended=_now(), end_timesteps=n, wall_s=round(wall - wall_offset, 2),
+                            steps_per_s=round((n - start) / max(wall - wall_offset, 1e-9), 1),
+                            eval_s=round(eval_s, 2))
+        self.record.update(status=status, num_timesteps=n, wall_s=round(wall, 2))
+        for name in ("best", "latest"):
+            pointer = ck.read_pointer(self.plan.run_path, name)
+            if pointer is not None:
+                self.record[name] = pointer
+        atomic_write_json(self.plan.run_path / "run.json", self.record)
+
+
+def _new_record(plan: RunPlan) -> dict[str, Any]:
+    """``run.json`` of a new run, before its first session."""
+    cfg = plan.cfg
+    evs = eval_seeds(cfg.run.n_eval_episodes)
+    return {
+        "schema": 1, "algo": plan.algo, "env_id": cfg.env_id, "seed": plan.seed,
+        "config_file": str(cfg.source), "config_sha256": _sha256(cfg.source),
+        "config": cfg.to_yaml_dict(), "command": plan.command,
+        "seed_ranges": SEED_RANGES, "train_road_seeds": [plan.seed, plan.seed + cfg.n_envs - 1],
+        "eval_road_seeds": [evs[0], evs[-1]], "eval_env_kwargs": eval_env_kwargs(cfg),
+        "versions": package_versions(), "commit": git_commit(), "python": sys.executable, "cwd": os.getcwd(),
+        "target_timesteps": cfg.n_timesteps, "num_timesteps": 0, "wall_s": 0.0,
+        "status": "running", "sessions": [],
+    }
+
+
+@dataclass(frozen=True)
+class _Progress:
+    """Where a (resumed) run stands: wall time so far, the learning curve, the best J_RH."""
+
+    wall_offset: float = 0.0
+    curve: tuple[dict[str, str], ...] = ()
+    best_j: float = math.inf
+
+
+def _new_model(plan: RunPlan, venv):
+    """(model, venv) of a new run (VecNormalize around ``venv`` when the config normalises)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.algos import algo_class
+
+    cfg = plan.cfg
+    if cfg.normalize is not None:
+        venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
+    model = algo_class(plan.algo)(cfg.policy, venv, seed=plan.seed, device=cfg.run.device,
+                                  tensorboard_log=str(plan.run_path / "tb"), verbose=0, **cfg.sb3_kwargs())
+    return model, venv
+
+
+def _resumed_model(plan: RunPlan, venv, log: Callable[[str], None]):
+    """(model, venv, progress) restored from the run's latest checkpoint: normalisation, replay
+    buffer (off-policy), the training roads' random streams, the curve and the best J_RH."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.algos import OFF_POLICY, algo_class
+    from agents.callbacks import read_curve
+    from agents.envs import set_rng_states
+
+    run_path, ckpt = plan.run_path, plan.run_path / plan.latest["path"]
+    if (ckpt / "vecnormalize.pkl").exists():
+        venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv)
+        venv.training = True
+    model = algo_class(plan.algo).load(ckpt / "model.zip", env=venv, device=plan.cfg.run.device,
+                                       tensorboard_log=str(run_path / "tb"))
+    if plan.algo in OFF_POLICY and (ckpt / ck.REPLAY_FILE).exists():
+        model.load_replay_buffer(ckpt / ck.REPLAY_FILE)
+    rng = json.loads((ckpt / ck.RNG_FILE).read_text()) if (ckpt / ck.RNG_FILE).exists() else None
+    if not set_rng_states(model.get_env(), rng):
+        log("warning: could not restore the training roads' random streams; new roads are drawn")
+    n0 = int(model.num_timesteps)
+    best = ck.read_pointer(run_path, "best")
+    progress = _Progress(wall_offset=float(plan.latest.get("wall_s", plan.prior.get("wall_s", 0.0))),
+                         curve=tuple(r for r in read_curve(run_path) if int(r["timesteps"]) <= n0),
+                         best_j=float(best["J_RH"]) if best else math.inf)
+    log(f"resuming {run_path} at step {n0} of {plan.cfg.n_timesteps}")
+    return model, venv, progress
+
+
+def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bool) -> str:
+    """Train to the target (or until stopped); the last evaluation and checkpoint; return the status."""
+    remaining = plan.cfg.n_timesteps - int(model.num_timesteps)
+    status = "completed"
+    if remaining > 0:
+        model.learn(total_timesteps=remaining, callback=monitor, progress_bar=progress_bar,
+                    tb_log_name=type(model).__name__, reset_num_timesteps=plan.latest is None)
+    n = int(model.num_timesteps)
+    if remaining <= 0:
+        rec.event(f"the run already has {n} of {plan.cfg.n_timesteps} steps; nothing to do")
+    elif stop.reason is not None:
+        status = "interrupted" if stop.reason.startswith("SIG") else "stopped (time budget)"
+        rec.event(f"{stop.reason}: stopping at step {n}")
+    elif monitor.last_eval_step != n:
+        monitor.evaluate_now()  # the curve's last point, and a last chance for the best model
+    if remaining > 0 and (monitor.last_ckpt_step != n or ck.read_pointer(plan.run_path, "latest") is None):
+        monitor.checkpoint_now()
+    return status
+
+
 def train(algo: str | None = None, config: str | Path | None = None, seed: int | None = None,
           timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
           progress_bar: bool = True, max_minutes: float | None = None, argv: Sequence[str] | None = None,
@@ -119,194 +353,56 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
     """Train (or resume) one agent; see the module docstring.  Errors in the inputs raise
     :class:`agents.config.ConfigError` (a ValueError) before anything trains."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
-    argv = list(sys.argv if argv is None else argv)
-    if max_minutes is not None and not (max_minutes > 0 and math.isfinite(max_minutes)):
-        raise ConfigError(f"--max-minutes must be positive, got {max_minutes!r}")
+    plan = plan_run(algo, config, seed, timesteps, run_dir, resume, max_minutes)
 
-    # ------------------------------------------------------------------ validate everything first
-    prior: dict[str, Any] | None = None
-    if resume is not None:
-        rd = Path(resume)
-        if config is not None:
-            raise ConfigError("--resume uses the run's own config.yml; do not pass --config")
-        if run_dir is not None and Path(run_dir).resolve() != rd.resolve():
-            raise ConfigError("--resume DIR continues DIR; do not pass a different --run-dir")
-        if not (rd / "run.json").is_file():
-            raise ConfigError(f"--resume {str(rd)!r}: no run.json there (not a run directory of aero-bench train)")
-        import json
-
-        prior = json.loads((rd / "run.json").read_text())
-        if algo is not None and algo != prior["algo"]:
-            raise ConfigError(f"--algo {algo} does not match the run's algo {prior['algo']!r}")
-        if seed is not None and seed != prior["seed"]:
-            raise ConfigError(f"--seed {seed} does not match the run's seed {prior['seed']}")
-        algo, seed = prior["algo"], int(prior["seed"])
-        cfg = load_config(rd / "config.yml", algo, n_timesteps=timesteps)
-        latest = ck.read_pointer(rd, "latest")
-        if latest is None or not (rd / latest["path"] / "model.zip").exists():
-            raise ConfigError(f"--resume {str(rd)!r}: the run has no checkpoint yet (latest.json)")
-        run_path = rd
-    else:
-        if algo is None or config is None:
-            raise ConfigError("train needs --algo and --config (or --resume DIR)")
-        if algo not in ALGOS:
-            raise ConfigError(f"--algo must be one of {list(ALGOS)}, got {algo!r}")
-        seed = 0 if seed is None else seed
-        cfg = load_config(config, algo, n_timesteps=timesteps)
-        run_path = Path(run_dir) if run_dir is not None else (
-            Path("runs") / algo / f"{ENV_ID}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
-        if run_path.exists() and any(run_path.iterdir()):
-            raise ConfigError(f"run directory {str(run_path)!r} exists and is not empty; "
-                              f"use --resume {run_path} to continue it, or another --run-dir")
-        latest = None
-    try:
-        check_train_seed(seed, cfg.n_envs)
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"--seed: {e}") from None
-
-    # ------------------------------------------------------------------ set up
     import torch
-    from stable_baselines3.common.vec_env import VecNormalize
 
-    from agents.algos import OFF_POLICY, algo_class
-    from agents.callbacks import StopFlag, TrainingMonitor, read_curve
-    from agents.envs import make_training_vec_env, set_rng_states
+    from agents.algos import OFF_POLICY
+    from agents.callbacks import StopFlag, TrainingMonitor
+    from agents.envs import make_training_vec_env
 
+    cfg = plan.cfg
     torch.set_num_threads(cfg.run.torch_threads)
-    cls = algo_class(algo)
-    run_path.mkdir(parents=True, exist_ok=True)
-    command = canonical_command(algo, cfg.source, seed, timesteps, run_path, resume is not None, max_minutes)
-    session = {"argv": argv, "command": command, "started": _now(), "status": "running"}
-    if prior is None:
-        atomic_write_text(run_path / "config.yml",
-                          f"# resolved from {cfg.source} by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
-        record: dict[str, Any] = {
-            "schema": 1, "algo": algo, "env_id": cfg.env_id, "seed": seed,
-            "config_file": str(cfg.source), "config_sha256": _sha256(cfg.source),
-            "config": cfg.to_yaml_dict(), "command": command,
-            "seed_ranges": SEED_RANGES, "train_road_seeds": [seed, seed + cfg.n_envs - 1],
-            "eval_road_seeds": [eval_seeds(cfg.run.n_eval_episodes)[0], eval_seeds(cfg.run.n_eval_episodes)[-1]],
-            "eval_env_kwargs": eval_env_kwargs(cfg),
-            "versions": package_versions(), "commit": git_commit(), "python": sys.executable, "cwd": os.getcwd(),
-            "target_timesteps": cfg.n_timesteps, "num_timesteps": 0, "wall_s": 0.0,
-            "status": "running", "sessions": [],
-        }
-    else:
-        record = prior
-        record["config"] = cfg.to_yaml_dict()
-        record["target_timesteps"] = cfg.n_timesteps
-        record["versions"] = package_versions()
-        record["commit"] = git_commit()
-        record["status"] = "running"
-        if timesteps is not None:
-            atomic_write_text(run_path / "config.yml",
-                              f"# resolved by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
-    record["sessions"].append(session)
-    atomic_write_json(run_path / "run.json", record)
-
-    venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=seed if latest is None else None,
+    rec = RunRecord.open(plan, sys.argv if argv is None else argv, log)
+    venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
                                  backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline)
-    wall_offset, curve, best_j = 0.0, [], math.inf
-    if latest is None:
-        if cfg.normalize is not None:
-            venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
-        model = cls(cfg.policy, venv, seed=seed, device=cfg.run.device, tensorboard_log=str(run_path / "tb"),
-                    verbose=0, **cfg.sb3_kwargs())
+    if plan.latest is None:
+        (model, venv), progress = _new_model(plan, venv), _Progress()
     else:
-        ckpt = run_path / latest["path"]
-        if (ckpt / "vecnormalize.pkl").exists():
-            venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv)
-            venv.training = True
-        model = cls.load(ckpt / "model.zip", env=venv, device=cfg.run.device,
-                         tensorboard_log=str(run_path / "tb"))
-        if algo in OFF_POLICY and (ckpt / ck.REPLAY_FILE).exists():
-            model.load_replay_buffer(ckpt / ck.REPLAY_FILE)
-        import json
-
-        rng = json.loads((ckpt / ck.RNG_FILE).read_text()) if (ckpt / ck.RNG_FILE).exists() else None
-        if not set_rng_states(model.get_env(), rng):
-            log("warning: could not restore the training roads' random streams; new roads are drawn")
-        wall_offset = float(latest.get("wall_s", record.get("wall_s", 0.0)))
-        n0 = int(model.num_timesteps)
-        curve = [r for r in read_curve(run_path) if int(r["timesteps"]) <= n0]
-        best = ck.read_pointer(run_path, "best")
-        best_j = float(best["J_RH"]) if best else math.inf
-        log(f"resuming {run_path} at step {n0} of {cfg.n_timesteps}")
-    start_steps = int(model.num_timesteps)
-    session["start_timesteps"] = start_steps
-
-    def meta(m) -> dict[str, Any]:
-        return {"algo": algo, "env_id": cfg.env_id, "num_timesteps": int(m.num_timesteps), "seed": seed,
-                "policy": cfg.policy, "env_kwargs": cfg.env_kwargs,
-                "normalize": asdict(cfg.normalize) if cfg.normalize else None, "run_dir": str(run_path)}
-
-    def event(msg: str) -> None:
-        log(msg)
-        with open(run_path / "train.log", "a") as f:
-            f.write(f"{_now()} {msg}\n")
-
-    def update_record(status: str, n: int, wall: float) -> None:
-        session.update(status=status, ended=_now(), end_timesteps=n,
-                       wall_s=round(wall - wall_offset, 2),
-                       steps_per_s=round((n - start_steps) / max(wall - wall_offset, 1e-9), 1),
-                       eval_s=round(monitor.eval_s, 2))
-        record.update(status=status, num_timesteps=n, wall_s=round(wall, 2))
-        best = ck.read_pointer(run_path, "best")
-        if best is not None:
-            record["best"] = best
-        latest_p = ck.read_pointer(run_path, "latest")
-        if latest_p is not None:
-            record["latest"] = latest_p
-        atomic_write_json(run_path / "run.json", record)
-
+        model, venv, progress = _resumed_model(plan, venv, log)
+    rec.session["start_timesteps"] = int(model.num_timesteps)
     stop = StopFlag()
     monitor = TrainingMonitor(
-        run_path, make_evaluator(cfg), meta, cfg.run.eval_freq, cfg.run.checkpoint_freq, cfg.run.keep_checkpoints,
-        cfg.run.save_replay_buffer and algo in OFF_POLICY, stop, wall_offset_s=wall_offset,
-        max_seconds=None if max_minutes is None else 60.0 * max_minutes, best_j=best_j, curve=curve,
-        on_event=event, on_checkpoint=lambda n, wall: update_record("running", n, wall),
+        plan.run_path, make_evaluator(cfg), rec.meta, cfg.run.eval_freq, cfg.run.checkpoint_freq,
+        cfg.run.keep_checkpoints, cfg.run.save_replay_buffer and plan.algo in OFF_POLICY, stop,
+        wall_offset_s=progress.wall_offset, max_seconds=None if max_minutes is None else 60.0 * max_minutes,
+        best_j=progress.best_j, curve=list(progress.curve), on_event=rec.event,
+        on_checkpoint=lambda n, wall: rec.update("running", n, wall, progress.wall_offset, monitor.eval_s),
     )
-    remaining = cfg.n_timesteps - start_steps
-    status = "completed"
     stop.install()
     try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=monitor, progress_bar=progress_bar,
-                        tb_log_name=cls.__name__, reset_num_timesteps=latest is None)
-        n = int(model.num_timesteps)
-        if remaining <= 0:
-            event(f"the run already has {n} of {cfg.n_timesteps} steps; nothing to do")
-        elif stop.reason is not None:
-            status = "interrupted" if stop.reason.startswith("SIG") else "stopped"
-            event(f"{stop.reason}: stopping at step {n}")
-        elif monitor.last_eval_step != n:
-            monitor.evaluate_now()  # the curve's last point, and a last chance for the best model
-        if remaining > 0 and (monitor.last_ckpt_step != n or ck.read_pointer(run_path, "latest") is None):
-            monitor.checkpoint_now()
+        status = _learn(plan, model, monitor, stop, rec, progress_bar)
     except KeyboardInterrupt:
-        update_record("aborted", int(model.num_timesteps), monitor.wall_s())
+        rec.update("aborted", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
         raise
     except BaseException as e:
-        session["error"] = f"{type(e).__name__}: {e}"
-        update_record("failed", int(model.num_timesteps), monitor.wall_s())
+        rec.session["error"] = f"{type(e).__name__}: {e}"
+        rec.update("failed", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
         raise
     finally:
         stop.restore()
         venv.close()
-    n = int(model.num_timesteps)
-    wall = monitor.wall_s()
-    if status == "stopped":
-        status = "stopped (time budget)"
-    update_record(status, n, wall)
-    code = EXIT_SIGNAL.get(stop.reason or "", 0)
-    event(f"{status}: {n} steps, {wall:.0f} s wall ({session['steps_per_s']} steps/s this session), "
-          f"best J_RH {monitor.best_j:.4f}; run directory {run_path}")
-    return TrainResult(run_path, status, n, wall, None if math.isinf(monitor.best_j) else monitor.best_j, code)
+    n, wall = int(model.num_timesteps), monitor.wall_s()
+    rec.update(status, n, wall, progress.wall_offset, monitor.eval_s)
+    rec.event(f"{status}: {n} steps, {wall:.0f} s wall ({rec.session['steps_per_s']} steps/s this session), "
+              f"best J_RH {monitor.best_j:.4f}; run directory {plan.run_path}")
+    return TrainResult(plan.run_path, status, n, wall, None if math.isinf(monitor.best_j) else monitor.best_j,
+                       EXIT_SIGNAL.get(stop.reason or "", 0))
 
 
 # ---------------------------------------------------------------------- CLI
 def add_arguments(p) -> None:
-    """The ``train`` subcommand's options (used by ``aero_env.cli``)."""
+    """The ``train`` subcommand's options (used by ``aero_bench.cli``)."""
     p.add_argument("--algo", choices=ALGOS, help="algorithm (required unless --resume)")
     p.add_argument("--config", help="rl_zoo3-format YAML, e.g. configs/ppo.yml (required unless --resume)")
     p.add_argument("--seed", type=int, default=None,
@@ -320,6 +416,7 @@ def add_arguments(p) -> None:
 
 
 def run_cli(args) -> int:
+    """Run ``aero-bench train`` for parsed ``args``; print the outcome; return the exit code."""
     res = train(algo=args.algo, config=args.config, seed=args.seed, timesteps=args.timesteps,
                 run_dir=args.run_dir, resume=args.resume, progress_bar=not args.no_progress_bar,
                 max_minutes=args.max_minutes)
