@@ -35,9 +35,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from aero_env import kernels  # noqa: E402
+from aero_env import ENV_ID, kernels  # noqa: E402
 from aero_env.config import make_config  # noqa: E402
 from aero_env.evaluation import evaluate_policy, run_episodes  # noqa: E402
+from aero_env.policy import Policy  # noqa: E402
 from aero_env.vector_env import AeroQuarterCarVectorEnv  # noqa: E402
 
 GRID = (
@@ -51,16 +52,15 @@ GRID = (
 )
 
 
-class TimedPolicy:
-    """Wraps a policy and accumulates the wall time of its ``predict``."""
+class TimedPolicy(Policy):
+    """Wraps a policy (same interface, delegated) and accumulates the wall time of its ``predict``."""
 
-    def __init__(self, policy: Any) -> None:
+    def __init__(self, policy: Policy) -> None:
         self.policy = policy
+        self.name, self.env_id, self.observation_set = policy.name, policy.env_id, policy.observation_set
+        self.control_hz, self.rate_specific = policy.control_hz, policy.rate_specific
         self.seconds = 0.0
         self.calls = 0
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.policy, name)
 
     def predict(self, *args, **kwargs):
         t0 = time.perf_counter()
@@ -68,6 +68,18 @@ class TimedPolicy:
         self.seconds += time.perf_counter() - t0
         self.calls += 1
         return out
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def reseed(self, seed: int | None) -> None:
+        self.policy.reseed(seed)
+
+    def check_config(self, config: Any) -> None:
+        self.policy.check_config(config)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return self.policy.env_kwargs()
 
 
 def build(name: str, control_hz: float):
@@ -87,13 +99,8 @@ def per_condition(name: str, seeds: list[int], duration: float) -> tuple[list[di
 def batched(name: str, seeds: list[int], duration: float) -> tuple[list[dict], TimedPolicy]:
     """The grid in one vector env; records as evaluate_policy makes them."""
     policy = TimedPolicy(build(name, make_config().task.control_hz))
-    env_kwargs: dict[str, Any] = {"duration_s": duration}
-    obs_set = getattr(policy.policy, "observation_set", None)
-    if isinstance(obs_set, str):
-        env_kwargs["observation"] = obs_set
-    config = make_config(**env_kwargs)
-    if hasattr(policy.policy, "check_config"):
-        policy.policy.check_config(config)
+    config = make_config(duration_s=duration, observation=policy.observation_set)
+    policy.check_config(config)
     conds = [c for c in GRID for _ in seeds]
     all_seeds = [s for _ in GRID for s in seeds]
     env = AeroQuarterCarVectorEnv(len(conds), config=config, conditions=conds, metrics="welch")
@@ -122,8 +129,7 @@ def parallel_run(names: list[str], seeds: list[int], duration: float, jobs: int)
 
     tasks = []
     for name in names:
-        env_id = getattr(POLICIES[name], "env_id", None) or "AeroQuarterCar-v0"
-        if env_id == "AeroQuarterCar-v0":
+        if POLICIES[name].env_id == ENV_ID:
             tasks.append((name, -1, seeds, duration))
         else:
             tasks += [(name, ci, seeds, duration) for ci in range(len(GRID))]
@@ -169,14 +175,14 @@ def main(argv=None) -> int:
     totals = {"per-condition": 0.0, "batched": 0.0}
     t_all = time.perf_counter()
     for name in names:
-        env_id = getattr(POLICIES[name], "env_id", None) or "AeroQuarterCar-v0"
+        env_id = POLICIES[name].env_id
         row = [name, env_id]
         recs = {}
         for mode in ("per-condition", "batched"):
             if args.mode not in ("both", mode):
                 row += ["-", "-"]
                 continue
-            fn = batched if (mode == "batched" and env_id == "AeroQuarterCar-v0") else per_condition
+            fn = batched if (mode == "batched" and env_id == ENV_ID) else per_condition
             t0 = time.perf_counter()
             recs[mode], timed = fn(name, seeds, args.duration)
             dt = time.perf_counter() - t0
