@@ -158,7 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, TypeError, KeyError) as exc:
+    except (ValueError, TypeError, KeyError, ImportError) as exc:  # bad input, or a missing optional package
         print(f"aero-bench: error: {exc}", file=sys.stderr)
         return 2
 

@@ -39,9 +39,9 @@ unless ``trust_pickle=True``.
 
 Command line (exporting unpickles the model: do it only for files you trust)::
 
-    python -m agents.weights_only export zoo/ppo            # -> zoo/ppo/policy.json + policy.safetensors
+    python -m agents.weights_only export agents/zoo/ppo     # -> agents/zoo/ppo/policy.json + policy.safetensors
     python -m agents.weights_only export runs/x/model.zip --vecnormalize runs/x/vecnormalize.pkl --out my.json
-    python -m agents.weights_only inspect zoo/ppo.json
+    python -m agents.weights_only inspect agents/zoo/ppo/policy.json
 """
 
 from __future__ import annotations
@@ -610,7 +610,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.weights_only", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     ex = sub.add_parser("export", help="convert a trusted SB3 zip (+ VecNormalize pkl) to NAME.json + NAME.safetensors")
-    ex.add_argument("model", help="SB3 .zip, a model directory (zoo/ppo) or a training run "
+    ex.add_argument("model", help="SB3 .zip, a model directory (agents/zoo/ppo) or a training run "
                                   "(UNPICKLED: only files you trust)")
     ex.add_argument("--vecnormalize", help="VecNormalize .pkl (default: looked up next to the model)")
     ex.add_argument("--algo", choices=SB3_ALGOS, help="algorithm (default: tried in turn)")
