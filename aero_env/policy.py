@@ -81,6 +81,7 @@ class Policy(abc.ABC):
         The per-episode state travels through ``predict``'s ``state``; this is for policies
         that keep more (caches, counters).  Called by the evaluator before each batch.
         """
+        return None  # the default: nothing to do
 
     def reseed(self, seed: int | None) -> None:
         """Seed the policy's own randomness (default: it has none).
@@ -88,6 +89,7 @@ class Policy(abc.ABC):
         The evaluator calls it with the first road seed of a batch, so a stochastic policy is
         reproducible per batch.
         """
+        return None  # the default: nothing to do
 
     def check_config(self, config: Any) -> None:
         """Refuse an environment the policy cannot act on (default: accept every one).
@@ -102,6 +104,7 @@ class Policy(abc.ABC):
         ValueError
             With a message naming the mismatch (rate, observation set, actuator ...).
         """
+        return None  # the default: nothing to do
 
     def env_kwargs(self) -> dict[str, Any]:
         """Environment keywords the policy needs beyond the caller's (default: none).

@@ -50,7 +50,7 @@ def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Se
     focus = [p for p in (focus or pols) if p in pols] or pols
     markers = "osD^v<>PXh*"
     for ax, t in zip(axes, tables):
-        label, vfmt = VARY_LABEL[t.vary]
+        label = VARY_LABEL[t.vary][0]
         vals = [getattr(suite.condition(c), t.vary) for c in t.conditions]
         in_x, in_y = [0.0], [0.0]
         drawn = []
