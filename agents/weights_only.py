@@ -85,6 +85,15 @@ class AgentFormatError(ValueError):
 
 
 # --------------------------------------------------------------------------- helpers
+def require(*modules: str) -> None:
+    """ImportError naming the missing optional packages (the ``rl`` extra) before any work."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ImportError(f"agents need {' and '.join(missing)} (not installed): pip install 'aero-env[rl]'")
+
+
 def sha256_file(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -297,10 +306,11 @@ def load_weights_only(path: str | os.PathLike) -> WeightsOnlyPolicy:
     :class:`AgentFormatError` for a malformed manifest, a weights hash mismatch, a file that is
     not safetensors, or missing / extra / mis-shaped tensors.
     """
+    mpath = manifest_path(path)
+    require("safetensors", "torch")
     from safetensors import SafetensorError
     from safetensors.numpy import load as st_load
 
-    mpath = manifest_path(path)
     manifest = _read_manifest(mpath)
     wpath = mpath.parent / manifest["weights_file"]
     try:
@@ -543,6 +553,7 @@ def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | 
     """UNPICKLES: (model, vec_normalize or None, meta) of an SB3 model.  Only for files the user trusts."""
     import pickle
 
+    require("stable_baselines3", "torch")
     import stable_baselines3 as sb3
 
     p, found_vn, meta = resolve_sb3_files(path)

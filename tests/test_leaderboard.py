@@ -189,8 +189,9 @@ def counting(monkeypatch):
 
 def run_tiny(tmp_path, **kw):
     kw.setdefault("policies", ["random"])
+    kw.setdefault("log", lambda *_: None)
     return lb.run_leaderboard(suite=write_suite(tmp_path, TINY), out=tmp_path / "out", only=True,
-                              include_shipped=False, log=lambda *_: None, **kw)
+                              include_shipped=False, **kw)
 
 
 def test_cache_resume_recomputes_only_the_missing_entry(tmp_path, counting):
@@ -427,3 +428,28 @@ def test_trusted_sb3_zip_loads_to_the_same_actor(tmp_path, tiny_ppo):
     obs = np.random.default_rng(0).normal(size=(64, safe.obs_dim)).astype(np.float32)
     np.testing.assert_array_equal(trusted.predict(obs)[0], safe.predict(obs)[0])
     assert trusted.files_sha256 and trusted.files_sha256 != safe.files_sha256
+
+
+# ============================================================================ optional packages missing
+def test_shipped_agent_without_torch_is_a_note(monkeypatch):
+    from agents import weights_only
+
+    def missing(*modules):
+        raise ImportError("agents need torch (not installed): pip install 'aero-env[rl]'")
+
+    monkeypatch.setattr(weights_only, "require", missing)
+    notes: list[str] = []
+    entries = lb.resolve_policies(notes=notes)
+    assert entries and not [e for e in entries if e.kind == "shipped"]
+    assert any("'ppo'" in n and "aero-env[rl]" in n for n in notes), notes
+
+
+def test_figures_skipped_without_matplotlib(tmp_path, monkeypatch):
+    from aero_bench.leaderboard import report
+
+    monkeypatch.setattr(report, "matplotlib_available", lambda: False)
+    logged: list[str] = []
+    run_tiny(tmp_path, log=logged.append)
+    out = tmp_path / "out"
+    assert (out / "leaderboard.md").exists() and not (out / "tradeoff.png").exists()
+    assert any("matplotlib" in m for m in logged)

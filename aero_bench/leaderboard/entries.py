@@ -92,7 +92,7 @@ def _shipped_entry(name: str, trust_pickle: bool, notes: list[str]) -> Entry | N
     if wo is not None:
         try:
             return file_entry(wo, kind="shipped", name=name)
-        except ValueError as exc:
+        except (ValueError, ImportError) as exc:  # a malformed file, or torch / safetensors missing
             notes.append(f"shipped agent {name!r}: {wo} could not be loaded ({exc}): skipped")
             return None
     pk = zoo.pickle_file(name)
