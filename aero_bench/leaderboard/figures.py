@@ -35,6 +35,69 @@ def _save_figure(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+MARKERS = "osD^v<>PXh*"
+
+
+def _points(summary: dict[str, Any], policy: str, table: SuiteTable) -> tuple[np.ndarray, ...]:
+    """(RH, comfort, RH error bars, comfort error bars) of ``policy`` over ``table``'s conditions."""
+    per = summary["policies"][policy]["conditions"]
+    xs = [per[c]["road_holding_improvement_pct"] for c in table.conditions]
+    ys = [per[c]["comfort_improvement_pct"] for c in table.conditions]
+    x = np.array([e["point"] for e in xs])
+    y = np.array([e["point"] for e in ys])
+    xerr = np.array([[e["point"] - e["lo"] for e in xs], [e["hi"] - e["point"] for e in xs]])
+    yerr = np.array([[e["point"] - e["lo"] for e in ys], [e["hi"] - e["point"] for e in ys]])
+    return x, y, xerr, yerr
+
+
+def _limits(xs: list[float], ys: list[float]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis limits around the points (and the origin) with an 8 % + 0.3 margin."""
+    px = 0.08 * (max(xs) - min(xs)) + 0.3
+    py = 0.08 * (max(ys) - min(ys)) + 0.3
+    return (min(xs) - px, max(xs) + px), (min(ys) - py, max(ys) + py)
+
+
+def _tradeoff_panel(ax, summary: dict[str, Any], suite: Suite, t: SuiteTable, pols: Sequence[str],
+                    focus: Sequence[str]) -> None:
+    """One panel: every policy over the conditions of table ``t``, the paper's points, scaled to ``focus``."""
+    vals = [getattr(suite.condition(c), t.vary) for c in t.conditions]
+    points = {p: _points(summary, p, t) for p in pols}
+    in_x, in_y = [0.0], [0.0]
+    for p in focus:
+        x, y, xerr, yerr = points[p]
+        in_x += list(x - xerr[0]) + list(x + xerr[1])
+        in_y += list(y - yerr[0]) + list(y + yerr[1])
+    rows = [(r, v) for r, v in ((paper_row(t.paper_table, v), v) for v in vals) if r is not None]
+    in_x += [r[0] for r, _ in rows]
+    in_y += [r[1] for r, _ in rows]
+    xlim, ylim = _limits(in_x, in_y)
+    for k, p in enumerate(pols):
+        x, y, xerr, yerr = points[p]
+        off = not np.any((x >= xlim[0]) & (x <= xlim[1]) & (y >= ylim[0]) & (y <= ylim[1]))
+        lab = p + (f" (off-scale: RH {x.mean():+.0f} %, comfort {y.mean():+.0f} %)" if off else "")
+        ax.errorbar(x, y, xerr=xerr, yerr=yerr, marker=MARKERS[k % len(MARKERS)], ms=5, lw=1, capsize=2,
+                    label=lab, color=f"C{k % 10}")
+        if not off:
+            for xi, yi, v in zip(x, y, vals):
+                ax.annotate(f"{v:g}", (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6,
+                            color=f"C{k % 10}")
+    if rows:
+        ax.plot([r[0] for r, _ in rows], [r[1] for r, _ in rows], "k*--", ms=9, lw=1, label="paper H∞ (Tables V-VII)")
+        for r, v in rows:
+            ax.annotate(f"{v:g}", (r[0], r[1]), textcoords="offset points", xytext=(4, -9), fontsize=7)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.axhline(0, color="0.6", lw=0.6)
+    ax.axvline(0, color="0.6", lw=0.6)
+    label, unit = VARY_LABEL[t.vary][0], VARY_LABEL[t.vary][1].split("} ")[-1]
+    fig_no = PAPER_TABLES[t.paper_table]["figure"] if t.paper_table else None
+    ax.set_title(f"{label} [{unit}]" + (f" (cf. Fig. {fig_no}, Table {t.paper_table})" if fig_no else ""),
+                 fontsize=10)
+    ax.set_xlabel("road-holding improvement [%]")
+    ax.set_ylabel("comfort improvement [%]")
+    ax.grid(alpha=0.3)
+
+
 def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Sequence[str] | None = None) -> None:
     """Comfort vs road-holding improvement, one point per policy per condition, one panel per table.
 
@@ -48,57 +111,8 @@ def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Se
     axes = fig.subplots(1, len(tables), squeeze=False)[0]
     pols = ranked(summary)
     focus = [p for p in (focus or pols) if p in pols] or pols
-    markers = "osD^v<>PXh*"
     for ax, t in zip(axes, tables):
-        label = VARY_LABEL[t.vary][0]
-        vals = [getattr(suite.condition(c), t.vary) for c in t.conditions]
-        in_x, in_y = [0.0], [0.0]
-        drawn = []
-        for k, p in enumerate(pols):
-            per = summary["policies"][p]["conditions"]
-            xs = [per[c]["road_holding_improvement_pct"] for c in t.conditions]
-            ys = [per[c]["comfort_improvement_pct"] for c in t.conditions]
-            x = np.array([e["point"] for e in xs])
-            y = np.array([e["point"] for e in ys])
-            xerr = np.array([[e["point"] - e["lo"] for e in xs], [e["hi"] - e["point"] for e in xs]])
-            yerr = np.array([[e["point"] - e["lo"] for e in ys], [e["hi"] - e["point"] for e in ys]])
-            if p in focus:
-                in_x += list(x - xerr[0]) + list(x + xerr[1])
-                in_y += list(y - yerr[0]) + list(y + yerr[1])
-            drawn.append((k, p, x, y, xerr, yerr))
-        rows = []
-        if t.paper_table:
-            rows = [(r, v) for r, v in ((paper_row(t.paper_table, v), v) for v in vals) if r is not None]
-            in_x += [r[0] for r, _ in rows]
-            in_y += [r[1] for r, _ in rows]
-        px = 0.08 * (max(in_x) - min(in_x)) + 0.3
-        py = 0.08 * (max(in_y) - min(in_y)) + 0.3
-        xlim, ylim = (min(in_x) - px, max(in_x) + px), (min(in_y) - py, max(in_y) + py)
-        for k, p, x, y, xerr, yerr in drawn:
-            off = not np.any((x >= xlim[0]) & (x <= xlim[1]) & (y >= ylim[0]) & (y <= ylim[1]))
-            lab = p + (f" (off-scale: RH {x.mean():+.0f} %, comfort {y.mean():+.0f} %)" if off else "")
-            ax.errorbar(x, y, xerr=xerr, yerr=yerr, marker=markers[k % len(markers)], ms=5, lw=1, capsize=2,
-                        label=lab, color=f"C{k % 10}")
-            if not off:
-                for xi, yi, v in zip(x, y, vals):
-                    ax.annotate(f"{v:g}", (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6,
-                                color=f"C{k % 10}")
-        if rows:
-            ax.plot([r[0] for r, _ in rows], [r[1] for r, _ in rows], "k*--", ms=9, lw=1,
-                    label="paper H∞ (Tables V-VII)")
-            for r, v in rows:
-                ax.annotate(f"{v:g}", (r[0], r[1]), textcoords="offset points", xytext=(4, -9), fontsize=7)
-        ax.set_xlim(*xlim)
-        ax.set_ylim(*ylim)
-        ax.axhline(0, color="0.6", lw=0.6)
-        ax.axvline(0, color="0.6", lw=0.6)
-        fig_no = PAPER_TABLES[t.paper_table]["figure"] if t.paper_table else None
-        unit = VARY_LABEL[t.vary][1].split("} ")[-1]
-        ax.set_title(f"{label} [{unit}]" + (f" (cf. Fig. {fig_no}, Table {t.paper_table})" if fig_no else ""),
-                     fontsize=10)
-        ax.set_xlabel("road-holding improvement [%]")
-        ax.set_ylabel("comfort improvement [%]")
-        ax.grid(alpha=0.3)
+        _tradeoff_panel(ax, summary, suite, t, pols, focus)
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)), bbox_to_anchor=(0.5, -0.02))
     conv = suite.env.get("metric_convention", "H2")

@@ -60,9 +60,9 @@ def paper_tables_md(summary: dict[str, Any], suite: Suite, policy: str) -> str:
     return "\n".join(parts)
 
 
-def render_markdown(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry], quick: bool,
-                    notes: Sequence[str], stats: RunStats, wall_s: float) -> tuple[str, str]:
-    """(full Markdown document, the printed head: title + leaderboard + notes)."""
+def render_head(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry], quick: bool,
+                notes: Sequence[str], stats: RunStats, wall_s: float) -> str:
+    """The head of the report (also printed): title, conditions, the leaderboard table, notes, wall time."""
     seeds = suite.seeds(quick)
     conv = suite.env.get("metric_convention", "H2")
     head = [
@@ -79,22 +79,36 @@ def render_markdown(summary: dict[str, Any], suite: Suite, entries: dict[str, En
         "",
     ]
     all_notes = list(suite.grade_notes(quick)) + list(notes)
-    for p, err in stats.failed.items():
-        all_notes.append(f"{p}: not evaluated ({err})")
+    all_notes += [f"{p}: not evaluated ({err})" for p, err in stats.failed.items()]
     if all_notes:
         head += ["Notes:", ""] + [f"- {n}" for n in all_notes] + [""]
     head.append(f"Wall time {wall_s:.1f} s ({len(stats.computed)} (policy, condition) evaluations computed, "
                 f"{len(stats.cached)} from the cache).")
-    printed = "\n".join(head)
-    body = [printed, "", "## Per policy: the paper's Tables V-VII layout", "",
-            f"Ours: {CONVENTION_LABEL.get(conv, conv)} (metric_convention `{conv}`); mean over {len(seeds)} roads "
-            f"[95 % bootstrap CI]. Paper H∞ columns: the paper's own H-infinity numbers (quarter car, Tables V-VII); "
-            f"{PAPER_CONVENTION_NOTE}. Power is defined by this package (docs/model.md), not by the paper.", ""]
+    return "\n".join(head)
+
+
+def _policy_sections(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry], quick: bool) -> list[str]:
+    """The per-policy sections: identity and the paper's Tables V-VII layout."""
+    conv = suite.env.get("metric_convention", "H2")
+    body = ["## Per policy: the paper's Tables V-VII layout", "",
+            f"Ours: {CONVENTION_LABEL.get(conv, conv)} (metric_convention `{conv}`); mean over {len(suite.seeds(quick))} "
+            f"roads [95 % bootstrap CI]. Paper H∞ columns: the paper's own H-infinity numbers (quarter car, Tables "
+            f"V-VII); {PAPER_CONVENTION_NOTE}. Power is defined by this package (docs/model.md), not by the paper.", ""]
     for p in ranked(summary):
         e = entries.get(p)
         ident = f"`{e.policy_id}`" + (f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else "") if e else ""
         body += [f"### {p}", "", f"{e.kind if e else ''} {ident}".strip(), "", paper_tables_md(summary, suite, p)]
-    body += ["## Files", "", "- `leaderboard.md` (this file), `episodes.csv`, `episodes.json` (every per-episode "
-             "record with provenance), `summary.json`", "- `tradeoff.png` (Figs. 9-11 layout), `score.png`",
-             "- `cache/<policy id>/<condition>-<env hash>.json` (per-seed records; see docs/leaderboard.md)", ""]
+    return body
+
+
+FILES_SECTION = ["## Files", "", "- `leaderboard.md` (this file), `episodes.csv`, `episodes.json` (every per-episode "
+                 "record with provenance), `summary.json`", "- `tradeoff.png` (Figs. 9-11 layout), `score.png`",
+                 "- `cache/<policy id>/<condition>-<env hash>.json` (per-seed records; see docs/leaderboard.md)", ""]
+
+
+def render_markdown(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry], quick: bool,
+                    notes: Sequence[str], stats: RunStats, wall_s: float) -> tuple[str, str]:
+    """(full Markdown document, the printed head: title + leaderboard + notes)."""
+    printed = render_head(summary, suite, entries, quick, notes, stats, wall_s)
+    body = [printed, ""] + _policy_sections(summary, suite, entries, quick) + FILES_SECTION
     return "\n".join(body), printed
