@@ -27,6 +27,7 @@ class ClassicalPolicy(Policy):
     uses: tuple[str, ...] = ()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """See :meth:`aero_env.policy.Policy.predict`: one observation or a batch, float32 actions (N, 1)."""
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         batch = obs[None, :] if single else obs
@@ -35,6 +36,7 @@ class ClassicalPolicy(Policy):
         return (actions[0] if single else actions), state
 
     def _act(self, obs: np.ndarray, state: Any, episode_start: Any):
+        """(actions (N, 1), new state) for a batch of observations (N, d); implemented by each policy."""
         raise NotImplementedError
 
     @staticmethod
