@@ -39,9 +39,9 @@ unless ``trust_pickle=True``.
 
 Command line (exporting unpickles the model: do it only for files you trust)::
 
-    python -m agents.weights_only export zoo/ppo            # -> zoo/ppo/policy.json + policy.safetensors
+    python -m agents.weights_only export agents/zoo/ppo     # -> agents/zoo/ppo/policy.json + policy.safetensors
     python -m agents.weights_only export runs/x/model.zip --vecnormalize runs/x/vecnormalize.pkl --out my.json
-    python -m agents.weights_only inspect zoo/ppo.json
+    python -m agents.weights_only inspect agents/zoo/ppo/policy.json
 """
 
 from __future__ import annotations
@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from aero_env.policy import Policy
 from aero_env.provenance import atomic_write_bytes
 
 FORMAT = "aero-env/weights-only-policy"
@@ -84,6 +85,15 @@ class AgentFormatError(ValueError):
 
 
 # --------------------------------------------------------------------------- helpers
+def require(*modules: str) -> None:
+    """ImportError naming the missing optional packages (the ``rl`` extra) before any work."""
+    import importlib.util
+
+    missing = [m for m in modules if importlib.util.find_spec(m) is None]
+    if missing:
+        raise ImportError(f"agents need {' and '.join(missing)} (not installed): pip install 'aero-env[rl]'")
+
+
 def sha256_file(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
@@ -204,8 +214,8 @@ def _activation_module(name: str):
             "silu": nn.SiLU, "gelu": nn.GELU}[name]()
 
 
-class WeightsOnlyPolicy:
-    """A deterministic MLP actor (+ observation normalisation) behind SB3's ``predict``.
+class WeightsOnlyPolicy(Policy):
+    """A deterministic MLP actor (+ observation normalisation) behind :class:`aero_env.policy.Policy`.
 
     Attributes
     ----------
@@ -296,10 +306,11 @@ def load_weights_only(path: str | os.PathLike) -> WeightsOnlyPolicy:
     :class:`AgentFormatError` for a malformed manifest, a weights hash mismatch, a file that is
     not safetensors, or missing / extra / mis-shaped tensors.
     """
+    mpath = manifest_path(path)
+    require("safetensors", "torch")
     from safetensors import SafetensorError
     from safetensors.numpy import load as st_load
 
-    mpath = manifest_path(path)
     manifest = _read_manifest(mpath)
     wpath = mpath.parent / manifest["weights_file"]
     try:
@@ -525,37 +536,16 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
 SB3_ALGOS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 
 
-def find_vecnormalize(model_path: Path) -> Path | None:
-    """The VecNormalize statistics next to an SB3 zip, by the usual names."""
-    for cand in (model_path.with_name(model_path.stem + "_vecnormalize.pkl"),
-                 model_path.with_name(model_path.stem + ".vecnormalize.pkl"),
-                 model_path.with_name("vecnormalize.pkl"), model_path.with_name("vec_normalize.pkl")):
-        if cand.is_file():
-            return cand
-    return None
-
-
 def resolve_sb3_files(ref: str | os.PathLike) -> tuple[Path, Path | None, dict[str, Any]]:
     """(model.zip, VecNormalize .pkl or None, meta dict) of a zip, a model directory or a run.
 
-    Uses :func:`agents.zoo.resolve_model` when available (shipped names, run directories,
-    rl_zoo3 logs); otherwise a ``.zip`` with the statistics looked up beside it.  Opens no pickle.
+    Resolved by :func:`agents.zoo.resolve_model` (shipped names, run directories, rl_zoo3
+    logs, a ``.zip`` with the statistics beside it).  Opens no pickle.
     """
-    try:
-        from agents.zoo import resolve_model
-    except ImportError:
-        resolve_model = None
-    if resolve_model is not None:
-        zp, vn, meta = resolve_model(ref)
-        return Path(zp), (Path(vn) if vn else None), dict(meta or {})
-    p = Path(ref)
-    if p.is_dir():
-        p = p / "model.zip"
-    if p.suffix.lower() != ".zip" or not p.is_file():
-        raise AgentFormatError(f"{ref}: expected an SB3 .zip model or a directory holding model.zip")
-    meta_f = p.parent / "meta.json"
-    meta = json.loads(meta_f.read_text()) if meta_f.is_file() else {}
-    return p, find_vecnormalize(p), meta
+    from agents.zoo import resolve_model
+
+    zp, vn, meta = resolve_model(ref)
+    return Path(zp), (Path(vn) if vn else None), dict(meta or {})
 
 
 def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | None = None,
@@ -563,6 +553,7 @@ def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | 
     """UNPICKLES: (model, vec_normalize or None, meta) of an SB3 model.  Only for files the user trusts."""
     import pickle
 
+    require("stable_baselines3", "torch")
     import stable_baselines3 as sb3
 
     p, found_vn, meta = resolve_sb3_files(path)
@@ -630,7 +621,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.weights_only", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     ex = sub.add_parser("export", help="convert a trusted SB3 zip (+ VecNormalize pkl) to NAME.json + NAME.safetensors")
-    ex.add_argument("model", help="SB3 .zip, a model directory (zoo/ppo) or a training run "
+    ex.add_argument("model", help="SB3 .zip, a model directory (agents/zoo/ppo) or a training run "
                                   "(UNPICKLED: only files you trust)")
     ex.add_argument("--vecnormalize", help="VecNormalize .pkl (default: looked up next to the model)")
     ex.add_argument("--algo", choices=SB3_ALGOS, help="algorithm (default: tried in turn)")
