@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -274,7 +275,8 @@ def make_config(
         raise ValueError(f"airfoil_area must be positive, got {airfoil_area!r}")
     car_p = _params_override(QuarterCarParams(), car, "car")
     if isinstance(airfoil, Mapping) and "area" in airfoil:
-        raise ValueError(f"airfoil={{'area': {airfoil['area']!r}}}: set the area with airfoil_area=, not inside airfoil")
+        raise ValueError(f"airfoil={{'area': {airfoil['area']!r}}}: set the area with airfoil_area=, "
+                         "not inside airfoil")
     af_p = _params_override(AirfoilParams(), airfoil, "airfoil")
     af_p = replace_checked(af_p, {"area": airfoil_area})
     sv_p = _params_override(ServoParams(), servo, "servo")

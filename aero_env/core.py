@@ -190,8 +190,8 @@ class QuarterCarBatch:
         self.F[self._ab + kl.A_SIGMA] = [self._sigma(v) for v in self.iri]
         self.F[self._ab + kl.A_RHN: self._ab + kl.A_VN + 1] = 1.0
         T = self.max_steps
-        self._rec = (aligned_zeros((len(RECORDED) + len(self.extra_signals), T, npad)) if (self.record and not self.streaming)
-                     else np.zeros((1, 1, 1)))
+        n_rec = len(RECORDED) + len(self.extra_signals)
+        self._rec = aligned_zeros((n_rec, T, npad)) if (self.record and not self.streaming) else np.zeros((1, 1, 1))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
         self._table_keys: list[tuple[float, float]] = []
@@ -341,9 +341,10 @@ class QuarterCarBatch:
         lift_kind, lift = lift_params(cfg.airfoil)
         lay = kl.make_layout(linear, self.obs_dim, R, lift.size)
         self._layout = lay
-        consts = [self._constants(k[0], k[1], m) for k, m in zip(keys, models)]
+        consts = [self._constants(k[0], k[1], m) for k, m in zip(keys, models, strict=True)]
         if self.damper is None:
-            self.mtab = np.stack([kl.pack_model(lay, m, self.scales, c, lift) for m, c in zip(models, consts)])
+            self.mtab = np.stack([kl.pack_model(lay, m, self.scales, c, lift)
+                                  for m, c in zip(models, consts, strict=True)])
         else:  # the numpy backend's data only (the kernel's packing is for the collapsed scheme)
             self.mtab = np.zeros((len(models), 1))
         rec_mode = kl.RECORD_NONE if not self.record else (kl.RECORD_STREAMING if self.streaming else kl.RECORD_WELCH)
@@ -357,7 +358,7 @@ class QuarterCarBatch:
         self._table_index = {k: i for i, k in enumerate(keys)}
         if self.damper is not None:
             self._unpacked = [kn.unpack_substeps(m, self.scales, c, lift, self.damper, cfg.car.damping)
-                              for m, c in zip(models, consts)]
+                              for m, c in zip(models, consts, strict=True)]
         else:
             self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
         self._select_step_fn()
@@ -367,8 +368,8 @@ class QuarterCarBatch:
             lay = self._layout
             unpacked = self._unpacked
 
-            def fn(mtab, meta, F, I, rec, slopes, W, obs):
-                return kn.step_numpy(lay, unpacked, meta, F, I, rec, slopes, obs)
+            def fn(mtab, meta, F, ix, rec, slopes, W, obs):
+                return kn.step_numpy(lay, unpacked, meta, F, ix, rec, slopes, obs)
 
             self._step_fn = fn
         elif self.threads == "auto" and self.n >= kn.PARALLEL_MIN_CARS and kn.numba.config.NUMBA_NUM_THREADS > 1:
@@ -400,7 +401,7 @@ class QuarterCarBatch:
                              for i in range(self.n)], dtype=np.int64)
             self.I[kl.I_MODEL] = rows
         else:
-            for i, k in zip(idx, keys):
+            for i, k in zip(idx, keys, strict=True):
                 self.I[kl.I_MODEL, i] = self._table_index[k]
 
     def _sigma(self, iri: float) -> float:
@@ -757,6 +758,7 @@ class QuarterCarBatch:
         c = {k: float(v[0]) for k, v in self.condition_arrays(np.array([i])).items()}
         cfg = self.config
         return {
-            "speed_kmh": c["speed_kmh"], "iri": None if self.profile_road else c["iri"], "road_model": cfg.road.model,
-            "airfoil_area": c["airfoil_area"], "control_hz": c["control_hz"], "metric_convention": cfg.metric_convention,
+            "speed_kmh": c["speed_kmh"], "iri": None if self.profile_road else c["iri"],
+            "road_model": cfg.road.model, "airfoil_area": c["airfoil_area"], "control_hz": c["control_hz"],
+            "metric_convention": cfg.metric_convention,
         }

@@ -82,7 +82,7 @@ def observation_dim(kind: str) -> int:
     return len(observation_names(kind))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def observation_scales(kind: str) -> np.ndarray:
     """Scale of each entry (the observation is the physical value divided by it)."""
     from aero_env.core import sigma_for_iri

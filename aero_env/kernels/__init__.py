@@ -93,7 +93,12 @@ if HAVE_NUMBA:
     cache.install()  # before any cached kernel function is defined
 
 from aero_env.kernels.epilogue import finish_step, load_actions  # noqa: E402
-from aero_env.kernels.numpy_step import step_numpy, substep_outputs, unpack, unpack_substeps  # noqa: E402
+from aero_env.kernels.numpy_step import (  # noqa: E402
+    step_numpy,
+    substep_outputs,
+    unpack,
+    unpack_substeps,
+)
 from aero_env.kernels.warmup import warm_up  # noqa: E402
 
 if HAVE_NUMBA:
@@ -101,6 +106,6 @@ if HAVE_NUMBA:
 
 __all__ = [
     "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "finish_step", "layout", "load_actions",
-    "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded", "unpack", "unpack_substeps",
-    "warm_up",
+    "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded", "unpack",
+    "unpack_substeps", "warm_up",
 ]

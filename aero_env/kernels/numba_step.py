@@ -142,14 +142,14 @@ _wheel_accel = compiled(observation.wheel_accel_of, PRIMITIVES)
 _scaled = compiled(observation.scaled_value, PRIMITIVES)
 
 @ijit
-def _normals(W, ws, I, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
+def _normals(W, ws, ix, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
     """Counter normals (``dynamics.counter_normals``) of cars k0..k1 into W[wrow:wrow + r]."""
     half = (r + 1) // 2
     for j in range(half):
         for k in range(k0, k1):
             b = U(lo + k)
-            key = U(I[U(keyrow), b])
-            base = U(2 * half) * U(I[I_T, b])
+            key = U(ix[U(keyrow), b])
+            base = U(2 * half) * U(ix[I_T, b])
             u1 = _uniform53(_splitmix64(key + (base + U(j) + _ONE) * _GOLDEN))
             u2 = _uniform53(_splitmix64(key + (base + U(half + j) + _ONE) * _GOLDEN))
             c, s = _normal_pair(u1, u2)
@@ -268,20 +268,27 @@ def _dv(mtab, um, off, Wn, c0, c1, k, s):
         s += Wn[U(c * CHUNK + k)] * mtab[um, U(off + c)]
     return s
 
+@ijit
+def _dv2(mtab, um, y, Wn, a0, a1, b0, b1, k):
+    """Output row ``y`` over two column ranges: a0..a1 first, then b0..b1 (as ``_dv`` nested)."""
+    off = O_C + y * NS
+    return _dv(mtab, um, off, Wn, b0, b1, k, _dv(mtab, um, off, Wn, a0, a1, k, 0.0))
+
+
 @kjit
 def _outputs_v(mtab, um, Wn, Wy, Wc, k0, k1, ext):
     """Outputs (``STREAM_OUTPUT_NAMES`` rows of ``Wy``) of the new state ``Wn`` and command
     ``Wc`` over the block structure (``C_SUPPORT``); one loop per group of outputs, so that
     each group's coefficients stay in registers."""
     for k in range(k0, k1):
-        Wy[U(Y_TD * CHUNK + k)] = _dv(mtab, um, O_C + Y_TD * NS, Wn, 4, 5, k, _dv(mtab, um, O_C + Y_TD * NS, Wn, 2, 3, k, 0.0))
-        Wy[U(Y_PTD * CHUNK + k)] = _dv(mtab, um, O_C + Y_PTD * NS, Wn, 19, 20, k, _dv(mtab, um, O_C + Y_PTD * NS, Wn, 4, 5, k, 0.0))
-        Wy[U(Y_SD * CHUNK + k)] = _dv(mtab, um, O_C + Y_SD * NS, Wn, 2, 3, k, _dv(mtab, um, O_C + Y_SD * NS, Wn, 0, 1, k, 0.0))
-        Wy[U(Y_SV * CHUNK + k)] = _dv(mtab, um, O_C + Y_SV * NS, Wn, 3, 4, k, _dv(mtab, um, O_C + Y_SV * NS, Wn, 1, 2, k, 0.0))
+        Wy[U(Y_TD * CHUNK + k)] = _dv2(mtab, um, Y_TD, Wn, 2, 3, 4, 5, k)
+        Wy[U(Y_PTD * CHUNK + k)] = _dv2(mtab, um, Y_PTD, Wn, 4, 5, 19, 20, k)
+        Wy[U(Y_SD * CHUNK + k)] = _dv2(mtab, um, Y_SD, Wn, 0, 1, 2, 3, k)
+        Wy[U(Y_SV * CHUNK + k)] = _dv2(mtab, um, Y_SV, Wn, 1, 2, 3, 4, k)
         Wy[U(Y_ZR * CHUNK + k)] = _dv(mtab, um, O_C + Y_ZR * NS, Wn, 4, 5, k, 0.0)
         Wy[U(Y_WV * CHUNK + k)] = _dv(mtab, um, O_C + Y_WV * NS, Wn, 3, 4, k, 0.0)
         Wy[U(Y_CV * CHUNK + k)] = _dv(mtab, um, O_C + Y_CV * NS, Wn, 1, 2, k, 0.0)
-        Wy[U(Y_PSD * CHUNK + k)] = _dv(mtab, um, O_C + Y_PSD * NS, Wn, 19, 20, k, _dv(mtab, um, O_C + Y_PSD * NS, Wn, 17, 18, k, 0.0))
+        Wy[U(Y_PSD * CHUNK + k)] = _dv2(mtab, um, Y_PSD, Wn, 17, 18, 19, 20, k)
     for k in range(k0, k1):
         Wy[U(Y_CA * CHUNK + k)] = _dv(mtab, um, O_C + Y_CA * NS, Wn, 0, 4, k, 0.0)
         Wy[U(Y_PCA * CHUNK + k)] = _dv(mtab, um, O_C + Y_PCA * NS, Wn, 17, 21, k, 0.0)
@@ -290,7 +297,8 @@ def _outputs_v(mtab, um, Wn, Wy, Wc, k0, k1, ext):
         Wy[U(Y_ALPHA * CHUNK + k)] = _dv(mtab, um, O_C + Y_ALPHA * NS, Wn, 5, 9, k, 0.0)
         Wy[U(Y_ARATE * CHUNK + k)] = _dv(mtab, um, O_C + Y_ARATE * NS, Wn, 5, 9, k, 0.0)
         Wy[U(Y_AEFF * CHUNK + k)] = _dv(mtab, um, O_C + Y_AEFF * NS, Wn, 5, 9, k, 0.0)
-        Wy[U(Y_AACC * CHUNK + k)] = _dv(mtab, um, O_C + Y_AACC * NS, Wn, 5, 9, k, 0.0) + Wc[U(k)] * mtab[um, U(O_DU + Y_AACC)]
+        Wy[U(Y_AACC * CHUNK + k)] = (_dv(mtab, um, O_C + Y_AACC * NS, Wn, 5, 9, k, 0.0)
+                                     + Wc[U(k)] * mtab[um, U(O_DU + Y_AACC)])
         Wy[U(Y_RH * CHUNK + k)] = _dv(mtab, um, O_C + Y_RH * NS, Wn, 9, 13, k, 0.0)
         Wy[U(Y_CS * CHUNK + k)] = _dv(mtab, um, O_C + Y_CS * NS, Wn, 13, 17, k, 0.0)
     if ext:
@@ -461,39 +469,22 @@ def _substep_residuals(mtab, um, meta, F, W, ws, lo, k0, k1, M, kv, kind, lp):
                 W[ws, U((WN + r) * CHUNK + k)] += res * mtab[um, U(gj + r)]
 
 
-@kjit
-def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
-    """One step of the chunk's cars k0..k1 (scratch columns), which share model row m."""
-    S = meta[M_S]
-    M = meta[M_M]
-    R = meta[M_R]
-    D = meta[M_D]
-    T = meta[M_T]
-    kind = meta[M_LIFT]
-    nonlinear = kind != LIFT_LINEAR
-    ext = S == NS
-    um = U(m)
-    wv = W[ws]  # this slot's scratch; its row views are the noalias arguments of the helpers
-    kv = mtab[um, U(O_K + K_KV)]
-    lp = mtab[m, meta[M_O_LIFT]:meta[M_O_LIFT] + meta[M_NLIFT]]  # packed lift curve (airfoil.lift_params)
+@rjit
+def _command(mtab, um, W, ws, k0, k1):
+    """Clip the actions to [-1, 1] (the physical stop) and scale them to the angle command."""
     amax = mtab[um, U(O_K + K_AMAX)]
-    # action -> command
     for k in range(k0, k1):
         a = W[ws, U(W_ACT * CHUNK + k)]
         a = a if a > -1.0 else -1.0
         a = a if a < 1.0 else 1.0
         W[ws, U(W_ACT * CHUNK + k)] = a
         W[ws, U(W_CMD * CHUNK + k)] = a * amax
-    # road normals, times sigma
-    if R > 0:
-        _normals(W, ws, I, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
-    fused = nonlinear and M == 5 and R == 4 and meta[M_PROFILE] == 0
-    if fused:
-        _fused_update(mtab, um, meta, F, wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], wv[WZ * CHUNK:(WZ + 4) * CHUNK],
-                      wv[WRES * CHUNK:(WRES + 5) * CHUNK], wv[WN * CHUNK:(WN + NS) * CHUNK], lo, k0, k1,
-                      kv, kind, lp)
-    # transition over the block structure, plus the held command
-    for k in range(k0, k1 if not fused else k0):
+
+
+@rjit
+def _transition(mtab, um, F, W, ws, lo, k0, k1):
+    """The generic path's transition over the block structure, plus the held command."""
+    for k in range(k0, k1):
         cmd = W[ws, U(W_CMD * CHUNK + k)]
         for r in range(0, 4):
             s = _fdot(mtab, um, O_AD + r * NS, F, lo, 0, 9, k, 0.0)
@@ -513,25 +504,27 @@ def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
             s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, 0.0)
             s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, s)
             W[ws, U((WN + r) * CHUNK + k)] = s
-    if ext and not fused:  # the twin's filters: as the car's rows 9-16, twin columns, no airfoil
-        for k in range(k0, k1):
-            for r in range(21, 25):
-                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
-                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
-                W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 21, 25, k, s)
-            for r in range(25, 29):
-                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
-                s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
-                W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, s)
-    # lift residual held over each sub-step, evaluated at its midpoint (start-of-step chain)
-    if nonlinear and not fused:
-        if kind == LIFT_CUBIC:
-            _substep_residuals(mtab, um, meta, F, W, ws, lo, k0, k1, M, kv, LIFT_CUBIC, lp)
-        else:
-            _substep_residuals(mtab, um, meta, F, W, ws, lo, k0, k1, M, kv, LIFT_TABLE, lp)
-    # road noise
+
+
+@rjit
+def _twin_filters(mtab, um, F, W, ws, lo, k0, k1):
+    """The twin's weight filters: as the car's rows 9-16, twin columns, no airfoil."""
+    for k in range(k0, k1):
+        for r in range(21, 25):
+            s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+            s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
+            W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 21, 25, k, s)
+        for r in range(25, 29):
+            s = _fdot(mtab, um, O_AD + r * NS, F, lo, 17, 21, k, 0.0)
+            s = _fdot(mtab, um, O_AD + r * NS, F, lo, 4, 5, k, s)
+            W[ws, U((WN + r) * CHUNK + k)] = _fdot(mtab, um, O_AD + r * NS, F, lo, 25, 29, k, s)
+
+
+@rjit
+def _road_noise(mtab, um, meta, W, ws, k0, k1, R, S):
+    """The road noise response of the generic path."""
     ol = meta[M_O_L]
-    for q in range(R if not fused else 0):
+    for q in range(R):
         # the current direction in a fixed row, so that LLVM sees constant row distances
         for k in range(k0, k1):
             W[ws, U(W_ZQ * CHUNK + k)] = W[ws, U((WZ + q) * CHUNK + k)]
@@ -541,34 +534,58 @@ def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
                 W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
             for r in range(9, S):
                 W[ws, U((WN + r) * CHUNK + k)] += z * mtab[um, U(ol + q * NS + r)]
-    # road slope (profile roads)
+
+
+@rjit
+def _road_slope(mtab, um, meta, W, ws, ix, slopes, lo, k0, k1, M, T, S):
+    """The road slope response (profile roads)."""
+    ogs = meta[M_O_GS]
+    for j in range(M):
+        gj = ogs + j * NS
+        for k in range(k0, k1):
+            b = lo + k
+            tb = ix[I_T, U(b)]
+            sl = slopes[U(b), U(tb if tb < T - 1 else T - 1), U(j)]
+            for r in range(0, 5):
+                W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+            for r in range(9, S):
+                W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
+
+
+@rjit
+def _generic_update(mtab, um, meta, F, W, ws, ix, slopes, lo, k0, k1, kv, kind, lp):
+    """Any configuration: transition, twin filters, residual lift, noise and slope in turn."""
+    S = meta[M_S]
+    M = meta[M_M]
+    R = meta[M_R]
+    _transition(mtab, um, F, W, ws, lo, k0, k1)
+    if S == NS:
+        _twin_filters(mtab, um, F, W, ws, lo, k0, k1)
+    if kind == LIFT_CUBIC:
+        _substep_residuals(mtab, um, meta, F, W, ws, lo, k0, k1, M, kv, LIFT_CUBIC, lp)
+    elif kind == LIFT_TABLE:
+        _substep_residuals(mtab, um, meta, F, W, ws, lo, k0, k1, M, kv, LIFT_TABLE, lp)
+    _road_noise(mtab, um, meta, W, ws, k0, k1, R, S)
     if meta[M_PROFILE] != 0:
-        ogs = meta[M_O_GS]
-        for j in range(M):
-            gj = ogs + j * NS
-            for k in range(k0, k1):
-                b = lo + k
-                tb = I[I_T, U(b)]
-                sl = slopes[U(b), U(tb if tb < T - 1 else T - 1), U(j)]
-                for r in range(0, 5):
-                    W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
-                for r in range(9, S):
-                    W[ws, U((WN + r) * CHUNK + k)] += sl * mtab[um, U(gj + r)]
-    # outputs of the new state (noalias scratch views: vector loops without overlap checks)
-    _outputs_v(mtab, um, wv[WN * CHUNK:(WN + NS) * CHUNK], wv[WY * CHUNK:(WY + NP) * CHUNK],
-               wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], k0, k1, ext)
-    # observation
+        _road_slope(mtab, um, meta, W, ws, ix, slopes, lo, k0, k1, M, meta[M_T], S)
+
+
+@rjit
+def _observe(mtab, um, meta, W, ws, ix, lo, k0, k1, kv, kind, lp):
+    """The observation rows of the scratch (``observation.build_observation``'s order)."""
+    D = meta[M_D]
+    wv = W[ws]
     sensor_noise = meta[M_SENSOR_NOISE] != 0
     if sensor_noise:
-        _normals(W, ws, I, I_SKEY, lo, k0, k1, D, WSN, -1, mtab[um, U(O_K + K_NSTD)])
+        _normals(W, ws, ix, I_SKEY, lo, k0, k1, D, WSN, -1, mtab[um, U(O_K + K_NSTD)])
     if meta[M_OBS_FULL] != 0:
         for i in range(D - 1):
             sc = mtab[um, U(O_ISC + i)]
             for k in range(k0, k1):
-                W[ws, U((WO + i) * CHUNK + k)] = W[ws, U((WN + i) * CHUNK + k)] * sc
+                W[ws, U((WO + i) * CHUNK + k)] = _scaled(W[ws, U((WN + i) * CHUNK + k)], sc)
         sc = mtab[um, U(O_ISC + D - 1)]
         for k in range(k0, k1):
-            W[ws, U((WO + D - 1) * CHUNK + k)] = W[ws, U(W_ACT * CHUNK + k)] * sc
+            W[ws, U((WO + D - 1) * CHUNK + k)] = _scaled(W[ws, U(W_ACT * CHUNK + k)], sc)
     else:
         _sensors_v(mtab, um, wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_ACT * CHUNK:(W_ACT + 1) * CHUNK],
                    wv[WO * CHUNK:(WO + 8) * CHUNK], k0, k1, kv, kind, lp)
@@ -576,7 +593,12 @@ def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
         for i in range(D):
             for k in range(k0, k1):
                 W[ws, U((WO + i) * CHUNK + k)] = W[ws, U((WO + i) * CHUNK + k)] + W[ws, U((WSN + i) * CHUNK + k)]
-    # reward
+
+
+@rjit
+def _reward(mtab, um, meta, W, ws, k0, k1):
+    """The reward and its terms (``reward.road_holding_term`` ...), summed in their order."""
+    wv = W[ws]
     if meta[M_REWARD_VAR] != 0:
         _road_reward_v(wv[(WY + Y_TD) * CHUNK:(WY + Y_TD + 1) * CHUNK], wv[W_VN * CHUNK:(W_VN + 1) * CHUNK],
                        wv[W_TROAD * CHUNK:(W_TROAD + 1) * CHUNK], wv[W_REW * CHUNK:(W_REW + 1) * CHUNK], k0, k1)
@@ -595,14 +617,37 @@ def _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1):
             e = _effort_term(W[ws, U(W_ACT * CHUNK + k)], we)
             W[ws, U(W_TEFF * CHUNK + k)] = e
             W[ws, U(W_REW * CHUNK + k)] = W[ws, U(W_REW * CHUNK + k)] + e
-    # actuator power (recorded signals only)
-    if meta[M_RECORD] != RECORD_NONE:
-        inertia = mtab[um, U(O_K + K_INERTIA)]
-        hk = mtab[um, U(O_K + K_HK)]
-        cd0 = mtab[um, U(O_K + K_CD0)]
-        cd_den = mtab[um, U(O_K + K_INVCDDEN)]
+
+
+@kjit
+def _run(mtab, m, meta, F, W, ws, ix, slopes, lo, k0, k1):
+    """One step of the chunk's cars k0..k1 (scratch columns), which share model row m."""
+    M = meta[M_M]
+    R = meta[M_R]
+    kind = meta[M_LIFT]
+    um = U(m)
+    wv = W[ws]  # this slot's scratch; its row views are the noalias arguments of the helpers
+    kv = mtab[um, U(O_K + K_KV)]
+    lp = mtab[m, meta[M_O_LIFT]:meta[M_O_LIFT] + meta[M_NLIFT]]  # packed lift curve (airfoil.lift_params)
+    _command(mtab, um, W, ws, k0, k1)
+    if R > 0:  # road normals, times sigma
+        _normals(W, ws, ix, I_NKEY, lo, k0, k1, R, WZ, W_SIG, 1.0)
+    if kind != LIFT_LINEAR and M == 5 and R == 4 and meta[M_PROFILE] == 0:
+        _fused_update(mtab, um, meta, F, wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], wv[WZ * CHUNK:(WZ + 4) * CHUNK],
+                      wv[WRES * CHUNK:(WRES + 5) * CHUNK], wv[WN * CHUNK:(WN + NS) * CHUNK], lo, k0, k1,
+                      kv, kind, lp)
+    else:
+        _generic_update(mtab, um, meta, F, W, ws, ix, slopes, lo, k0, k1, kv, kind, lp)
+    # outputs of the new state (noalias scratch views: vector loops without overlap checks)
+    _outputs_v(mtab, um, wv[WN * CHUNK:(WN + NS) * CHUNK], wv[WY * CHUNK:(WY + NP) * CHUNK],
+               wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], k0, k1, meta[M_S] == NS)
+    _observe(mtab, um, meta, W, ws, ix, lo, k0, k1, kv, kind, lp)
+    _reward(mtab, um, meta, W, ws, k0, k1)
+    if meta[M_RECORD] != RECORD_NONE:  # actuator power (recorded signals only)
         _power_v(wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_PW * CHUNK:(W_PW + 1) * CHUNK], k0, k1,
-                 inertia, hk, cd0, cd_den, kind, lp)
+                 mtab[um, U(O_K + K_INERTIA)], mtab[um, U(O_K + K_HK)], mtab[um, U(O_K + K_CD0)],
+                 mtab[um, U(O_K + K_INVCDDEN)], kind, lp)
+
 
 @kjit
 def _obs8(Wo, obs, lo, n):
@@ -618,18 +663,10 @@ def _obs8(Wo, obs, lo, n):
         obs[b, U(6)] = np.float32(Wo[U(6 * CHUNK + k)])
         obs[b, U(7)] = np.float32(Wo[U(7 * CHUNK + k)])
 
-@kjit
-def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
-    n = hi - lo
-    S = meta[M_S]
-    P = meta[M_P]
-    D = meta[M_D]
-    T = meta[M_T]
+@rjit
+def _load(meta, F, W, ws, lo, n):
+    """The chunk's actions, road sigmas and reward normalisers into the scratch."""
     ab = meta[M_ABASE]
-    yb = meta[M_YBASE]
-    sb = meta[M_STBASE]
-    mode = meta[M_RECORD]
-    # load (the state is read from F in place)
     for k in range(n):
         W[ws, U(W_ACT * CHUNK + k)] = F[U(ab + A_ACT), U(lo + k)]
     for k in range(n):
@@ -643,16 +680,15 @@ def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
     else:
         for k in range(n):
             W[ws, U(W_RHN * CHUNK + k)] = F[U(ab + A_RHN), U(lo + k)]
-    # runs of equal model
-    k0 = 0
-    while k0 < n:
-        m = I[I_MODEL, U(lo + k0)]
-        k1 = k0 + 1
-        while k1 < n and I[I_MODEL, U(lo + k1)] == m:
-            k1 += 1
-        _run(mtab, m, meta, F, W, ws, I, slopes, lo, k0, k1)
-        k0 = k1
-    # store
+
+
+@rjit
+def _store(meta, F, W, ws, lo, n):
+    """The new state, the outputs and command (if stored), the reward and its terms into ``F``."""
+    S = meta[M_S]
+    P = meta[M_P]
+    ab = meta[M_ABASE]
+    yb = meta[M_YBASE]
     for r in range(S):
         for k in range(n):
             F[U(r), U(lo + k)] = W[ws, U((WN + r) * CHUNK + k)]
@@ -674,6 +710,12 @@ def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
     if meta[M_EFFORT] != 0:
         for k in range(n):
             F[U(ab + A_TEFF), U(lo + k)] = W[ws, U(W_TEFF * CHUNK + k)]
+
+
+@rjit
+def _store_obs(meta, W, ws, obs, lo, n):
+    """The observation rows of the scratch into ``obs`` (float32)."""
+    D = meta[M_D]
     if D == 8:  # the default observation: constant columns, which LLVM stores as a transpose
         wv = W[ws]
         _obs8(wv[WO * CHUNK:(WO + 8) * CHUNK], obs, lo, n)
@@ -681,63 +723,95 @@ def _chunk(mtab, meta, F, I, rec, slopes, W, obs, ws, lo, hi):
         for k in range(n):
             for i in range(D):
                 obs[U(lo + k), U(i)] = np.float32(W[ws, U((WO + i) * CHUNK + k)])
-    if mode == RECORD_WELCH:
-        t0 = I[I_T, U(lo)]
-        same = True
-        for k in range(n):
-            same = same and I[I_T, U(lo + k)] == t0
-        if same:
-            ti = U(min(t0, T - 1))
-            for s in range(8):
-                row = REC_ROWS[s]
-                for k in range(n):
-                    rec[U(s), ti, U(lo + k)] = W[ws, U(row * CHUNK + k)]
-        else:
-            for k in range(n):
-                ti = U(min(I[I_T, U(lo + k)], T - 1))
-                for s in range(8):
-                    rec[U(s), ti, U(lo + k)] = W[ws, U(REC_ROWS[s] * CHUNK + k)]
-    elif mode == RECORD_STREAMING:
-        # one loop per sum: each touches a single row of F (vectorisable)
-        for q in range(10):
-            row = ST_ROWS[q]
-            dst = U(sb + q)
-            for k in range(n):
-                y = W[ws, U(row * CHUNK + k)]
-                F[dst, U(lo + k)] += y * y
-        mu = mtab[0, U(O_K + K_STATIC)]
-        sat = mtab[0, U(O_K + K_SAT)]
-        for k in range(n):
-            F[U(sb + ST_SAT), U(lo + k)] += 1.0 if abs(W[ws, U(W_CMD * CHUNK + k)]) >= sat else 0.0
-        for k in range(n):
-            F[U(sb + ST_LIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_TD) * CHUNK + k)] >= mu else 0.0
-        for k in range(n):
-            F[U(sb + ST_PLIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_PTD) * CHUNK + k)] >= mu else 0.0
+
+
+@rjit
+def _record_welch(meta, ix, rec, W, ws, lo, n):
+    """The recorded signals (``layout.RECORDED``) of this step into the Welch records."""
+    T = meta[M_T]
+    t0 = ix[I_T, U(lo)]
+    same = True
     for k in range(n):
-        I[I_T, U(lo + k)] += 1
+        same = same and ix[I_T, U(lo + k)] == t0
+    if same:
+        ti = U(min(t0, T - 1))
+        for s in range(len(REC_ROWS)):
+            row = REC_ROWS[s]
+            for k in range(n):
+                rec[U(s), ti, U(lo + k)] = W[ws, U(row * CHUNK + k)]
+    else:
+        for k in range(n):
+            ti = U(min(ix[I_T, U(lo + k)], T - 1))
+            for s in range(len(REC_ROWS)):
+                rec[U(s), ti, U(lo + k)] = W[ws, U(REC_ROWS[s] * CHUNK + k)]
+
+
+@rjit
+def _record_streaming(mtab, meta, F, W, ws, lo, n):
+    """The running sums of the streaming metrics (``layout.STREAMED``, saturation, lift-off)."""
+    sb = meta[M_STBASE]
+    # one loop per sum: each touches a single row of F (vectorisable)
+    for q in range(len(ST_ROWS)):
+        row = ST_ROWS[q]
+        dst = U(sb + q)
+        for k in range(n):
+            y = W[ws, U(row * CHUNK + k)]
+            F[dst, U(lo + k)] += y * y
+    mu = mtab[0, U(O_K + K_STATIC)]
+    sat = mtab[0, U(O_K + K_SAT)]
+    for k in range(n):
+        F[U(sb + ST_SAT), U(lo + k)] += 1.0 if abs(W[ws, U(W_CMD * CHUNK + k)]) >= sat else 0.0
+    for k in range(n):
+        F[U(sb + ST_LIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_TD) * CHUNK + k)] >= mu else 0.0
+    for k in range(n):
+        F[U(sb + ST_PLIFT), U(lo + k)] += 1.0 if W[ws, U((WY + Y_PTD) * CHUNK + k)] >= mu else 0.0
+
 
 @kjit
-def _car0(meta, F, I):
+def _chunk(mtab, meta, F, ix, rec, slopes, W, obs, ws, lo, hi):
+    """One step of the cars lo..hi (at most CHUNK) in scratch slot ``ws``."""
+    n = hi - lo
+    _load(meta, F, W, ws, lo, n)
+    k0 = 0
+    while k0 < n:
+        m = ix[I_MODEL, U(lo + k0)]
+        k1 = k0 + 1
+        while k1 < n and ix[I_MODEL, U(lo + k1)] == m:
+            k1 += 1
+        _run(mtab, m, meta, F, W, ws, ix, slopes, lo, k0, k1)
+        k0 = k1
+    _store(meta, F, W, ws, lo, n)
+    _store_obs(meta, W, ws, obs, lo, n)
+    if meta[M_RECORD] == RECORD_WELCH:
+        _record_welch(meta, ix, rec, W, ws, lo, n)
+    elif meta[M_RECORD] == RECORD_STREAMING:
+        _record_streaming(mtab, meta, F, W, ws, lo, n)
+    for k in range(n):
+        ix[I_T, U(lo + k)] += 1
+
+
+@kjit
+def _car0(meta, F, ix):
     ab = meta[M_ABASE]
     yb = meta[M_YBASE]
     if meta[M_STORE_Y] == 0:
-        return (F[ab + A_REW, 0], F[ab + A_REW, 0], 0.0, 0.0, 0.0, 0.0, I[I_T, 0])
+        return (F[ab + A_REW, 0], F[ab + A_REW, 0], 0.0, 0.0, 0.0, 0.0, ix[I_T, 0])
     return (F[ab + A_REW, 0], F[ab + A_TROAD, 0], F[ab + A_TCOMF, 0], F[ab + A_TEFF, 0],
-            F[yb + Y_TD, 0], F[ab + A_CMD, 0], I[I_T, 0])
+            F[yb + Y_TD, 0], F[ab + A_CMD, 0], ix[I_T, 0])
 
 @kjit
-def step_serial(mtab, meta, F, I, rec, slopes, W, obs):
+def step_serial(mtab, meta, F, ix, rec, slopes, W, obs):
     """One step of every car on the calling thread; returns car 0's
     (reward, road term, comfort term, effort term, tyre deflection, command, steps).
 
     ``W`` is the scratch, (slots, ``W_ROWS * CHUNK``) float64 (slot 0 is used)."""
     N = meta[M_N]
     for lo in range(0, N, CHUNK):
-        _chunk(mtab, meta, F, I, rec, slopes, W, obs, U(0), lo, min(lo + CHUNK, N))
-    return _car0(meta, F, I)
+        _chunk(mtab, meta, F, ix, rec, slopes, W, obs, U(0), lo, min(lo + CHUNK, N))
+    return _car0(meta, F, ix)
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_parallel(mtab, meta, F, I, rec, slopes, W, obs):
+def step_parallel(mtab, meta, F, ix, rec, slopes, W, obs):
     """As :func:`step_serial`, with one scratch slot per block of chunks; blocks are
     spread over numba's threads (W needs ``n_blocks(N)`` slots)."""
     N = meta[M_N]
@@ -746,8 +820,8 @@ def step_parallel(mtab, meta, F, I, rec, slopes, W, obs):
     for bi in prange(nblk):
         for c in range(bi * PARALLEL_BLOCK_CHUNKS, min((bi + 1) * PARALLEL_BLOCK_CHUNKS, nch)):
             lo = c * CHUNK
-            _chunk(mtab, meta, F, I, rec, slopes, W, obs, U(bi), lo, min(lo + CHUNK, N))
-    return _car0(meta, F, I)
+            _chunk(mtab, meta, F, ix, rec, slopes, W, obs, U(bi), lo, min(lo + CHUNK, N))
+    return _car0(meta, F, ix)
 
 @kjit
 def normals_kernel(keys, t, r):
@@ -755,13 +829,13 @@ def normals_kernel(keys, t, r):
     n = keys.size
     out = np.empty((n, r))
     W = np.empty((1, W_ROWS * CHUNK))
-    I = np.zeros((4, n), dtype=np.int64)
+    ix = np.zeros((4, n), dtype=np.int64)
     for i in range(n):
-        I[I_NKEY, i] = keys[i]
-        I[I_T, i] = t[i]
+        ix[I_NKEY, i] = keys[i]
+        ix[I_T, i] = t[i]
     for lo in range(0, n, CHUNK):
         hi = min(lo + CHUNK, n)
-        _normals(W, U(0), I, I_NKEY, lo, 0, hi - lo, r, WZ, -1, 1.0)
+        _normals(W, U(0), ix, I_NKEY, lo, 0, hi - lo, r, WZ, -1, 1.0)
         for j in range(r):
             for k in range(hi - lo):
                 out[lo + k, j] = W[0, (WZ + j) * CHUNK + k]

@@ -116,33 +116,33 @@ def unpack(lay: Layout, row: np.ndarray) -> dict:
     }
 
 
-def step_numpy(lay: Layout, unpacked: list, meta, F, I, rec, slopes, obs):
+def step_numpy(lay: Layout, unpacked: list, meta, F, ix, rec, slopes, obs):
     """The numpy implementation of the kernel contract (dense matrix products)."""
     n = int(meta[M_N])
-    models = I[I_MODEL, :n]
+    models = ix[I_MODEL, :n]
     groups = [np.arange(n)] if len(unpacked) == 1 else [np.flatnonzero(models == m) for m in np.unique(models)]
     for g in groups:
         u = unpacked[int(models[g[0]])] if len(unpacked) > 1 else unpacked[0]
-        _step_group(lay, u, meta, F, I, obs, rec, slopes, g)
+        _step_group(lay, u, meta, F, ix, obs, rec, slopes, g)
     ab = int(meta[M_ABASE])
     yb = int(meta[M_YBASE])
     if not meta[M_STORE_Y]:
-        return (float(F[ab + A_REW, 0]), float(F[ab + A_REW, 0]), 0.0, 0.0, 0.0, 0.0, int(I[I_T, 0]))
+        return (float(F[ab + A_REW, 0]), float(F[ab + A_REW, 0]), 0.0, 0.0, 0.0, 0.0, int(ix[I_T, 0]))
     return (float(F[ab + A_REW, 0]), float(F[ab + A_TROAD, 0]), float(F[ab + A_TCOMF, 0]),
-            float(F[ab + A_TEFF, 0]), float(F[yb + Y_TD, 0]), float(F[ab + A_CMD, 0]), int(I[I_T, 0]))
+            float(F[ab + A_TEFF, 0]), float(F[yb + Y_TD, 0]), float(F[ab + A_CMD, 0]), int(ix[I_T, 0]))
 
 
-def _advance(lay, u, meta, F, I, slopes, g, x, command, kind):
+def _advance(lay, u, meta, F, ix, slopes, g, x, command, kind):
     """The new states of the cars ``g``: transition, held command, lift residual, noise, slope."""
     k = u["k"]
-    t = I[I_T, g]
+    t = ix[I_T, g]
     x_next = x @ u["Ad_T"]
     x_next += command[:, None] * u["Bu"]
     if kind != LIFT_LINEAR:
         chain = np.concatenate([x[:, 5:9], command[:, None]], axis=1)
         x_next += lift_residual_force_of(chain @ u["E_mid_T"], k[K_KV], kind, u["lift"]) @ u["G_res"]
     if lay.R > 0:
-        noise = counter_normals_rows(I[I_NKEY, g].view(np.uint64), t, lay.R)
+        noise = counter_normals_rows(ix[I_NKEY, g].view(np.uint64), t, lay.R)
         noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None]
         x_next += noise @ u["L_T"]
     if meta[M_PROFILE]:
@@ -161,21 +161,22 @@ def _substep_normals(keys: np.ndarray, t: np.ndarray, r: int, m: int) -> np.ndar
     return out
 
 
-def _advance_substeps(u, meta, F, I, g, x, a):
+def _advance_substeps(u, meta, F, ix, g, x, a):
     """The sequential scheme: sub-step by sub-step, the state-dependent input (the damper force,
     ``semi_active.damper_force_mid_of``) held over each.  Returns the new states, the input's
     task signals and the instantaneous-force parameter."""
     M, g_mid = u["M"], u["g_mid"]
     c = u["damper"].coefficient(a)
     dc = c - u["c0"]
-    noise = _substep_normals(I[I_NKEY, g].view(np.uint64), I[I_T, g], u["rank"], M)
+    noise = _substep_normals(ix[I_NKEY, g].view(np.uint64), ix[I_T, g], u["rank"], M)
     noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None, None]
     diss = np.zeros(g.size)
     for j in range(M):  # (einsum, not matmul: a car's bits do not depend on the batch size)
         vm = np.einsum("ns,s->n", x, u["v_mid"])
         f = damper_force_mid_of(vm, dc, g_mid)
         diss += damper_dissipation_of(vm, f, c, g_mid)
-        x = np.einsum("ns,st->nt", x, u["Phi_T"]) + f[:, None] * u["Gam"] + np.einsum("nr,rs->ns", noise[:, j], u["L_T"])
+        x = (np.einsum("ns,st->nt", x, u["Phi_T"]) + f[:, None] * u["Gam"]
+             + np.einsum("nr,rs->ns", noise[:, j], u["L_T"]))
     return x, {"damper_power": diss / M, "damper_c": c}, dc
 
 
@@ -189,13 +190,13 @@ def substep_outputs(u, x: np.ndarray, dc: np.ndarray) -> np.ndarray:
     return y
 
 
-def _observe(lay, u, meta, I, y, x_next, a, kind, g):
+def _observe(lay, u, meta, ix, y, x_next, a, kind, g):
     """The observation (``observation.build_observation``) of the cars ``g``."""
     k = u["k"]
     wa = obs_mod.wheel_accel_of(y[:, Y_WAL], lift_residual_force_of(y[:, Y_AEFF], k[K_KV], kind, u["lift"]), k[K_INVMU])
     noise = None
     if meta[M_SENSOR_NOISE]:
-        noise = counter_normals_rows(I[I_SKEY, g].view(np.uint64), I[I_T, g], lay.D) * k[K_NSTD]
+        noise = counter_normals_rows(ix[I_SKEY, g].view(np.uint64), ix[I_T, g], lay.D) * k[K_NSTD]
     kind_obs = "full_state" if meta[M_OBS_FULL] else "sensors"
     return obs_mod.build_observation(kind_obs, y, x_next, wa, a, u["scales"], noise)
 
@@ -220,7 +221,7 @@ def _reward(u, meta, F, y, a, g):
     F[ab + A_REW, g] = total
 
 
-def _record(u, meta, F, I, rec, y, command, kind, g, extra):
+def _record(u, meta, F, ix, rec, y, command, kind, g, extra):
     k = u["k"]
     if extra:  # no airfoil: no angle power
         pw = np.zeros(g.size)
@@ -230,7 +231,7 @@ def _record(u, meta, F, I, rec, y, command, kind, g, extra):
     signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
                "alpha_command": command, "power": pw}
     if int(meta[M_RECORD]) == RECORD_WELCH:
-        ti = np.minimum(I[I_T, g], int(meta[M_T]) - 1)
+        ti = np.minimum(ix[I_T, g], int(meta[M_T]) - 1)
         for j, name in enumerate(RECORDED):
             rec[j, ti, g] = signals[name]
         for j, sig in enumerate(extra.values(), start=len(RECORDED)):
@@ -247,27 +248,27 @@ def _record(u, meta, F, I, rec, y, command, kind, g, extra):
         F[sb + j, g] += sig
 
 
-def _step_group(lay, u, meta, F, I, obs, rec, slopes, g):
+def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
     """One step of the cars ``g`` (one model)."""
     S, P = lay.S, lay.P
     ab, yb = int(meta[M_ABASE]), int(meta[M_YBASE])
     kind = int(meta[M_LIFT])
     a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
     if u["scheme"] == "substeps":
-        x_next, extra, dc = _advance_substeps(u, meta, F, I, g, np.ascontiguousarray(F[:S, g].T), a)
+        x_next, extra, dc = _advance_substeps(u, meta, F, ix, g, np.ascontiguousarray(F[:S, g].T), a)
         command = np.zeros(g.size)
         y = substep_outputs(u, x_next, dc)
     else:
         command = a * u["k"][K_AMAX]
-        x_next = _advance(lay, u, meta, F, I, slopes, g, F[:S, g].T, command, kind)
+        x_next = _advance(lay, u, meta, F, ix, slopes, g, F[:S, g].T, command, kind)
         extra = {}
         y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
     F[:S, g] = x_next.T
     if meta[M_STORE_Y]:
         F[yb:yb + P, g] = y.T
         F[ab + A_CMD, g] = command
-    obs[g] = _observe(lay, u, meta, I, y, x_next, a, kind, g)
+    obs[g] = _observe(lay, u, meta, ix, y, x_next, a, kind, g)
     _reward(u, meta, F, y, a, g)
     if int(meta[M_RECORD]) != RECORD_NONE:
-        _record(u, meta, F, I, rec, y, command, kind, g, extra)
-    I[I_T, g] += 1
+        _record(u, meta, F, ix, rec, y, command, kind, g, extra)
+    ix[I_T, g] += 1
