@@ -143,7 +143,7 @@ _scaled = compiled(observation.scaled_value, PRIMITIVES)
 
 @ijit
 def _normals(W, ws, ix, keyrow, lo, k0, k1, r, wrow, scale_row, scale):
-    """Counter normals (``dynamics.counter_normals``) of cars k0..k1 into W[wrow:wrow + r]."""
+    """Counter normals (``rng.counter_normals``) of cars k0..k1 into W[wrow:wrow + r]."""
     half = (r + 1) // 2
     for j in range(half):
         for k in range(k0, k1):
