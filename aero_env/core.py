@@ -307,7 +307,7 @@ class QuarterCarBatch:
         args = (cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
                 cfg.task.substeps)
         if self.damper is not None:
-            return damper_model(*args, cfg.reward.band_hz, streaming)
+            return damper_model(*args, cfg.reward.band_hz, streaming, self.damper)
         if streaming:
             return _cached_streaming_model(*args, self.profile_road, cfg.reward.band_hz)
         return _cached_model(*args, self.profile_road, cfg.reward.band_hz)
@@ -357,8 +357,7 @@ class QuarterCarBatch:
         self._table_keys = list(keys)
         self._table_index = {k: i for i, k in enumerate(keys)}
         if self.damper is not None:
-            self._unpacked = [kn.unpack_substeps(m, self.scales, c, lift, self.damper, cfg.car.damping)
-                              for m, c in zip(models, consts, strict=True)]
+            self._unpacked = [kn.unpack_substeps(m, self.scales, c, lift) for m, c in zip(models, consts, strict=True)]
         else:
             self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
         self._select_step_fn()
@@ -634,7 +633,6 @@ class QuarterCarBatch:
 
     def _damper_outputs(self, x, sub=None) -> np.ndarray:
         s = np.arange(self.n) if sub is None else np.asarray(sub)
-        dc = self.damper.coefficient(self.prev_action[s]) - self.config.car.damping
         rows = self.I[kl.I_MODEL, s]
         y = np.empty((s.size, len(dyn.OUTPUT_NAMES)))
         for r in np.unique(rows):
@@ -643,7 +641,8 @@ class QuarterCarBatch:
             xs = np.ascontiguousarray(x[sel])
             if xs.shape[1] != u["C_T"].shape[0]:  # the 21 states of a streaming model's 29
                 xs = np.concatenate([xs, np.zeros((xs.shape[0], u["C_T"].shape[0] - xs.shape[1]))], axis=1)
-            y[sel] = kn.substep_outputs(u, xs, dc[sel])[:, :y.shape[1]]
+            ctrl = u["model"].control(self.prev_action[s][sel])
+            y[sel] = kn.substep_outputs(u, xs, ctrl)[:, :y.shape[1]]
         return y
 
     def lift_force(self, y: np.ndarray, sub=None) -> np.ndarray:

@@ -80,7 +80,14 @@ def damper_dissipation_of(v_mid_free, force, c, g_mid):
 
 @dataclass(frozen=True)
 class DamperModel:
-    """The damper car discretised per physics sub-step.
+    """The damper car discretised per physics sub-step, and its actuator's input map.
+
+    The sequential scheme of the core's numpy backend (``kernels.numpy_step``) asks a model for
+    the matrices below and for four functions: :meth:`control` (the action's held parameters),
+    :meth:`held_input` (the input held over a sub-step, from the state-dependent probe
+    ``v_mid @ x``), :meth:`substep_signal` / :meth:`step_signals` (the task signals) and
+    :meth:`input_now` (the input at a sampling instant, for the outputs).  A new actuator with a
+    state-dependent input writes these, not a step loop.
 
     Attributes
     ----------
@@ -97,6 +104,9 @@ class DamperModel:
     force_outputs : dict
         Output row -> mass [kg] (signed) that the extra force divides into.
     substeps : int
+    damper : DamperParams
+    c0 : float
+        The passive damper [N s/m] (Table I), inside the linear plant.
     """
 
     sub: DiscreteModel
@@ -105,7 +115,31 @@ class DamperModel:
     g_mid: float
     force_outputs: dict
     substeps: int
+    damper: DamperParams
+    c0: float
     velocity_states: tuple = (1, 3)  # z_dot, z_t_dot: the suspension velocity is their difference
+
+    def control(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c, c - c0) [N s/m] of the clipped actions."""
+        c = self.damper.coefficient(action)
+        return c, c - self.c0
+
+    def held_input(self, probe: np.ndarray, ctrl) -> np.ndarray:
+        """The extra damper force held over a sub-step [N] (implicit midpoint)."""
+        return damper_force_mid_of(probe, ctrl[1], self.g_mid)
+
+    def substep_signal(self, probe: np.ndarray, force: np.ndarray, ctrl) -> np.ndarray:
+        """The dissipated power of a sub-step [W] (averaged over the step)."""
+        return damper_dissipation_of(probe, force, ctrl[0], self.g_mid)
+
+    def step_signals(self, total: np.ndarray, ctrl) -> dict[str, np.ndarray]:
+        """The extra task signals (:data:`EXTRA_SIGNALS`) of a step."""
+        return {"damper_power": total / self.substeps, "damper_c": ctrl[0]}
+
+    def input_now(self, x: np.ndarray, ctrl) -> np.ndarray:
+        """The extra damper force at the state ``x`` [N] (for the outputs)."""
+        i, j = self.velocity_states
+        return damper_force_of(x[:, i] - x[:, j], ctrl[1])
 
     @property
     def kv(self) -> float:
@@ -126,7 +160,7 @@ class DamperModel:
 
 @functools.lru_cache(maxsize=256)
 def damper_model(car, airfoil, servo, speed_mps: float, alpha_r: float, control_dt: float, substeps: int,
-                 band_hz: float, streaming: bool) -> DamperModel:
+                 band_hz: float, streaming: bool, damper: DamperParams) -> DamperModel:
     """The sequential-scheme model of the damper car at one condition (cached)."""
     a_t = alpha_r * speed_mps
     cp = dyn.continuous_plant(car, airfoil, servo, speed_mps, a_t, a_t, band_hz)
@@ -151,7 +185,7 @@ def damper_model(car, airfoil, servo, speed_mps: float, alpha_r: float, control_
     passive = dyn.build_discrete_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, False, band_hz)
     force_outputs = {OUT["chassis_accel"]: car.sprung_mass, OUT["wheel_accel_linear"]: -car.unsprung_mass}
     return DamperModel(sub=sub, passive=passive, v_mid=v_mid, g_mid=float(Gam_half[1, 0] - Gam_half[3, 0]),
-                       force_outputs=force_outputs, substeps=substeps)
+                       force_outputs=force_outputs, substeps=substeps, damper=damper, c0=car.damping)
 
 
 def rest_action(damper: DamperParams, c0: float) -> float:

@@ -85,16 +85,14 @@ from aero_env.kernels.layout import (
 )
 from aero_env.reward import comfort_term, effort_term, road_holding_term
 from aero_env.rng import counter_normals_block, counter_normals_rows
-from aero_env.semi_active import damper_dissipation_of, damper_force_mid_of, damper_force_of
 
 
-def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray, damper, c0: float) -> dict:
-    """The numpy step data of a sequential-scheme model (:class:`aero_env.semi_active.DamperModel`)."""
+def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
+    """The numpy step data of a sequential-scheme model (e.g. :class:`aero_env.semi_active.DamperModel`)."""
     sub = model.sub
     return {
-        "scheme": "substeps", "Phi_T": sub.Ad.T, "Gam": sub.Bu, "L_T": sub.noise_factor.T, "C_T": sub.C_out.T,
-        "v_mid": model.v_mid, "g_mid": model.g_mid, "force_outputs": model.force_outputs, "M": model.substeps,
-        "velocity_states": model.velocity_states, "rank": sub.noise_factor.shape[1], "damper": damper, "c0": c0,
+        "scheme": "substeps", "model": model, "Phi_T": sub.Ad.T, "Gam": sub.Bu, "L_T": sub.noise_factor.T,
+        "C_T": sub.C_out.T, "v_mid": model.v_mid, "M": model.substeps, "rank": sub.noise_factor.shape[1],
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
         "lift": lift,
     }
@@ -162,30 +160,28 @@ def _substep_normals(keys: np.ndarray, t: np.ndarray, r: int, m: int) -> np.ndar
 
 
 def _advance_substeps(u, meta, F, ix, g, x, a):
-    """The sequential scheme: sub-step by sub-step, the state-dependent input (the damper force,
-    ``semi_active.damper_force_mid_of``) held over each.  Returns the new states, the input's
-    task signals and the instantaneous-force parameter."""
-    M, g_mid = u["M"], u["g_mid"]
-    c = u["damper"].coefficient(a)
-    dc = c - u["c0"]
+    """The sequential scheme: sub-step by sub-step, the model's state-dependent input
+    (``model.held_input`` of the probe ``v_mid @ x``) held over each.  Returns the new states, the
+    input's task signals and the action's held parameters."""
+    model, M = u["model"], u["M"]
+    ctrl = model.control(a)
     noise = _substep_normals(ix[I_NKEY, g].view(np.uint64), ix[I_T, g], u["rank"], M)
     noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None, None]
-    diss = np.zeros(g.size)
+    total = np.zeros(g.size)
     for j in range(M):  # (einsum, not matmul: a car's bits do not depend on the batch size)
-        vm = np.einsum("ns,s->n", x, u["v_mid"])
-        f = damper_force_mid_of(vm, dc, g_mid)
-        diss += damper_dissipation_of(vm, f, c, g_mid)
+        probe = np.einsum("ns,s->n", x, u["v_mid"])
+        f = model.held_input(probe, ctrl)
+        total += model.substep_signal(probe, f, ctrl)
         x = (np.einsum("ns,st->nt", x, u["Phi_T"]) + f[:, None] * u["Gam"]
              + np.einsum("nr,rs->ns", noise[:, j], u["L_T"]))
-    return x, {"damper_power": diss / M, "damper_c": c}, dc
+    return x, model.step_signals(total, ctrl), ctrl
 
 
-def substep_outputs(u, x: np.ndarray, dc: np.ndarray) -> np.ndarray:
-    """Outputs of a sequential-scheme model: the linear ones plus the instantaneous extra force."""
+def substep_outputs(u, x: np.ndarray, ctrl) -> np.ndarray:
+    """Outputs of a sequential-scheme model: the linear ones plus the input at the sampling instant."""
     y = np.einsum("ns,sp->np", x, u["C_T"])
-    i, j = u["velocity_states"]
-    f = damper_force_of(x[:, i] - x[:, j], dc)
-    for row, mass in u["force_outputs"].items():
+    f = u["model"].input_now(x, ctrl)
+    for row, mass in u["model"].force_outputs.items():
         y[:, row] += f / mass
     return y
 
@@ -255,9 +251,9 @@ def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
     kind = int(meta[M_LIFT])
     a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
     if u["scheme"] == "substeps":
-        x_next, extra, dc = _advance_substeps(u, meta, F, ix, g, np.ascontiguousarray(F[:S, g].T), a)
+        x_next, extra, ctrl = _advance_substeps(u, meta, F, ix, g, np.ascontiguousarray(F[:S, g].T), a)
         command = np.zeros(g.size)
-        y = substep_outputs(u, x_next, dc)
+        y = substep_outputs(u, x_next, ctrl)
     else:
         command = a * u["k"][K_AMAX]
         x_next = _advance(lay, u, meta, F, ix, slopes, g, F[:S, g].T, command, kind)
