@@ -379,7 +379,7 @@ def _check_metrics_possible(task: TaskParams, convention: str) -> None:
     a synthetic record of the episode's length.
     """
     from aero_env import metrics
-    from aero_env.core import RECORDED
+    from aero_env.kernels.layout import RECORDED
 
     steps = task.episode_steps
     rng = np.random.default_rng(0)

@@ -1,121 +1,48 @@
 """The batched simulation core shared by the single and the vector environment.
 
 :class:`QuarterCarBatch` holds N cars (state arrays with a trailing batch axis: one column
-per car), their passive twins and roads, and wires the plain functions of
-:mod:`aero_env.dynamics` (physics), :mod:`aero_env.observation` and :mod:`aero_env.reward`.
-The single environment is the case N = 1.  Per-car randomness comes from per-car
-``numpy.random.Generator`` objects at reset only; in the step it is a pure function of a
-per-car key and the step counter (:func:`aero_env.rng.counter_normals`).
+per car), their passive twins and roads, for either actuator (the airfoil, or the damper of
+``AeroQuarterCarDamper-v0``).  It builds each condition's model (:mod:`aero_env.models`),
+packs it for the step (:mod:`aero_env.kernels`), resets the cars (stationary initial state;
+profile roads: :mod:`aero_env.profiles`), and reports the episode metrics
+(:mod:`aero_env.episode`).  The single environment is the case N = 1.  Per-car randomness comes
+from per-car ``numpy.random.Generator`` objects at reset only; in the step it is a pure function
+of a per-car key and the step counter (:func:`aero_env.rng.counter_normals`).
 
-The step itself is one call of :mod:`aero_env.kernels` (numba, or the numpy fallback) on
+The step itself is one call of :mod:`aero_env.kernels` (numba, or the numpy backend) on
 preallocated arrays: everything a car needs between steps lives in the columns of ``F``
 (float64: state, outputs, action, command, road sigma, reward normalisers, reward terms,
 streaming-metric sums) and ``I`` (int64: step counter, noise keys, model row).  The familiar
 ``x`` (N, 21), ``t``, ``noise_keys`` ... are views of those arrays.
 
-Episode metrics (``metrics=``):
-
-``"welch"`` (default)
-    The eight signals of ``RECORDED`` are recorded (float64, ``buf``, 8 x T x 8 bytes per
-    car) and :func:`aero_env.metrics.episode_metrics` computes the paper's Welch indexes at
-    the end of the episode.
-``"streaming"``
-    Nothing is recorded.  ``J_RH`` and ``J_C`` are the ratios of the mean squares of the
-    weighted, band-limited signals of the car and of its twin (the reward's filters, exact
-    in the state; the twin's from its own two weight filters, ``dynamics.streaming_model``);
-    the RMS values and the saturation / lift-off fractions are running sums, equal to the
-    Welch mode's to round-off.  See ``docs/model.md`` (3, streaming metrics).
+Episode metrics (``metrics=``): ``"welch"`` (default) records the signals of
+``kernels.layout.RECORDED`` (float64, ``buf``, 8 x T x 8 bytes per car) for the paper's Welch
+indexes; ``"streaming"`` records nothing and keeps running sums (``docs/model.md``, 3).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
 
 from aero_env import dynamics as dyn
+from aero_env import episode, profiles
 from aero_env import kernels as kn
 from aero_env import observation as obs_mod
-from aero_env.airfoil import (
-    hinge_gain,
-    inverse_drag_denominator,
-    lift_coefficient,
-    lift_params,
-    lift_residual_force_of,
-)
+from aero_env.airfoil import lift_coefficient, lift_params, lift_residual_force_of
+from aero_env.arrays import aligned_copy, aligned_zeros, factor_times
 from aero_env.config import EnvConfig
 from aero_env.dynamics import OUT
 from aero_env.kernels import layout as kl
 from aero_env.kernels.layout import RECORDED
-from aero_env.params import replace_checked
+from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri, stationary_factor
 from aero_env.rng import counter_normals_rows
-from aero_env.semi_active import EXTRA_METRICS, EXTRA_SIGNALS, damper_model, rest_action
+from aero_env.semi_active import EXTRA_SIGNALS, rest_action
 
 METRIC_MODES = ("welch", "streaming")
-_KEY_MAX = np.iinfo(np.uint64).max
 _P0 = len(dyn.OUTPUT_NAMES)
-
-
-@functools.lru_cache(maxsize=512)
-def _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
-    return dyn.build_discrete_model(
-        car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz
-    )
-
-
-@functools.lru_cache(maxsize=512)
-def _cached_streaming_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
-    m = _cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
-    return dyn.streaming_model(m)
-
-
-@functools.lru_cache(maxsize=512)
-def _stationary_factor(car, airfoil, servo, speed_mps, alpha_r):
-    P, _ = dyn.stationary_covariance(car, airfoil, servo, speed_mps, alpha_r, 1.0)
-    return dyn.covariance_factor(P, rel_tol=1e-12)
-
-
-#: Byte alignment of the kernel's arrays: a cache line (with rows of a multiple of 8 float64,
-#: ``kernels.padded_columns``, every row and every chunk of a row then starts on one, and no
-#: vector load straddles two lines: numpy's own large arrays start 16 bytes into a page).
-ALIGN = 64
-
-
-def aligned_zeros(shape, dtype=np.float64) -> np.ndarray:
-    """``np.zeros(shape, dtype)`` whose data starts on an ``ALIGN``-byte boundary."""
-    dt = np.dtype(dtype)
-    n = int(np.prod(shape))
-    buf = np.zeros(n * dt.itemsize + ALIGN, dtype=np.uint8)
-    off = (-buf.ctypes.data) % ALIGN
-    return buf[off:off + n * dt.itemsize].view(dt).reshape(shape)
-
-
-def aligned_copy(a: np.ndarray) -> np.ndarray:
-    """``a`` itself if aligned, else an aligned copy."""
-    if a.ctypes.data % ALIGN == 0:
-        return a
-    out = aligned_zeros(a.shape, a.dtype)
-    out[...] = a
-    return out
-
-
-def _factor_times(P: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """``P @ Z`` summed column by column in a fixed order: the same bits for a car whatever
-    else is in the batch (a BLAS product's rounding depends on the matrix sizes)."""
-    out = P[:, :1] * Z[0]
-    for j in range(1, P.shape[1]):
-        out += P[:, j:j + 1] * Z[j]
-    return out
-
-
-@functools.lru_cache(maxsize=64)
-def sigma_for_iri(iri: float, alpha_r: float) -> float:
-    """Road standard deviation sigma [m] of eq. (6) for a target IRI [m/km] (analytic)."""
-    from aero_env import road
-
-    return float(road.sigma_for_iri(iri, alpha_r=alpha_r))
 
 
 class QuarterCarBatch:
@@ -302,35 +229,17 @@ class QuarterCarBatch:
         return "numpy"
 
     def _condition_model(self, speed_kmh: float, area: float, streaming: bool = False):
-        """The discrete model of the condition (a DiscreteModel, or the damper's DamperModel)."""
-        cfg = self.config
-        args = (cfg.car, self._airfoil(area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
-                cfg.task.substeps)
-        if self.damper is not None:
-            return damper_model(*args, cfg.reward.band_hz, streaming, self.damper)
-        if streaming:
-            return _cached_streaming_model(*args, self.profile_road, cfg.reward.band_hz)
-        return _cached_model(*args, self.profile_road, cfg.reward.band_hz)
+        return condition_model(self.config, speed_kmh, area, self.profile_road, streaming)
 
     def _kernel_model(self, speed_kmh: float, area: float):
         return self._condition_model(speed_kmh, area, self.streaming)
 
     def _airfoil(self, area: float):
-        cfg = self.config
-        return cfg.airfoil if area == cfg.airfoil.area else replace_checked(cfg.airfoil, {"area": area})
+        return airfoil_at(self.config, area)
 
-    def _constants(self, speed_kmh: float, area: float, model: dyn.DiscreteModel) -> dict:
-        """The model row's scalar constants (``kernels.layout.CONSTANTS``)."""
-        cfg = self.config
-        af = self._airfoil(area)
-        speed = speed_kmh / 3.6 if self._per_car else cfg.task.speed_mps
-        return {
-            "kv": model.kv, "amax": self.alpha_max, "inv_mu": 1.0 / cfg.car.unsprung_mass, "inertia": af.inertia,
-            "hk": hinge_gain(af, speed), "cd0": af.cd0, "inv_cd_den": inverse_drag_denominator(af),
-            "static": cfg.car.static_tire_compression, "noise_std": cfg.observation.noise_std,
-            "wc": cfg.reward.comfort_weight, "we": cfg.reward.effort_weight,
-            "sat": self.alpha_max * (1.0 - 1e-9),
-        }
+    def _constants(self, speed_kmh: float, area: float, model) -> dict:
+        speed = speed_kmh / 3.6 if self._per_car else self.config.task.speed_mps
+        return kernel_constants(self.config, speed, area, model)
 
     def _build_table(self, keys: list[tuple[float, float]]) -> None:
         """Pack the distinct models ``keys`` (speed, area) for the kernel."""
@@ -416,7 +325,7 @@ class QuarterCarBatch:
             s2 = self.sigma[i] ** 2
             self.rh_norm[i] = max(m.rh_norm * s2, 1e-300)
             self.comfort_norm[i] = max(m.comfort_norm * s2, 1e-300)
-            P_f = _stationary_factor(self.config.car, self._airfoil(self.area[i]), self.config.servo,
+            P_f = stationary_factor(self.config.car, self._airfoil(self.area[i]), self.config.servo,
                                      self.speed_kmh[i] / 3.6, self.config.road.alpha_r)
             row = m.C_out[OUT["tire_deflection"]] @ P_f
             self.var_norm[i] = max(float(row @ row) * s2, 1e-300)
@@ -428,7 +337,7 @@ class QuarterCarBatch:
         rnd = cfg.randomize
         idx = np.asarray(idx)
         F = self.F
-        P_fixed = None if (self._per_car or self.profile_road) else _stationary_factor(
+        P_fixed = None if (self._per_car or self.profile_road) else stationary_factor(
             cfg.car, cfg.airfoil, cfg.servo, cfg.task.speed_kmh / 3.6, cfg.road.alpha_r)
         sigma = self.sigma
         # per car: its road-noise and sensor-noise keys, two full-range uint64 draws, i.e. two
@@ -444,7 +353,7 @@ class QuarterCarBatch:
             for k, rng in enumerate(rngs[:idx.size]):
                 keys[k] = rng.bit_generator.random_raw(2)
                 rng.standard_normal(out=Z[k])
-            xs = _factor_times(P_fixed, Z.T)
+            xs = factor_times(P_fixed, Z.T)
             xs *= sigma[idx]
         else:
             xs = np.zeros((dyn.N_STATES, idx.size))
@@ -461,9 +370,9 @@ class QuarterCarBatch:
                 if self._per_car:
                     self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
                 if not self.profile_road:
-                    P_f = P_fixed if P_fixed is not None else _stationary_factor(
+                    P_f = P_fixed if P_fixed is not None else stationary_factor(
                         cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
-                    xs[:, k] = _factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
+                    xs[:, k] = factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
         # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
         xs[dyn.AERO] = 0.0
         xs[dyn.TWIN] = xs[dyn.CAR]
@@ -486,55 +395,25 @@ class QuarterCarBatch:
         # (the Welch records need no clearing: every step writes its sample before it is read)
 
     def _reset_profiles(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
-        from aero_env import road as road_mod
-
-        cfg = self.config
-        M = cfg.task.substeps
-        n_pts = self.max_steps * M + 1
+        """Profile roads: each car's slope rates over its episode, its start on the local height at
+        static equilibrium, and the normalisers of the passive car over its own road."""
+        M = self.config.task.substeps
         if self.slopes is None:
             self.slopes = np.zeros((self.n, self.max_steps, M))
             self._slopes_arg = self.slopes
             self._bind()
             self.road_z0 = np.zeros(self.n)
         for k, i in enumerate(idx):
-            v = self.speed_kmh[i] / 3.6
-            dx = v / cfg.task.physics_hz
-            length = dx * (n_pts - 1)
-            if cfg.road.model == "iso8608":
-                z = road_mod.iso8608_profile(cfg.road.iso_class, length + dx, dx, rngs[k])[:n_pts]
-            else:
-                dist = np.asarray(cfg.road.profile_distance_m)
-                elev = np.asarray(cfg.road.profile_elevation_m)
-                span = dist[-1] - dist[0] - length
-                start = dist[0] + (rngs[k].uniform(0.0, span) if span > 0 else 0.0)
-                z = road_mod.profile_on_grid(dist, elev, start, dx, n_pts)
-            self.slopes[i] = (np.diff(z) * cfg.task.physics_hz).reshape(self.max_steps, M)
-            self.road_z0[i] = z[0]
-            # start at static equilibrium on the local road height
-            self.F[[0, 2, 4, 17, 19], i] = z[0]
-        self._profile_norms(idx)
-
-    def _profile_norms(self, idx: np.ndarray) -> None:
-        """Normalisers of profile roads: the passive car's mean squares over its own road."""
+            self.slopes[i], self.road_z0[i] = profiles.episode_slopes(self.config, self.speed_kmh[i], rngs[k],
+                                                                      self.max_steps)
+            self.F[list(profiles.HEIGHT_STATES), i] = self.road_z0[i]
         sub = np.asarray(idx)
-        groups = [sub] if not self._per_car else [
-            sub[[self.models[i] is m for i in sub]] for m in {id(self.models[i]): self.models[i] for i in sub}.values()
-        ]
-        for g in groups:
-            m = self.models[g[0]] if self._per_car else self._nominal
-            x = self.x[g].copy()
-            Ad_T, C_T = m.Ad.T, m.C_out.T
-            acc = np.zeros((len(g), 3))
-            for t in range(self.max_steps):
-                x = x @ Ad_T + self.slopes[g, t] @ m.G_slope
-                y = x @ C_T
-                acc[:, 0] += y[:, OUT["road_holding_signal"]] ** 2
-                acc[:, 1] += y[:, OUT["comfort_signal"]] ** 2
-                acc[:, 2] += y[:, OUT["tire_deflection"]] ** 2
-            acc /= self.max_steps
-            self.rh_norm[g] = np.maximum(acc[:, 0], 1e-300)
-            self.comfort_norm[g] = np.maximum(acc[:, 1], 1e-300)
-            self.var_norm[g] = np.maximum(acc[:, 2], 1e-300)
+        models = [self.models[i] if self._per_car else self._nominal for i in sub]
+        for m in {id(m): m for m in models}.values():
+            g = sub[[mi is m for mi in models]]
+            norms = profiles.passive_mean_squares(m, self.x[g], self.slopes[g], self.max_steps)
+            for row, v in zip((self.rh_norm, self.comfort_norm, self.var_norm), norms, strict=True):
+                row[g] = np.maximum(v, 1e-300)
 
     # ------------------------------------------------------------------ step
     def advance(self, obs: np.ndarray) -> tuple:
@@ -687,25 +566,11 @@ class QuarterCarBatch:
         return out
 
     def _metric_arrays(self, idx: np.ndarray, length: int | None) -> dict[str, Any]:
-        from aero_env import metrics
-
         T = self.max_steps if length is None else int(length)
         if self.streaming:
-            out = self._streaming_metrics(idx, T)
-            sums = self.F[self._sb + kl.N_STREAM:self._sb + kl.N_STREAM + len(self.extra_signals)][:, idx]
-            extra = dict(zip(self.extra_signals, sums / T, strict=True))
-        else:
-            rec = self._rec
-            names = RECORDED + self.extra_signals
-            sig = {name: np.ascontiguousarray(rec[k, :T][:, idx].T) for k, name in enumerate(names)}
-            out = metrics.episode_metrics(
-                sig, self.task.control_hz, self.config.car.static_tire_compression, self.alpha_max,
-                convention=self.config.metric_convention,
-            )
-            extra = {name: sig[name].mean(axis=-1) for name in self.extra_signals}
-        if self.extra_signals:
-            out.update({metric: extra[name] for metric, name in EXTRA_METRICS.items()})
-        return out
+            sums = self.F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals)][:, idx]
+            return episode.streaming_metrics(sums, T, self.config.metric_convention, self.extra_signals)
+        return episode.welch_metrics(self._rec[:, :T], idx, self.config, self.extra_signals)
 
     def episode_metric_arrays(self, idx: np.ndarray, length: int | None = None) -> dict[str, np.ndarray]:
         """The numeric entries of :meth:`episode_metrics` as arrays over the cars ``idx``
@@ -727,28 +592,6 @@ class QuarterCarBatch:
             "iri": self.iri[idx].astype(float) if not self.profile_road else np.full(idx.size, np.nan),
             "airfoil_area": self.area[idx].astype(float),
             "control_hz": np.full(idx.size, float(self.config.task.control_hz)),
-        }
-
-    def _streaming_metrics(self, idx: np.ndarray, T: int) -> dict[str, Any]:
-        s = self.F[self._sb:self._sb + kl.N_STREAM][:, idx]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            j_rh = np.where(s[kl.ST_RHP] > 0, s[kl.ST_RH] / s[kl.ST_RHP], np.nan)
-            j_c = np.where(s[kl.ST_CP] > 0, s[kl.ST_C] / s[kl.ST_CP], np.nan)
-        if self.config.metric_convention != "H2":
-            # the weighted-signal ratio estimates the |H|^2 reading only
-            j_rh = np.full(idx.size, np.nan)
-            j_c = np.full(idx.size, np.nan)
-        rms = lambda row: np.sqrt(s[row] / T)  # noqa: E731
-        return {
-            "J_RH": j_rh, "J_C": j_c,
-            "road_holding_improvement_pct": 100.0 * (1.0 - j_rh), "comfort_improvement_pct": 100.0 * (1.0 - j_c),
-            "power_rms_w": rms(kl.ST_PW), "tire_deflection_rms_m": rms(kl.ST_TD),
-            "passive_tire_deflection_rms_m": rms(kl.ST_PTD), "chassis_accel_rms_mps2": rms(kl.ST_CA),
-            "passive_chassis_accel_rms_mps2": rms(kl.ST_PCA), "road_height_rms_m": rms(kl.ST_ZR),
-            "alpha_saturation_fraction": s[kl.ST_SAT] / T, "wheel_liftoff_fraction": s[kl.ST_LIFT] / T,
-            "passive_wheel_liftoff_fraction": s[kl.ST_PLIFT] / T,
-            "metric_convention": self.config.metric_convention,
-            "metrics_mode": "streaming",
         }
 
     def condition(self, i: int) -> dict[str, Any]:

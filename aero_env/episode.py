@@ -1,0 +1,71 @@
+"""The episode-end metrics of a batch: from the Welch records or from the streaming sums.
+
+``"welch"``: the recorded signals (``kernels.layout.RECORDED``, plus a model's extra task
+signals) go through the paper's indexes (:func:`aero_env.metrics.episode_metrics`).
+``"streaming"``: J_RH and J_C are the ratios of the mean squares of the weighted, band-limited
+signals of the car and of its twin (the reward's filters, exact in the state; the twin's from
+its own two weight filters, ``dynamics.streaming_model``); the RMS values and the saturation /
+lift-off fractions are running sums.  An actuator's extra task signals
+(``semi_active.EXTRA_METRICS``) are episode means in both modes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from aero_env import metrics
+from aero_env.config import EnvConfig
+from aero_env.kernels import layout as kl
+from aero_env.semi_active import EXTRA_METRICS
+
+
+def _extra_metrics(means: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    if not means:
+        return {}
+    return {metric: means[name] for metric, name in EXTRA_METRICS.items()}
+
+
+def welch_metrics(rec: np.ndarray, idx: np.ndarray, config: EnvConfig,
+                  extra_signals: tuple[str, ...]) -> dict[str, Any]:
+    """Metrics of cars ``idx`` from the time-major records ``rec`` (signals, T, cars)."""
+    names = kl.RECORDED + tuple(extra_signals)
+    sig = {name: np.ascontiguousarray(rec[k][:, idx].T) for k, name in enumerate(names)}
+    out = metrics.episode_metrics(
+        sig, config.task.control_hz, config.car.static_tire_compression, config.airfoil.stall_angle,
+        convention=config.metric_convention,
+    )
+    out.update(_extra_metrics({name: sig[name].mean(axis=-1) for name in extra_signals}))
+    return out
+
+
+def streaming_metrics(sums: np.ndarray, T: int, convention: str, extra_signals: tuple[str, ...]) -> dict[str, Any]:
+    """Metrics from the running sums (``kernels.layout.ST_*`` rows, then the extra signals') over
+    ``T`` steps; J_RH, J_C are NaN for the ``psd_ratio_squared`` reading (the weighted-signal
+    ratio estimates the |H|^2 reading only)."""
+    s = sums
+    with np.errstate(divide="ignore", invalid="ignore"):
+        j_rh = np.where(s[kl.ST_RHP] > 0, s[kl.ST_RH] / s[kl.ST_RHP], np.nan)
+        j_c = np.where(s[kl.ST_CP] > 0, s[kl.ST_C] / s[kl.ST_CP], np.nan)
+    if convention != "H2":
+        j_rh = np.full(s.shape[1], np.nan)
+        j_c = np.full(s.shape[1], np.nan)
+
+    def rms(row):
+        return np.sqrt(s[row] / T)
+
+    out = {
+        "J_RH": j_rh, "J_C": j_c,
+        "road_holding_improvement_pct": 100.0 * (1.0 - j_rh), "comfort_improvement_pct": 100.0 * (1.0 - j_c),
+        "power_rms_w": rms(kl.ST_PW), "tire_deflection_rms_m": rms(kl.ST_TD),
+        "passive_tire_deflection_rms_m": rms(kl.ST_PTD), "chassis_accel_rms_mps2": rms(kl.ST_CA),
+        "passive_chassis_accel_rms_mps2": rms(kl.ST_PCA), "road_height_rms_m": rms(kl.ST_ZR),
+        "alpha_saturation_fraction": s[kl.ST_SAT] / T, "wheel_liftoff_fraction": s[kl.ST_LIFT] / T,
+        "passive_wheel_liftoff_fraction": s[kl.ST_PLIFT] / T,
+        "metric_convention": convention,
+        "metrics_mode": "streaming",
+    }
+    extra = s[kl.N_STREAM:kl.N_STREAM + len(extra_signals)] / T
+    out.update(_extra_metrics(dict(zip(extra_signals, extra, strict=True))))
+    return out
