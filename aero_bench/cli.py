@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 TABLE_COLUMNS = (
     ("road_holding_improvement_pct", "RH %", "{:+.2f}"),

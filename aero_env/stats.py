@@ -18,7 +18,7 @@ The resampling generator is seeded (``seed``), so every interval is reproducible
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

@@ -8,8 +8,9 @@ import io
 import math
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 

@@ -31,9 +31,10 @@ import difflib
 import inspect
 import math
 import re
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from aero_env import ENV_ID
 

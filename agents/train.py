@@ -36,9 +36,10 @@ import os
 import shlex
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from aero_env import ENV_ID
 from aero_env.provenance import atomic_write_json, atomic_write_text, git_commit, package_versions
@@ -211,7 +212,7 @@ class RunRecord:
         self.plan, self.record, self.session, self.log = plan, record, session, log
 
     @classmethod
-    def open(cls, plan: RunPlan, argv: Sequence[str], log: Callable[[str], None]) -> "RunRecord":
+    def open(cls, plan: RunPlan, argv: Sequence[str], log: Callable[[str], None]) -> RunRecord:
         """Create the run directory, write the resolved config and the record with a new session."""
         cfg, run_path, command = plan.cfg, plan.run_path, plan.command
         run_path.mkdir(parents=True, exist_ok=True)

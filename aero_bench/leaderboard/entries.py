@@ -12,8 +12,9 @@ import dataclasses
 import functools
 import os
 import re
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from aero_env import ENV_ID
 from aero_env.policy import Policy

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from aero_bench.leaderboard.aggregate import aggregate
 from aero_bench.leaderboard.entries import resolve_policies

@@ -10,8 +10,9 @@ import csv
 import datetime as _dt
 import io
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from aero_env.provenance import atomic_write_json, atomic_write_text, git_commit, package_versions
 
@@ -53,7 +54,7 @@ def provenance_record(suite: Suite, entries: Sequence[Entry], quick: bool, stats
         "metric_convention": suite.env.get("metric_convention", "H2"),
         "versions": package_versions(), "commit": git_commit(), "code_fingerprint": code_fingerprint(),
         "argv": list(sys.argv),
-        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), "wall_s": wall_s,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), "wall_s": wall_s,
         "policies": {e.name: {"policy_id": e.policy_id, "kind": e.kind, "file_sha256": e.file_sha256,
                               "path": e.path, "observation": e.observation} for e in entries},
         "failed": stats.failed, "notes": list(suite.grade_notes(quick)) + list(notes),

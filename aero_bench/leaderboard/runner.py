@@ -6,9 +6,10 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from aero_env.evaluation import evaluate_policy
 from aero_env.provenance import git_commit
@@ -41,7 +42,7 @@ def _compute(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[in
              stamp: _Stamp) -> list[dict[str, Any]]:
     """Evaluate ``entry`` on ``cond`` for the ``missing`` seeds; records with their provenance."""
     new = evaluate_policy(entry.build(kw), missing, kw, policy_name=entry.name)
-    now = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     for r in new:
         r.update({"condition_id": cond.id, "policy_id": entry.policy_id, "policy_kind": entry.kind,
                   "policy_file_sha256": entry.file_sha256, "policy_path": entry.path,

@@ -81,13 +81,13 @@ class ObsNormalizer:
         self.epsilon = float(epsilon)
 
     @classmethod
-    def from_vecnormalize(cls, vn) -> "ObsNormalizer | None":
+    def from_vecnormalize(cls, vn) -> ObsNormalizer | None:
         if not getattr(vn, "norm_obs", False):
             return None
         return cls(vn.obs_rms.mean, vn.obs_rms.var, vn.clip_obs, vn.epsilon)
 
     @classmethod
-    def load(cls, path: str | Path) -> "ObsNormalizer | None":
+    def load(cls, path: str | Path) -> ObsNormalizer | None:
         with open(path, "rb") as f:
             vn = pickle.load(f)
         return cls.from_vecnormalize(vn)
