@@ -119,7 +119,8 @@ def _add_leaderboard(sub) -> None:
     """``aero-bench leaderboard``: options and work live in :mod:`aero_bench.leaderboard.command`."""
     from aero_bench.leaderboard.command import add_arguments, run
 
-    lb = sub.add_parser("leaderboard", help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)")
+    lb = sub.add_parser("leaderboard",
+                        help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)")
     add_arguments(lb)
     lb.set_defaults(func=run)
 

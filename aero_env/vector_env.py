@@ -121,7 +121,8 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.metrics = metrics
         self.core = QuarterCarBatch(config, self.num_envs, backend=backend, metrics=metrics, threads=threads,
                                     store_outputs=False, conditions=conditions)
-        self.limit = self.core.max_steps if max_episode_steps is None else min(int(max_episode_steps), self.core.max_steps)
+        max_steps = self.core.max_steps
+        self.limit = max_steps if max_episode_steps is None else min(int(max_episode_steps), max_steps)
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
         self._obs_dim = d

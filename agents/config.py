@@ -417,7 +417,7 @@ def _safe_eval(text: str, where: str, allow_names: bool) -> Any:
             vals = [ev(e) for e in node.elts]
             return vals if isinstance(node, ast.List) else tuple(vals)
         if isinstance(node, ast.Dict):
-            return {ev(k): ev(v) for k, v in zip(node.keys, node.values) if k is not None}
+            return {ev(k): ev(v) for k, v in zip(node.keys, node.values, strict=True) if k is not None}
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
             return {kw.arg: ev(kw.value) for kw in node.keywords if kw.arg is not None}
         if allow_names and isinstance(node, ast.Attribute):
@@ -640,8 +640,8 @@ def _normalize(v: Any, where: str, bad) -> NormalizeConfig | None:
     out = {}
     for k, val in v.items():
         if k not in _NORMALIZE_KEYS:
-            raise bad(f"{where}.{k}", f"a key among {sorted(_NORMALIZE_KEYS)}" + _did_you_mean(str(k), list(_NORMALIZE_KEYS)),
-                      k)
+            raise bad(f"{where}.{k}",
+                      f"a key among {sorted(_NORMALIZE_KEYS)}" + _did_you_mean(str(k), list(_NORMALIZE_KEYS)), k)
         try:
             out[k] = _NORMALIZE_KEYS[k](val)
         except _Bad as e:

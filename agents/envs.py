@@ -153,7 +153,7 @@ def set_rng_states(venv, states: list[dict[str, Any]] | None) -> bool:
     envs = _base_envs(venv)
     if envs is None or len(envs) != len(states):
         return False
-    for e, st in zip(envs, states):
+    for e, st in zip(envs, states, strict=True):
         gen = np.random.Generator(getattr(np.random, st["bit_generator"])())
         gen.bit_generator.state = st
         e.unwrapped.np_random = gen

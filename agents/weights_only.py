@@ -178,7 +178,7 @@ def _read_manifest(mpath: Path) -> dict[str, Any]:
         v = m[k]
         if len(v) != m["action_dim"] or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v):
             raise _fail(mpath, f"{k} must be {m['action_dim']} finite numbers, got {v!r}")
-    if any(lo >= hi for lo, hi in zip(m["action_low"], m["action_high"])):
+    if any(lo >= hi for lo, hi in zip(m["action_low"], m["action_high"], strict=True)):
         raise _fail(mpath, "action_low must be below action_high")
     norm = m["obs_normalization"]
     if norm is not None:
@@ -435,7 +435,8 @@ def sb3_actor(model) -> dict[str, Any]:
     return {
         "algo": algo, "hidden": hidden, "out": out[0], "activation": act or "tanh", "output": output,
         "observation_dim": int(model.observation_space.shape[0]), "action_dim": int(model.action_space.shape[0]),
-        "action_low": [float(v) for v in model.action_space.low], "action_high": [float(v) for v in model.action_space.high],
+        "action_low": [float(v) for v in model.action_space.low],
+        "action_high": [float(v) for v in model.action_space.high],
     }
 
 
@@ -466,7 +467,8 @@ def to_weights_only(model, vec_normalize=None, name: str | None = None, observat
     return manifest, tensors
 
 
-def policy_from_sb3(model, vec_normalize=None, name: str | None = None, observation: str = "sensors") -> WeightsOnlyPolicy:
+def policy_from_sb3(model, vec_normalize=None, name: str | None = None,
+                    observation: str = "sensors") -> WeightsOnlyPolicy:
     """In-memory weights-only policy of an SB3 model (what the exported files load as)."""
     manifest, tensors = to_weights_only(model, vec_normalize, name=name, observation=observation)
     return WeightsOnlyPolicy(manifest, tensors)
@@ -497,7 +499,8 @@ def verify_against_sb3(policy: WeightsOnlyPolicy, model, vec_normalize=None, n: 
     obs = obs.astype(np.float32)
     ours, _ = policy.predict(obs, deterministic=True)
     ref = sb3_reference_actions(model, vec_normalize, obs)
-    return float(np.max(np.abs(np.asarray(ours, dtype=np.float64) - np.asarray(ref, dtype=np.float64).reshape(ours.shape))))
+    ref = np.asarray(ref, dtype=np.float64).reshape(ours.shape)
+    return float(np.max(np.abs(np.asarray(ours, dtype=np.float64) - ref)))
 
 
 def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | None = None,

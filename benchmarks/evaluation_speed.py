@@ -106,7 +106,7 @@ def batched(name: str, seeds: list[int], duration: float) -> tuple[list[dict], T
     env = AeroQuarterCarVectorEnv(len(conds), config=config, conditions=conds, metrics="welch")
     metrics, total, steps = run_episodes(policy, env, all_seeds)
     records = []
-    for i, (cond, seed) in enumerate(zip(conds, all_seeds)):
+    for i, seed in enumerate(all_seeds):
         rec = {"policy": name, "seed": seed}
         rec.update({k: float(v[i]) for k, v in metrics.items()})
         rec["mean_reward"] = float(total[i] / steps)

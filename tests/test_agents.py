@@ -145,7 +145,8 @@ def test_policy_kwargs_and_schedules_match_zoo(tmp_path):
     import torch
 
     p = _write(tmp_path, {"learning_rate": "lin_1e-3", "clip_range": "lin_0.2",
-                          "policy_kwargs": "dict(net_arch=dict(pi=[8], vf=[8]), activation_fn=nn.ReLU, ortho_init=False)",
+                          "policy_kwargs": "dict(net_arch=dict(pi=[8], vf=[8]), activation_fn=nn.ReLU, "
+                                           "ortho_init=False)",
                           "normalize": "dict(norm_obs=True, norm_reward=False)"})
     cfg = load_config(p, "ppo")
     kw = cfg.sb3_kwargs()

@@ -84,7 +84,8 @@ def test_check_env_on_wrapped_env_only_warns_about_the_wrapper():
     assert all("different from the unwrapped version" in m for m in messages), messages
 
 
-@pytest.mark.parametrize("observation, dim, names", [("sensors", 8, SENSOR_NAMES), ("full_state", 22, FULL_STATE_NAMES)])
+@pytest.mark.parametrize("observation, dim, names",
+                         [("sensors", 8, SENSOR_NAMES), ("full_state", 22, FULL_STATE_NAMES)])
 def test_spaces(observation, dim, names):
     env = make(observation=observation, duration_s=0.5)
     a = env.action_space
@@ -656,7 +657,7 @@ def test_rgb_array_render():
             env.step(np.array([1.0], np.float32))
         frames.append(env.render())
     assert all(f.shape == f0.shape and f.dtype == np.uint8 for f in frames)
-    for f_prev, f_next in zip(frames, frames[1:]):
+    for f_prev, f_next in zip(frames, frames[1:], strict=False):
         assert not np.array_equal(f_prev, f_next)
     env.close()
 

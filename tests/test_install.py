@@ -24,7 +24,8 @@ pytest.importorskip("setuptools")
 pytest.importorskip("safetensors")
 
 ROOT = Path(__file__).resolve().parent.parent
-IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "results", "runs", ".pytest_cache")
+IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "results", "runs",
+                                ".pytest_cache")
 
 
 def _run(cmd: list, cwd: Path, env: dict[str, str], timeout: float = 300) -> subprocess.CompletedProcess:

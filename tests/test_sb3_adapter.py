@@ -53,7 +53,7 @@ def test_ppo_sees_the_same_transitions_as_through_dummy_vec_env():
     md, td = _train(dummy(4, **kw, metrics="streaming"), 3 * 4 * 128)  # the adapter's default metrics
     assert len(ta) == len(td) == 3 * 128
     ends = 0
-    for (aa, ra, da, oa, ia), (ad, rd, dd, od, id_) in zip(ta, td):
+    for (aa, ra, da, oa, ia), (ad, rd, dd, od, id_) in zip(ta, td, strict=True):
         assert aa.tobytes() == ad.tobytes()
         assert ra.dtype == rd.dtype == np.float32 and ra.tobytes() == rd.tobytes()
         assert (da == dd).all()
@@ -72,7 +72,7 @@ def test_ppo_sees_the_same_transitions_as_through_dummy_vec_env():
         for i in np.flatnonzero(~dd):
             assert "terminal_observation" not in ia[i]
     assert ends == 4 * (3 * 128 // 100)
-    for pa, pd in zip(ma.policy.parameters(), md.policy.parameters()):
+    for pa, pd in zip(ma.policy.parameters(), md.policy.parameters(), strict=True):
         assert pa.detach().numpy().tobytes() == pd.detach().numpy().tobytes()
 
 
@@ -117,7 +117,7 @@ def test_episode_end_infos_and_wrappers():
     env = VecNormalize(inner, norm_reward=False)
     env.seed(5)
     env.reset()
-    for t in range(100):
+    for _ in range(100):
         speeds = inner.venv.core.speed_kmh.copy()
         _, _, done, infos = env.step(np.full((3, 1), 0.5, np.float32))
     assert done.all()

@@ -114,7 +114,7 @@ def _run_core(backend: str, kw: dict, n: int, steps: int, metrics: str = "welch"
     core.reset_cars(np.arange(n), rngs)
     act = np.random.default_rng(5)
     xs, rewards, obs, mets = [], [], [], []
-    for t in range(steps):
+    for _ in range(steps):
         out = core.step(act.uniform(-1.5, 1.5, n))
         xs.append(core.x.copy())
         rewards.append(out["reward"])
@@ -140,8 +140,8 @@ def test_numba_and_numpy_backends_agree(name, metrics):
     assert np.abs(a[1] - b[1]).max() <= 1e-12 * np.abs(b[1]).max()
     np.testing.assert_allclose(a[2], b[2], rtol=2.0**-22, atol=1e-30)
     assert len(a[3]) == len(b[3]) == 2
-    for ma, mb in zip(a[3], b[3]):
-        for ca, cb in zip(ma, mb):
+    for ma, mb in zip(a[3], b[3], strict=True):
+        for ca, cb in zip(ma, mb, strict=True):
             for k in PERF_KEYS:
                 assert ca[k] == pytest.approx(cb[k], rel=1e-10, abs=1e-10), k
 
@@ -224,7 +224,7 @@ def test_parallel_kernel_equals_serial_kernel():
             obs, r, *_ = vec.step(rng.uniform(-1, 1, (n, 1)))
             acc += [obs, r]
         outs.append(acc)
-    for a, b, c in zip(*outs):
+    for a, b, c in zip(*outs, strict=True):
         assert a.tobytes() == b.tobytes() == c.tobytes()
 
 
@@ -297,7 +297,8 @@ def test_streaming_twin_signals_are_the_passive_cars():
     for twin, car in ((kn.layout.Y_PRH, kn.layout.Y_RH), (kn.layout.Y_PCS, kn.layout.Y_CS)):
         scale = np.abs(pas[..., car]).max()
         assert np.abs(act[..., twin] - pas[..., car]).max() < 1e-12 * scale
-    assert np.abs(act[..., kn.layout.Y_RH] - pas[..., kn.layout.Y_RH]).max() > 1e-3 * np.abs(pas[..., kn.layout.Y_RH]).max()
+    y_rh = kn.layout.Y_RH
+    assert np.abs(act[..., y_rh] - pas[..., y_rh]).max() > 1e-3 * np.abs(pas[..., y_rh]).max()
 
 
 def test_streaming_mode_rejects_unknown_names():

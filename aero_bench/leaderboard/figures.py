@@ -79,7 +79,7 @@ def _tradeoff_panel(ax, summary: dict[str, Any], suite: Suite, t: SuiteTable, po
         ax.errorbar(x, y, xerr=xerr, yerr=yerr, marker=MARKERS[k % len(MARKERS)], ms=5, lw=1, capsize=2,
                     label=lab, color=f"C{k % 10}")
         if not off:
-            for xi, yi, v in zip(x, y, vals):
+            for xi, yi, v in zip(x, y, vals, strict=True):
                 ax.annotate(f"{v:g}", (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6,
                             color=f"C{k % 10}")
     if rows:
@@ -112,7 +112,7 @@ def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Se
     axes = fig.subplots(1, len(tables), squeeze=False)[0]
     pols = ranked(summary)
     focus = [p for p in (focus or pols) if p in pols] or pols
-    for ax, t in zip(axes, tables):
+    for ax, t in zip(axes, tables, strict=True):
         _tradeoff_panel(ax, summary, suite, t, pols, focus)
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)), bbox_to_anchor=(0.5, -0.02))

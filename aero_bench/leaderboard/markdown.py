@@ -9,7 +9,14 @@ from aero_env.stats import format_interval
 
 from aero_bench.leaderboard.aggregate import ranked
 from aero_bench.leaderboard.entries import Entry
-from aero_bench.leaderboard.paper import CONVENTION_LABEL, PAPER_CONVENTION_NOTE, PAPER_TABLES, VARY_FIELDS, VARY_LABEL, paper_row
+from aero_bench.leaderboard.paper import (
+    CONVENTION_LABEL,
+    PAPER_CONVENTION_NOTE,
+    PAPER_TABLES,
+    VARY_FIELDS,
+    VARY_LABEL,
+    paper_row,
+)
 from aero_bench.leaderboard.runner import RunStats
 from aero_bench.leaderboard.suite import Suite
 
@@ -26,8 +33,10 @@ def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry]) -> str
         s = summary["policies"][p]
         lines.append("| " + " | ".join([
             str(i), p, format_interval(s["score"], sfmt), format_interval(s["score_iqm"], sfmt),
-            format_interval(s.get("road_holding_improvement_pct"), "{:+.2f}"), format_interval(s.get("comfort_improvement_pct"), "{:+.2f}"),
-            format_interval(s.get("power_rms_w"), "{:.1f}"), format_interval(s.get("alpha_saturation_fraction"), "{:.3f}"),
+            format_interval(s.get("road_holding_improvement_pct"), "{:+.2f}"),
+            format_interval(s.get("comfort_improvement_pct"), "{:+.2f}"),
+            format_interval(s.get("power_rms_w"), "{:.1f}"),
+            format_interval(s.get("alpha_saturation_fraction"), "{:.3f}"),
             entries[p].kind if p in entries else "?",
         ]) + " |")
     return "\n".join(lines)
@@ -55,7 +64,8 @@ def paper_tables_md(summary: dict[str, Any], suite: Suite, policy: str) -> str:
             pcells = ["n/a"] * 3 if pr is None else [f"{pr[0]:+.2f}", f"{pr[1]:+.2f}", f"{pr[2]:.0f}"]
             rows.append("| " + " | ".join([
                 vfmt.format(getattr(c, t.vary)), format_interval(per.get("road_holding_improvement_pct"), "{:+.2f}"),
-                format_interval(per.get("comfort_improvement_pct"), "{:+.2f}"), format_interval(per.get("power_rms_w"), "{:.1f}"),
+                format_interval(per.get("comfort_improvement_pct"), "{:+.2f}"),
+                format_interval(per.get("power_rms_w"), "{:.1f}"),
                 format_interval(per.get("alpha_saturation_fraction"), "{:.3f}"), *pcells]) + " |")
         parts.append("\n".join(rows) + "\n")
     return "\n".join(parts)
@@ -70,7 +80,8 @@ def render_head(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry]
         f"# AeroQuarterCar-v0 leaderboard{' (--quick)' if quick else ''}",
         "",
         f"Suite `{suite.name}` version {suite.version} (sha256 `{suite.content_hash[:16]}`"
-        f"{'' if suite.registered else ', UNREGISTERED'}): {len(suite.conditions)} conditions x {len(seeds)} road seeds "
+        f"{'' if suite.registered else ', UNREGISTERED'}): "
+        f"{len(suite.conditions)} conditions x {len(seeds)} road seeds "
         f"({seeds[0]}..{seeds[-1]}) x {suite.duration_s(quick):g} s at {suite.env.get('control_hz', 200.0):g} Hz. "
         f"metric_convention = `{conv}`: {CONVENTION_LABEL.get(conv, conv)}. Improvements (%) are vs the passive car "
         f"on the same roads (positive = better). Cells: mean over all episodes of the suite [95 % stratified "
@@ -92,12 +103,14 @@ def _policy_sections(summary: dict[str, Any], suite: Suite, entries: dict[str, E
     """The per-policy sections: identity and the paper's Tables V-VII layout."""
     conv = suite.env.get("metric_convention", "H2")
     body = ["## Per policy: the paper's Tables V-VII layout", "",
-            f"Ours: {CONVENTION_LABEL.get(conv, conv)} (metric_convention `{conv}`); mean over {len(suite.seeds(quick))} "
+            f"Ours: {CONVENTION_LABEL.get(conv, conv)} (metric_convention `{conv}`); "
+            f"mean over {len(suite.seeds(quick))} "
             f"roads [95 % bootstrap CI]. Paper H∞ columns: the paper's own H-infinity numbers (quarter car, Tables "
             f"V-VII); {PAPER_CONVENTION_NOTE}. Power is defined by this package (docs/model.md), not by the paper.", ""]
     for p in ranked(summary):
         e = entries.get(p)
-        ident = f"`{e.policy_id}`" + (f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else "") if e else ""
+        sha = f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else ""
+        ident = f"`{e.policy_id}`" + sha if e else ""
         body += [f"### {p}", "", f"{e.kind if e else ''} {ident}".strip(), "", paper_tables_md(summary, suite, p)]
     return body
 
