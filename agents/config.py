@@ -512,118 +512,169 @@ def load_config(path: str | Path, algo: str, env_id: str = ENV_ID, n_timesteps: 
 
 def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, source: str = "<dict>",
                      n_timesteps: int | None = None) -> TrainConfig:
-    import gymnasium as gym
-
-    import aero_env  # noqa: F401
-
-    def err(where: str, msg: str) -> ConfigError:
-        return ConfigError(f"{source}: {where}: {msg}")
-
-    def bad(where: str, expected: str, value: Any) -> ConfigError:
-        return err(where, f"expected {expected}, got {value!r}")
-
-    for top in data:
-        if top == env_id or top == RUN_SECTION or top in ("default", "atari"):
-            continue
-        if not isinstance(top, str) or top not in gym.registry:
-            raise err(str(top), "unknown top-level key: neither a registered environment id nor "
-                      f"{RUN_SECTION!r}" + _did_you_mean(str(top), [env_id, RUN_SECTION]))
-    if env_id not in data:
-        raise err(env_id, f"missing section for environment {env_id!r} (top-level keys: {list(data)})")
-    section = data[env_id]
-    if not isinstance(section, dict):
-        raise bad(env_id, "a mapping of hyperparameters", section)
-    sec = copy.deepcopy(dict(section))
+    """Validate ``data`` (the parsed YAML) for ``algo`` and ``env_id``, one section / field group per step."""
+    errors = _Errors(source)
+    sec = _env_section(data, env_id, errors)
     p = env_id + "."
-
-    common = {"n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "policy_kwargs"}
-    algo_keys = ALGO_KEYS[algo]
-    known = sorted(common | set(algo_keys))
-    for k in sec:
-        if k in ZOO_ONLY_KEYS:
-            raise err(p + str(k), "an rl_zoo3 key that aero-bench train does not support; remove it")
-        if k not in common and k not in algo_keys:
-            other = [a for a in ALGOS if a != algo and k in ALGO_KEYS[a]]
-            hint = f" (it is a {'/'.join(other)} hyperparameter)" if other else _did_you_mean(str(k), known)
-            raise err(p + str(k), f"unknown key for {algo}{hint}; known keys: {known}")
-
-    for req in ("n_timesteps", "policy"):
-        if req not in sec:
-            raise err(p + req, "missing (required)")
-    try:
-        steps = c_int(1)(sec["n_timesteps"])
-    except _Bad as e:
-        raise bad(p + "n_timesteps", e.expected, sec["n_timesteps"]) from None
-    if n_timesteps is not None:
-        if not _is_int(n_timesteps) or n_timesteps < 1:
-            raise ConfigError(f"--timesteps must be a positive integer, got {n_timesteps!r}")
-        steps = int(n_timesteps)
+    _check_section_keys(sec, algo, p, errors)
+    steps = _n_timesteps(sec, p, n_timesteps, errors)
     sec["n_timesteps"] = steps
-    from agents.algos import algo_class
-
-    policies = sorted(k for k in algo_class(algo).policy_aliases if k == "MlpPolicy")
-    if sec["policy"] not in policies:
-        raise bad(p + "policy", f"one of {policies}", sec["policy"])
-    try:
-        n_envs = c_int(1, 256)(sec.get("n_envs", 1))
-    except _Bad as e:
-        raise bad(p + "n_envs", e.expected, sec.get("n_envs")) from None
-
-    hyper: dict[str, Any] = {}
-    for k, check in algo_keys.items():
-        if k in sec:
-            try:
-                hyper[k] = check(sec[k])
-            except _Bad as e:
-                raise bad(p + k, e.expected, sec[k]) from None
-            if isinstance(hyper[k], tuple):
-                sec[k] = list(hyper[k])
-
-    noise = None
-    if "noise_type" in hyper or "noise_std" in hyper:
-        if hyper.get("noise_type") is None or "noise_std" not in hyper:
-            raise err(p + ("noise_std" if "noise_type" in hyper else "noise_type"),
-                      "noise_type and noise_std go together")
-        noise = NoiseConfig(hyper["noise_type"], hyper["noise_std"])
-
-    if algo == "ppo":
-        rollout = hyper.get("n_steps", 2048) * n_envs
-        if hyper.get("batch_size", 64) > rollout:
-            raise err(p + "batch_size", f"{hyper.get('batch_size', 64)} exceeds n_steps * n_envs = {rollout}")
-
+    _check_policy(sec, algo, p, errors)
+    n_envs = _n_envs(sec, p, errors)
+    hyper = _hyperparams(sec, algo, p, errors)
+    noise = _noise(hyper, p, errors)
+    _check_ppo_batch_size(algo, hyper, n_envs, p, errors)
     normalize = None
     if "normalize" in sec:
-        normalize = _normalize(sec["normalize"], p + "normalize", bad)
-
-    pk_text = None
-    if "policy_kwargs" in sec and sec["policy_kwargs"] is not None:
-        v = sec["policy_kwargs"]
-        if isinstance(v, dict):
-            v = "dict(" + ", ".join(f"{k}={val!r}" for k, val in v.items()) + ")"
-            sec["policy_kwargs"] = v
-        if not isinstance(v, str):
-            raise bad(p + "policy_kwargs", "a string such as \"dict(net_arch=[64, 64])\" (rl_zoo3's format)", v)
-        try:
-            kw = parse_policy_kwargs(v)
-            _check_policy_kwargs(algo, sec["policy"], kw)
-        except _Bad as e:
-            raise bad(p + "policy_kwargs", e.expected, v) from None
-        pk_text = v
-
-    env_kwargs = sec.get("env_kwargs", {}) or {}
-    if not isinstance(env_kwargs, dict):
-        raise bad(p + "env_kwargs", "a mapping of environment keyword arguments", env_kwargs)
-    _check_env_kwargs(env_kwargs, p + "env_kwargs", err)
-
+        normalize = _normalize(sec["normalize"], p + "normalize", errors.bad)
+    pk_text = _policy_kwargs_text(sec, algo, p, errors)
+    env_kwargs = _env_kwargs(sec, p, errors)
     run = RunSettings()
     if RUN_SECTION in data:
-        run = _run_settings(data[RUN_SECTION], err, bad)
+        run = _run_settings(data[RUN_SECTION], errors.err, errors.bad)
 
     return TrainConfig(
         algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,
         normalize=normalize, env_kwargs=copy.deepcopy(env_kwargs), policy_kwargs_text=pk_text,
         hyperparams=hyper, noise=noise, run=run, section=sec,
     )
+
+
+@dataclass(frozen=True)
+class _Errors:
+    """:class:`ConfigError` factories naming the config's ``source`` and the field."""
+
+    source: str
+
+    def err(self, where: str, msg: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {where}: {msg}")
+
+    def bad(self, where: str, expected: str, value: Any) -> ConfigError:
+        return self.err(where, f"expected {expected}, got {value!r}")
+
+
+def _env_section(data: Mapping[str, Any], env_id: str, errors: _Errors) -> dict[str, Any]:
+    """The top-level keys (``env_id``, the run section, registered ids only); a copy of ``env_id``'s section."""
+    import gymnasium as gym
+
+    import aero_env  # noqa: F401  (registers the environment ids looked up in gym.registry)
+
+    for top in data:
+        if top == env_id or top == RUN_SECTION or top in ("default", "atari"):
+            continue
+        if not isinstance(top, str) or top not in gym.registry:
+            raise errors.err(str(top), "unknown top-level key: neither a registered environment id nor "
+                             f"{RUN_SECTION!r}" + _did_you_mean(str(top), [env_id, RUN_SECTION]))
+    if env_id not in data:
+        raise errors.err(env_id, f"missing section for environment {env_id!r} (top-level keys: {list(data)})")
+    section = data[env_id]
+    if not isinstance(section, dict):
+        raise errors.bad(env_id, "a mapping of hyperparameters", section)
+    return copy.deepcopy(dict(section))
+
+
+def _check_section_keys(sec: dict[str, Any], algo: str, p: str, errors: _Errors) -> None:
+    """No rl_zoo3-only or unknown keys for ``algo``; the required keys present."""
+    common = {"n_timesteps", "policy", "n_envs", "normalize", "env_kwargs", "policy_kwargs"}
+    algo_keys = ALGO_KEYS[algo]
+    known = sorted(common | set(algo_keys))
+    for k in sec:
+        if k in ZOO_ONLY_KEYS:
+            raise errors.err(p + str(k), "an rl_zoo3 key that aero-bench train does not support; remove it")
+        if k not in common and k not in algo_keys:
+            other = [a for a in ALGOS if a != algo and k in ALGO_KEYS[a]]
+            hint = f" (it is a {'/'.join(other)} hyperparameter)" if other else _did_you_mean(str(k), known)
+            raise errors.err(p + str(k), f"unknown key for {algo}{hint}; known keys: {known}")
+    for req in ("n_timesteps", "policy"):
+        if req not in sec:
+            raise errors.err(p + req, "missing (required)")
+
+
+def _n_timesteps(sec: dict[str, Any], p: str, n_timesteps: int | None, errors: _Errors) -> int:
+    """The section's ``n_timesteps`` (validated), or the ``--timesteps`` override."""
+    try:
+        steps = c_int(1)(sec["n_timesteps"])
+    except _Bad as e:
+        raise errors.bad(p + "n_timesteps", e.expected, sec["n_timesteps"]) from None
+    if n_timesteps is not None:
+        if not _is_int(n_timesteps) or n_timesteps < 1:
+            raise ConfigError(f"--timesteps must be a positive integer, got {n_timesteps!r}")
+        steps = int(n_timesteps)
+    return steps
+
+
+def _check_policy(sec: dict[str, Any], algo: str, p: str, errors: _Errors) -> None:
+    from agents.algos import algo_class
+
+    policies = sorted(k for k in algo_class(algo).policy_aliases if k == "MlpPolicy")
+    if sec["policy"] not in policies:
+        raise errors.bad(p + "policy", f"one of {policies}", sec["policy"])
+
+
+def _n_envs(sec: dict[str, Any], p: str, errors: _Errors) -> int:
+    try:
+        return c_int(1, 256)(sec.get("n_envs", 1))
+    except _Bad as e:
+        raise errors.bad(p + "n_envs", e.expected, sec.get("n_envs")) from None
+
+
+def _hyperparams(sec: dict[str, Any], algo: str, p: str, errors: _Errors) -> dict[str, Any]:
+    """``algo``'s hyperparameters present in the section, each through its checker (tuples back as lists)."""
+    hyper: dict[str, Any] = {}
+    for k, check in ALGO_KEYS[algo].items():
+        if k in sec:
+            try:
+                hyper[k] = check(sec[k])
+            except _Bad as e:
+                raise errors.bad(p + k, e.expected, sec[k]) from None
+            if isinstance(hyper[k], tuple):
+                sec[k] = list(hyper[k])
+    return hyper
+
+
+def _noise(hyper: dict[str, Any], p: str, errors: _Errors) -> NoiseConfig | None:
+    """The action noise: ``noise_type`` and ``noise_std`` both or neither."""
+    if "noise_type" not in hyper and "noise_std" not in hyper:
+        return None
+    if hyper.get("noise_type") is None or "noise_std" not in hyper:
+        raise errors.err(p + ("noise_std" if "noise_type" in hyper else "noise_type"),
+                         "noise_type and noise_std go together")
+    return NoiseConfig(hyper["noise_type"], hyper["noise_std"])
+
+
+def _check_ppo_batch_size(algo: str, hyper: dict[str, Any], n_envs: int, p: str, errors: _Errors) -> None:
+    """PPO: the minibatch must fit in one rollout (n_steps * n_envs)."""
+    if algo != "ppo":
+        return
+    rollout = hyper.get("n_steps", 2048) * n_envs
+    if hyper.get("batch_size", 64) > rollout:
+        raise errors.err(p + "batch_size", f"{hyper.get('batch_size', 64)} exceeds n_steps * n_envs = {rollout}")
+
+
+def _policy_kwargs_text(sec: dict[str, Any], algo: str, p: str, errors: _Errors) -> str | None:
+    """``policy_kwargs`` as rl_zoo3's string (a mapping is turned into one), checked against the policy class."""
+    if "policy_kwargs" not in sec or sec["policy_kwargs"] is None:
+        return None
+    v = sec["policy_kwargs"]
+    if isinstance(v, dict):
+        v = "dict(" + ", ".join(f"{k}={val!r}" for k, val in v.items()) + ")"
+        sec["policy_kwargs"] = v
+    if not isinstance(v, str):
+        raise errors.bad(p + "policy_kwargs", "a string such as \"dict(net_arch=[64, 64])\" (rl_zoo3's format)", v)
+    try:
+        kw = parse_policy_kwargs(v)
+        _check_policy_kwargs(algo, sec["policy"], kw)
+    except _Bad as e:
+        raise errors.bad(p + "policy_kwargs", e.expected, v) from None
+    return v
+
+
+def _env_kwargs(sec: dict[str, Any], p: str, errors: _Errors) -> dict[str, Any]:
+    env_kwargs = sec.get("env_kwargs", {}) or {}
+    if not isinstance(env_kwargs, dict):
+        raise errors.bad(p + "env_kwargs", "a mapping of environment keyword arguments", env_kwargs)
+    _check_env_kwargs(env_kwargs, p + "env_kwargs", errors.err)
+    return env_kwargs
 
 
 def _normalize(v: Any, where: str, bad) -> NormalizeConfig | None:

@@ -140,17 +140,24 @@ def _fail(mpath: Path, msg: str) -> AgentFormatError:
     return AgentFormatError(f"{mpath}: {msg}")
 
 
-def _read_manifest(mpath: Path) -> dict[str, Any]:
+def _load_manifest_json(mpath: Path) -> dict[str, Any]:
+    """The manifest file parsed as a JSON object (not yet validated)."""
     try:
         text = mpath.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise AgentFormatError(f"{mpath}: manifest not found (a weights-only agent is NAME.json + NAME.safetensors)") from None
+        raise AgentFormatError(
+            f"{mpath}: manifest not found (a weights-only agent is NAME.json + NAME.safetensors)") from None
     try:
         m = json.loads(text)
     except json.JSONDecodeError as exc:
         raise _fail(mpath, f"not valid JSON ({exc})") from None
     if not isinstance(m, dict):
         raise _fail(mpath, "the manifest must be a JSON object")
+    return m
+
+
+def _check_manifest_keys(mpath: Path, m: dict[str, Any]) -> None:
+    """The format tag, no unknown keys, every required key, each of the type in ``MANIFEST_KEYS``."""
     if m.get("format") != FORMAT:
         raise _fail(mpath, f"format must be {FORMAT!r}, got {m.get('format')!r}")
     unknown = sorted(set(m) - set(MANIFEST_KEYS))
@@ -162,32 +169,64 @@ def _read_manifest(mpath: Path) -> dict[str, Any]:
     for k, typ in MANIFEST_KEYS.items():
         if k in m and (not isinstance(m[k], typ) or (typ is int and isinstance(m[k], bool))):
             raise _fail(mpath, f"manifest key {k!r} has the wrong type {type(m[k]).__name__}")
+
+
+def _check_manifest_choices(mpath: Path, m: dict[str, Any]) -> None:
+    """The format version and the enumerated fields (activation, output, observation)."""
     if m["format_version"] != FORMAT_VERSION:
-        raise _fail(mpath, f"format_version {m['format_version']} is not supported (this loader reads {FORMAT_VERSION})")
+        raise _fail(mpath,
+                    f"format_version {m['format_version']} is not supported (this loader reads {FORMAT_VERSION})")
     if m["activation"] not in ACTIVATIONS:
         raise _fail(mpath, f"activation must be one of {list(ACTIVATIONS)}, got {m['activation']!r}")
     if m["output"] not in OUTPUTS:
         raise _fail(mpath, f"output must be one of {list(OUTPUTS)}, got {m['output']!r}")
     if m["observation"] not in ("sensors", "full_state"):
         raise _fail(mpath, f"observation must be 'sensors' or 'full_state', got {m['observation']!r}")
+
+
+def _check_manifest_architecture(mpath: Path, m: dict[str, Any]) -> None:
+    """The dimensions and the hidden layer sizes."""
     if m["observation_dim"] < 1 or m["action_dim"] < 1:
         raise _fail(mpath, "observation_dim and action_dim must be positive")
     if not all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in m["hidden_sizes"]):
         raise _fail(mpath, f"hidden_sizes must be positive integers, got {m['hidden_sizes']!r}")
+
+
+def _check_manifest_action_bounds(mpath: Path, m: dict[str, Any]) -> None:
+    """``action_low`` / ``action_high``: ``action_dim`` finite numbers each, low below high."""
     for k in ("action_low", "action_high"):
         v = m[k]
         if len(v) != m["action_dim"] or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in v):
             raise _fail(mpath, f"{k} must be {m['action_dim']} finite numbers, got {v!r}")
     if any(lo >= hi for lo, hi in zip(m["action_low"], m["action_high"], strict=True)):
         raise _fail(mpath, "action_low must be below action_high")
+
+
+def _check_manifest_obs_normalization(mpath: Path, m: dict[str, Any]) -> None:
+    """``obs_normalization``: null or exactly ``clip_obs`` and ``epsilon``, both positive numbers."""
     norm = m["obs_normalization"]
     if norm is not None:
         if set(norm) != {"clip_obs", "epsilon"} or not all(
                 isinstance(norm[k], (int, float)) and not isinstance(norm[k], bool) and norm[k] > 0 for k in norm):
             raise _fail(mpath, f"obs_normalization must be {{'clip_obs': >0, 'epsilon': >0}} or null, got {norm!r}")
+
+
+def _check_manifest_weights_file(mpath: Path, m: dict[str, Any]) -> None:
+    """``weights_file``: a plain ``NAME.safetensors`` next to the manifest (no directories)."""
     wf = m["weights_file"]
     if Path(wf).name != wf or not wf.endswith(".safetensors"):
         raise _fail(mpath, f"weights_file must be a plain NAME.safetensors next to the manifest, got {wf!r}")
+
+
+def _read_manifest(mpath: Path) -> dict[str, Any]:
+    """The validated manifest; :class:`AgentFormatError` naming the first problem found."""
+    m = _load_manifest_json(mpath)
+    _check_manifest_keys(mpath, m)
+    _check_manifest_choices(mpath, m)
+    _check_manifest_architecture(mpath, m)
+    _check_manifest_action_bounds(mpath, m)
+    _check_manifest_obs_normalization(mpath, m)
+    _check_manifest_weights_file(mpath, m)
     return m
 
 
