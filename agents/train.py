@@ -32,7 +32,6 @@ import copy
 import hashlib
 import json
 import math
-import os
 import shlex
 import sys
 import time
@@ -216,7 +215,9 @@ class RunRecord:
         """Create the run directory, write the resolved config and the record with a new session."""
         cfg, run_path, command = plan.cfg, plan.run_path, plan.command
         run_path.mkdir(parents=True, exist_ok=True)
-        session = {"argv": list(argv), "command": command, "started": _now(), "status": "running"}
+        # (the program's name, not its machine-specific path; versions record the interpreter)
+        session = {"argv": [Path(str(argv[0])).name, *map(str, argv[1:])] if argv else [], "command": command,
+                   "started": _now(), "status": "running"}
         if plan.prior is None:
             atomic_write_text(run_path / "config.yml",
                               f"# resolved from {cfg.source} by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
@@ -269,7 +270,7 @@ def _new_record(plan: RunPlan) -> dict[str, Any]:
         "config": cfg.to_yaml_dict(), "command": plan.command,
         "seed_ranges": SEED_RANGES, "train_road_seeds": [plan.seed, plan.seed + cfg.n_envs - 1],
         "eval_road_seeds": [evs[0], evs[-1]], "eval_env_kwargs": eval_env_kwargs(cfg),
-        "versions": package_versions(), "commit": git_commit(), "python": sys.executable, "cwd": os.getcwd(),
+        "versions": package_versions(), "commit": git_commit(),
         "target_timesteps": cfg.n_timesteps, "num_timesteps": 0, "wall_s": 0.0,
         "status": "running", "sessions": [],
     }

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STANDALONE_DOCS = ["docs/model.md", "docs/model_notes.md", "docs/baselines.md"]
+STANDALONE_DOCS = ["docs/model.md", "docs/model_notes.md", "docs/baselines.md", "docs/architecture.md"]
 # a repository path: known top-level directory, then path characters, ending in a file extension
-PATH_RE = re.compile(r"\b((?:aero_env|agents|baselines|benchmarks|configs|docs|tests|zoo)/[\w./-]*\.\w+)")
+PATH_RE = re.compile(r"\b((?:aero_env|aero_bench|agents|baselines|benchmarks|configs|docs|tests|zoo)/[\w./-]*\.\w+)")
 LINK_RE = re.compile(r"\]\(([^)#\s]+\.\w+)\)")  # markdown links and images, relative to the page
 
 
@@ -37,3 +37,26 @@ def test_docs_cite_only_files_in_the_repository(doc):
     missing += sorted(p for p in links if not (ROOT / doc).parent.joinpath(p).exists())
     assert not missing, f"{doc} cites files that are not in the repository: {missing}"
     assert "MODEL_NOTES" not in text and "../shared" not in text
+
+
+#: Paths that only exist on some machine (a home, the development sandbox, an interpreter install).
+MACHINE_PATH_RE = re.compile(r"(?<![\w.])/(?:root|home|work|Users)/|pyenv|site-packages/")
+
+
+def test_no_machine_specific_path_in_any_tracked_text_file():
+    import subprocess
+
+    try:
+        files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    hits = []
+    for name in files:
+        path = ROOT / name
+        text_file = path.suffix in {".py", ".md", ".json", ".yml", ".yaml", ".toml", ".txt", ".csv", ".cfg"}
+        if not (text_file or name == ".ci/run"):
+            continue
+        for i, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            if MACHINE_PATH_RE.search(line) and "MACHINE_PATH_RE" not in line:
+                hits.append(f"{name}:{i}: {line.strip()[:100]}")
+    assert not hits, "machine-specific paths:\n" + "\n".join(hits)
