@@ -2,7 +2,8 @@
 
 ``gym.make("AeroQuarterCar-v0", airfoil={"lift_curve": TABLE})`` with TABLE a 2-column
 array (or list of pairs) or the path of a CSV file of the same (comma, semicolon or
-whitespace separated, ``#`` comments and one header line allowed).
+whitespace separated, ``#`` comments and header lines before the first row allowed, columns
+after the second ignored: an XFOIL polar file loads as it is).
 
 How a table becomes the static lift map C_L(alpha_eff) (``docs/model.md``, lift curve):
 
@@ -18,8 +19,9 @@ How a table becomes the static lift map C_L(alpha_eff) (``docs/model.md``, lift 
   residual C_L(a) - C_La a is held over each physics sub-step), is the PCHIP's slope at 0.
 
 Bad tables (unsorted or repeated angles, NaN or infinite values, fewer than 2 points, not
-covering 0 deg, angles beyond +-90 deg, more than :data:`MAX_POINTS` points, a file that is not
-a regular file or is larger than :data:`MAX_FILE_BYTES`) raise ``ValueError`` naming the field and value.
+covering 0 deg, angles beyond +-90 deg, a table starting at 0 deg with C_L(0) != 0, more than
+:data:`MAX_POINTS` points, a file that is not a regular file or is larger than
+:data:`MAX_FILE_BYTES`) raise ``ValueError`` naming the field and value.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ import numpy as np
 MAX_POINTS = 10_000
 #: Largest CSV file read [bytes].
 MAX_FILE_BYTES = 1 << 20
-#: Cells of the uniform evaluation grid (at most); the grid step is at most GRID_STEP_DEG.
+#: Cells of the uniform evaluation grid (at most); the grid step is GRID_STEP_DEG, or the table's
+#: span / MAX_CELLS when that is larger (a span beyond 25.6 deg).
 MAX_CELLS = 512
 GRID_STEP_DEG = 0.05
 FIELD = "airfoil.lift_curve"
@@ -68,6 +71,10 @@ class LiftTable:
             raise ValueError(f"{FIELD} ({self.source}): {a.size} angles but {c.size} C_L values")
         _check_points(a, c, self.source)
         if a[0] == 0.0:  # odd extension of a positive-angle table
+            if c[0] != 0.0:
+                raise ValueError(f"{FIELD} ({self.source}) starts at 0 deg, so it is extended as an odd function "
+                                 f"(a symmetric foil), which needs C_L = 0 there, got {float(c[0])!r}; give the "
+                                 "negative angles too for a cambered foil")
             a = np.concatenate([-a[:0:-1], a])
             c = np.concatenate([-c[:0:-1], c])
         object.__setattr__(self, "angles_deg", tuple(float(v) for v in a))
@@ -164,7 +171,7 @@ def _read_csv(path: Path) -> np.ndarray:
     with open(path, "rb") as f:
         raw = f.read(MAX_FILE_BYTES + 1)
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # (a byte-order mark, as spreadsheets write it, is not data)
     except UnicodeDecodeError:
         raise ValueError(f"{where} is not UTF-8 text") from None
     rows = []
@@ -176,7 +183,7 @@ def _read_csv(path: Path) -> np.ndarray:
         try:
             vals = [float(v) for v in cells]
         except ValueError:
-            if not rows and i < 5:  # a header line
+            if not rows:  # a header line (XFOIL's polar file has about 12)
                 continue
             raise ValueError(f"{where} line {i + 1}: not numbers: {line[:80]!r}") from None
         if len(vals) < 2:
