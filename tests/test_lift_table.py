@@ -249,9 +249,10 @@ def test_table_of_the_default_cubic_reproduces_the_default_env(backend):
     stall corner; its C_La -- PCHIP's slope at 0, the secant of the first cell -- is 9.3e-5 low.
     C_La splits the lift between the exactly integrated linear part and the residual held over
     each 1 ms sub-step, so the car's response barely moves (metrics: 3e-8 measured).  The
-    rewards move more, 2e-5: their normaliser, the passive car's stationary mean square, depends
-    on C_La, since the airfoil at rest still sees the plunge angle -z_t_dot / V and its lift
-    damps the wheel (9.3e-5 less C_La, 2e-5 larger normaliser).
+    rewards move more, 2e-5: their normaliser, the passive car's stationary mean square, is the
+    Lyapunov solution of the whole augmented model, airfoil blocks included, and moves by ~1e-5
+    relative under any change of C_La (cl_max 0.66 -> 1.0: 7e-6), although the passive car
+    carries no lift: the solve's round-off, not physics.
 
     (Same initial state: the stationary initial state is drawn through an eigendecomposition of
     the covariance, whose eigenvector signs may flip under the 1e-10 change of the covariance
