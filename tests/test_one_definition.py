@@ -350,7 +350,8 @@ def test_reward_terms_kernel_equals_numpy_exactly():
 @NUMBA
 def test_observation_functions_kernel_equals_numpy():
     """The observation entry value / scale (one multiply: exact) and the hub acceleration
-    a_lin + F_res / m (fused multiply-add: one rounding, 2 ulp of the larger term)."""
+    a_lin + F_res / m (fused multiply-add against numpy's rounded product then rounded sum: the
+    product's rounding plus the sum's, at most 2.5 ulp of the larger term; 4 asked)."""
     g = np.random.default_rng(3)
     n = 30000
     val = g.standard_normal(n) * 10.0 ** g.integers(-20, 20, n)
@@ -361,7 +362,7 @@ def test_observation_functions_kernel_equals_numpy():
     res = g.standard_normal(n) * 10.0 ** g.integers(-3, 3, n)
     inv_mu = 1.0 / 40.0
     got, want = _both(observation.wheel_accel_of, (wal, res), (inv_mu,))
-    _assert_ulps(got, want, np.maximum(np.abs(wal), np.abs(res * inv_mu)), 2, "wheel_accel")
+    _assert_ulps(got, want, np.maximum(np.abs(wal), np.abs(res * inv_mu)), 4, "wheel_accel")
 
 
 def test_every_elementwise_function_has_a_parity_sweep():
