@@ -365,17 +365,38 @@ def test_observation_functions_kernel_equals_numpy():
     _assert_ulps(got, want, np.maximum(np.abs(wal), np.abs(res * inv_mu)), 4, "wheel_accel")
 
 
-def test_every_elementwise_function_has_a_parity_sweep():
-    """A new ``@elementwise`` definition must get a sweep above (and the kernel helpers table)."""
-    swept = {
-        "aero_env.airfoil.lift_coefficient_of", "aero_env.airfoil.table_lift_of",
-        "aero_env.airfoil.lift_residual_force_of", "aero_env.airfoil.drag_coefficient_of",
-        "aero_env.airfoil.normal_force_coefficient_of", "aero_env.airfoil.actuator_power_of",
-        "aero_env.rng.splitmix64", "aero_env.rng.uniform53", "aero_env.rng.normal_pair",
-        "aero_env.reward.road_holding_term", "aero_env.reward.comfort_term", "aero_env.reward.effort_term",
-        "aero_env.observation.wheel_accel_of", "aero_env.observation.scaled_value",
-    }
-    assert set(_elementwise_functions()) == swept
+SWEPT = {
+    "aero_env.airfoil.lift_coefficient_of", "aero_env.airfoil.table_lift_of",
+    "aero_env.airfoil.lift_residual_force_of", "aero_env.airfoil.drag_coefficient_of",
+    "aero_env.airfoil.normal_force_coefficient_of", "aero_env.airfoil.actuator_power_of",
+    "aero_env.rng.splitmix64", "aero_env.rng.uniform53", "aero_env.rng.normal_pair",
+    "aero_env.reward.road_holding_term", "aero_env.reward.comfort_term", "aero_env.reward.effort_term",
+    "aero_env.observation.wheel_accel_of", "aero_env.observation.scaled_value",
+}
+
+
+@NUMBA
+def test_every_function_the_kernel_compiles_has_a_parity_sweep():
+    """The documented functions in the kernel -- every helper of ``numba_step`` that is a
+    compiled elementwise function, and the elementwise functions they call -- are exactly the
+    ones swept above: a new one must get a sweep (and an entry in KERNEL_HELPERS)."""
+    by_code = {}
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("aero_env") and mod is not None:
+            for obj in vars(mod).values():
+                if inspect.isfunction(obj) and getattr(obj, "__aero_elementwise__", False):
+                    by_code[obj.__code__] = obj
+    todo = [by_code[v.py_func.__code__] for v in vars(numba_step).values()
+            if getattr(getattr(v, "py_func", None), "__code__", None) in by_code]
+    found = {}
+    while todo:
+        fn = todo.pop()
+        found[f"{fn.__module__}.{fn.__name__}"] = fn
+        todo += [g for n in fn.__code__.co_names
+                 if getattr(g := fn.__globals__.get(n), "__aero_elementwise__", False) and g not in found.values()]
+    assert set(found) == SWEPT
+    assert {f"{f.__module__}.{f.__name__}" for f in KERNEL_HELPERS.values()} <= SWEPT
+    assert set(_elementwise_functions()) == SWEPT  # and the four modules define no unswept one
 
 
 # ---------------------------------------------------------------- public parameters reach both backends
