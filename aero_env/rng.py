@@ -37,7 +37,7 @@ def splitmix64(x):
 
 @elementwise
 def uniform53(z):
-    """A uniform in (0, 1) from the top 53 bits of ``z``."""
+    """A uniform in (0, 1] from the top 53 bits of ``z`` (the top value rounds to 1.0; never 0)."""
     return (to_float(z >> _S11) + 0.5) * _TWO_M53
 
 
