@@ -112,7 +112,7 @@ def _quadrant(n, sn, cs):
 
 @ijit
 def _cossin_2pi(u):
-    """(cos 2 pi u, sin 2 pi u) for u in (0, 1); the reduction u - n/4 is exact."""
+    """(cos 2 pi u, sin 2 pi u) for u in (0, 1]; the reduction u - n/4 is exact."""
     q = math.floor(4.0 * u + 0.5)
     sn, cs = _kernel_sincos((u - 0.25 * q) * _TWO_PI)
     return _quadrant(np.int64(q), sn, cs)
