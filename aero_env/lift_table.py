@@ -179,6 +179,9 @@ def _read_csv(path: Path) -> np.ndarray:
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
+        if ";" in line and "," in line:  # "0,5;0,3": decimal commas would split into wrong numbers
+            raise ValueError(f"{where} line {i + 1}: decimal commas are not supported (use '.' for decimals), "
+                             f"got {line[:80]!r}")
         cells = [v for v in re.split(r"[,;\s]+", line) if v]
         try:
             vals = [float(v) for v in cells]

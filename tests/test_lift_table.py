@@ -358,3 +358,11 @@ def test_bad_table_is_refused_when_the_env_is_made(name, tmp_path):
     msg = str(err)
     assert "airfoil.lift_curve" in msg, msg
     assert re.search(pattern, msg), f"{pattern!r} not in {msg!r}"
+
+
+def test_decimal_commas_are_refused_not_misread(tmp_path):
+    """'0,5;0,3' would split into (0, 5, 0, 3): refused with a message, not read as (0, 5)."""
+    f = tmp_path / "polar.csv"
+    f.write_text("alpha;cl\n0,0;0,0\n5,0;0,55\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="decimal commas"):
+        gym.make("AeroQuarterCar-v0", airfoil={"lift_curve": str(f)})
