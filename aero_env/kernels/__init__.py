@@ -67,7 +67,7 @@ numba when it imports and numpy otherwise; ``AERO_ENV_NO_NUMBA=1`` hides numba).
 ``QuarterCarBatch(..., backend=...)`` and the environments' ``backend=`` keyword override it
 per instance.
 
-Compilation: the first step on a machine compiles the kernels (about 40 s; ``cache=True``
+Compilation: the first step on a machine compiles the kernels (about 60 s; ``cache=True``
 stores them in ``aero_env/kernels/__pycache__``, or numba's cache directory, stamped with the
 sources they are built from: :mod:`~aero_env.kernels.cache`), later processes load them in
 about 1 s.  ``python -m aero_env.kernels`` compiles them ahead of time.
