@@ -176,3 +176,19 @@ def test_damper_refusals_name_the_field():
         gym.make(DAMPER, damper={"c_mid": 100.0})
     with pytest.raises(ValueError, match="c_min < c_max"):
         gym.make(DAMPER, damper={"c_min": 7000.0})
+
+
+def test_a_pickled_damper_env_continues_bit_for_bit():
+    """The numpy step data are canonical (C-contiguous): an unpickled env sums in the same order."""
+    import pickle
+
+    env = gym.make(DAMPER, duration_s=1.0, max_episode_steps=200).unwrapped
+    env.reset(seed=0)
+    acts = _actions(60, 1)
+    for t in range(10):
+        env.step(acts[t][0])
+    copy = pickle.loads(pickle.dumps(env))
+    for t in range(10, 60):
+        a, b = env.step(acts[t][0]), copy.step(acts[t][0])
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]

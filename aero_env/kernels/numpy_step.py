@@ -91,8 +91,11 @@ def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dic
     """The numpy step data of a sequential-scheme model (e.g. :class:`aero_env.semi_active.DamperModel`)."""
     sub = model.sub
     return {
-        "scheme": "substeps", "model": model, "Phi_T": sub.Ad.T, "Gam": sub.Bu, "L_T": sub.noise_factor.T,
-        "C_T": sub.C_out.T, "v_mid": model.v_mid, "M": model.substeps, "rank": sub.noise_factor.shape[1],
+        # (C-contiguous copies: einsum's summation order follows the memory layout, which pickling
+        # would otherwise change)
+        "scheme": "substeps", "model": model, "Phi_T": np.ascontiguousarray(sub.Ad.T), "Gam": sub.Bu.copy(),
+        "L_T": np.ascontiguousarray(sub.noise_factor.T), "C_T": np.ascontiguousarray(sub.C_out.T),
+        "v_mid": np.ascontiguousarray(model.v_mid), "M": model.substeps, "rank": sub.noise_factor.shape[1],
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
         "lift": lift,
     }
