@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from aero_env import dynamics as dyn
-from aero_env import episode, profiles
+from aero_env import episode, profiles, stepper
 from aero_env import kernels as kn
 from aero_env import observation as obs_mod
 from aero_env.airfoil import lift_coefficient, lift_params, lift_residual_force_of
@@ -121,7 +121,6 @@ class QuarterCarBatch:
         self._rec = aligned_zeros((n_rec, T, npad)) if (self.record and not self.streaming) else np.zeros((1, 1, 1))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
-        self._table_keys: list[tuple[float, float]] = []
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
         if self._per_car:
             self.models = [self._condition_model(self.speed_kmh[i], self.area[i]) for i in range(n)]
@@ -242,52 +241,21 @@ class QuarterCarBatch:
         return kernel_constants(self.config, speed, area, model)
 
     def _build_table(self, keys: list[tuple[float, float]]) -> None:
-        """Pack the distinct models ``keys`` (speed, area) for the kernel."""
-        cfg = self.config
+        """Pack the distinct conditions ``keys`` (speed, area) for the step."""
         models = [self._kernel_model(*k) for k in keys]
-        linear = [m.sub if self.damper else m for m in models]
-        R = 0 if self.profile_road else max(m.noise_factor.shape[1] for m in linear)
-        lift_kind, lift = lift_params(cfg.airfoil)
-        lay = kl.make_layout(linear, self.obs_dim, R, lift.size)
-        self._layout = lay
         consts = [self._constants(k[0], k[1], m) for k, m in zip(keys, models, strict=True)]
-        if self.damper is None:
-            self.mtab = np.stack([kl.pack_model(lay, m, self.scales, c, lift)
-                                  for m, c in zip(models, consts, strict=True)])
-        else:  # the numpy backend's data only (the kernel's packing is for the collapsed scheme)
-            self.mtab = np.zeros((len(models), 1))
         rec_mode = kl.RECORD_NONE if not self.record else (kl.RECORD_STREAMING if self.streaming else kl.RECORD_WELCH)
-        self.meta = kl.make_meta(
-            lay, obs_full=self.obs_kind == "full_state", lift_kind=lift_kind,
-            reward_variance=cfg.reward.mode != "j_rh", comfort=cfg.reward.comfort_weight > 0,
-            effort=cfg.reward.effort_weight > 0, sensor_noise=cfg.observation.noise_std > 0, record=rec_mode,
-            T=self.max_steps, profile=self.profile_road, store_outputs=self.store_outputs, n_cars=self.n,
+        self.table = stepper.build_table(
+            self.config, keys, models, consts, self.scales, self.obs_dim, profile_road=self.profile_road,
+            record_mode=rec_mode, max_steps=self.max_steps, store_outputs=self.store_outputs, n_cars=self.n,
+            numpy_backend=self.backend == "numpy",
         )
-        self._table_keys = list(keys)
-        self._table_index = {k: i for i, k in enumerate(keys)}
-        if self.damper is not None:
-            self._unpacked = [kn.unpack_substeps(m, self.scales, c, lift) for m, c in zip(models, consts, strict=True)]
-        else:
-            self._unpacked = [kn.unpack(lay, row) for row in self.mtab] if self.backend == "numpy" else None
         self._select_step_fn()
 
     def _select_step_fn(self) -> None:
-        if self.backend == "numpy":
-            lay = self._layout
-            unpacked = self._unpacked
-
-            def fn(mtab, meta, F, ix, rec, slopes, W, obs):
-                return kn.step_numpy(lay, unpacked, meta, F, ix, rec, slopes, obs)
-
-            self._step_fn = fn
-        elif self.threads == "auto" and self.n >= kn.PARALLEL_MIN_CARS and kn.numba.config.NUMBA_NUM_THREADS > 1:
-            if not isinstance(getattr(self, "_step_fn", None), kn.AdaptiveStep):
-                self._step_fn = kn.AdaptiveStep(kn.step_serial, kn.step_parallel)
-        elif self.threads != "auto" and self.threads > 1:
-            self._step_fn = kn.threaded(kn.step_parallel, self.threads)
-        else:
-            self._step_fn = kn.step_serial
-        slots = kl.n_blocks(self.n) if (self.backend == "numba" and self._step_fn is not kn.step_serial) else 1
+        self._step_fn = stepper.step_function(self.backend, self.threads, self.n, self.table,
+                                              getattr(self, "_step_fn", None))
+        slots = stepper.scratch_slots(self.backend, self._step_fn, self.n)
         if getattr(self, "_W", None) is None or self._W.shape[0] != slots:
             self._W = aligned_zeros((slots, kl.W_ROWS * kl.CHUNK))
         self._bind()
@@ -295,22 +263,22 @@ class QuarterCarBatch:
     def _bind(self) -> None:
         """``kfn(*kargs, obs)`` is one step (the environments call it directly)."""
         self.kfn = self._step_fn
-        self.kargs = (self.mtab, self.meta, self._Fp, self._Ip, self._rec, self._slopes_arg, self._W)
+        self.kargs = (self.table.mtab, self.table.meta, self._Fp, self._Ip, self._rec, self._slopes_arg, self._W)
 
     def _assign_models(self, idx) -> None:
         """Point the kernel's model row of cars ``idx`` at their (speed, area) model."""
         keys = [(float(self.speed_kmh[i]), float(self.area[i])) for i in idx]
-        missing = [k for k in dict.fromkeys(keys) if k not in self._table_index]
+        missing = [k for k in dict.fromkeys(keys) if k not in self.table.index]
         if missing:
             used = {(float(self.speed_kmh[i]), float(self.area[i])) for i in range(self.n)}
-            keep = [k for k in self._table_keys if k in used]  # prune rows no car uses
+            keep = [k for k in self.table.keys if k in used]  # prune rows no car uses
             self._build_table(keep + missing)
-            rows = np.array([self._table_index[(float(self.speed_kmh[i]), float(self.area[i]))]
+            rows = np.array([self.table.index[(float(self.speed_kmh[i]), float(self.area[i]))]
                              for i in range(self.n)], dtype=np.int64)
             self.I[kl.I_MODEL] = rows
         else:
             for i, k in zip(idx, keys, strict=True):
-                self.I[kl.I_MODEL, i] = self._table_index[k]
+                self.I[kl.I_MODEL, i] = self.table.index[k]
 
     def _sigma(self, iri: float) -> float:
         if self.profile_road:
@@ -516,7 +484,7 @@ class QuarterCarBatch:
         y = np.empty((s.size, len(dyn.OUTPUT_NAMES)))
         for r in np.unique(rows):
             sel = rows == r
-            u = self._unpacked[int(r)]
+            u = self.table.unpacked[int(r)]
             xs = np.ascontiguousarray(x[sel])
             if xs.shape[1] != u["C_T"].shape[0]:  # the 21 states of a streaming model's 29
                 xs = np.concatenate([xs, np.zeros((xs.shape[0], u["C_T"].shape[0] - xs.shape[1]))], axis=1)

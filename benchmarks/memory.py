@@ -52,7 +52,7 @@ def per_car(n: int, metrics: str) -> dict:
     core = env.core
     state = core.F.shape[0] * 8 + core.I.shape[0] * 8
     records = core._rec.nbytes / core._rec.shape[2] if core._rec.shape[2] > 1 else 0.0
-    shared = core.mtab.nbytes + core._W.nbytes + core.meta.nbytes
+    shared = core.table.mtab.nbytes + core._W.nbytes + core.table.meta.nbytes
     env.close()
     del env, core
     gc.collect()

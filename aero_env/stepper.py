@@ -1,0 +1,84 @@
+"""The step of a batch: the packed model table of its conditions and the step function.
+
+:func:`build_table` packs each distinct condition's model for the backend: the numba kernel's
+rows (``kernels.layout.pack_model``, collapsed scheme) and, for the numpy backend, the dense
+matrices (``kernels.unpack``) or a sequential-scheme model's data (``kernels.unpack_substeps``).
+:func:`step_function` picks the implementation: numpy, or the numba kernel serial, threaded or
+adaptive (``kernels.AdaptiveStep``).  Every choice gives the same contract
+``fn(mtab, meta, F, I, rec, slopes, W, obs)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aero_env import kernels as kn
+from aero_env.airfoil import lift_params
+from aero_env.config import EnvConfig
+from aero_env.kernels import layout as kl
+
+
+@dataclass
+class ModelTable:
+    """The packed models of a batch's distinct conditions (one row each)."""
+
+    keys: list
+    index: dict
+    layout: kl.Layout
+    mtab: np.ndarray
+    meta: np.ndarray
+    unpacked: list | None
+
+
+def build_table(config: EnvConfig, keys: list, models: list, consts: list, scales: np.ndarray, obs_dim: int, *,
+                profile_road: bool, record_mode: int, max_steps: int, store_outputs: bool, n_cars: int,
+                numpy_backend: bool) -> ModelTable:
+    """Pack ``models`` (one per condition of ``keys``) with their constants ``consts``."""
+    sequential = config.damper is not None
+    linear = [m.sub if sequential else m for m in models]
+    R = 0 if profile_road else max(m.noise_factor.shape[1] for m in linear)
+    lift_kind, lift = lift_params(config.airfoil)
+    lay = kl.make_layout(linear, obs_dim, R, lift.size)
+    if sequential:  # the numpy backend's data only (the kernel's packing is for the collapsed scheme)
+        mtab = np.zeros((len(models), 1))
+        unpacked = [kn.unpack_substeps(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
+    else:
+        mtab = np.stack([kl.pack_model(lay, m, scales, c, lift) for m, c in zip(models, consts, strict=True)])
+        unpacked = [kn.unpack(lay, row) for row in mtab] if numpy_backend else None
+    r = config.reward
+    meta = kl.make_meta(
+        lay, obs_full=config.observation.kind == "full_state", lift_kind=lift_kind,
+        reward_variance=r.mode != "j_rh", comfort=r.comfort_weight > 0, effort=r.effort_weight > 0,
+        sensor_noise=config.observation.noise_std > 0, record=record_mode, T=max_steps, profile=profile_road,
+        store_outputs=store_outputs, n_cars=n_cars,
+    )
+    return ModelTable(keys=list(keys), index={k: i for i, k in enumerate(keys)}, layout=lay, mtab=mtab,
+                      meta=meta, unpacked=unpacked)
+
+
+def step_function(backend: str, threads: Any, n: int, table: ModelTable, previous: Any = None):
+    """The step implementation for ``n`` cars (an adaptive chooser already in use is kept)."""
+    if backend == "numpy":
+        lay, unpacked = table.layout, table.unpacked
+
+        def fn(mtab, meta, F, ix, rec, slopes, W, obs):
+            return kn.step_numpy(lay, unpacked, meta, F, ix, rec, slopes, obs)
+
+        return fn
+    if threads == "auto" and n >= kn.PARALLEL_MIN_CARS and kn.numba.config.NUMBA_NUM_THREADS > 1:
+        if isinstance(previous, kn.AdaptiveStep):
+            return previous
+        return kn.AdaptiveStep(kn.step_serial, kn.step_parallel)
+    if threads != "auto" and threads > 1:
+        return kn.threaded(kn.step_parallel, threads)
+    return kn.step_serial
+
+
+def scratch_slots(backend: str, fn: Any, n: int) -> int:
+    """Scratch slots the step function needs (one per block of chunks when it may run in parallel)."""
+    if backend == "numba" and fn is not kn.step_serial:
+        return kl.n_blocks(n)
+    return 1
