@@ -31,6 +31,7 @@ from aero_env import dynamics as dyn
 from aero_env import episode, profiles, stepper
 from aero_env import kernels as kn
 from aero_env import observation as obs_mod
+from aero_env.actuators import actuator_of
 from aero_env.airfoil import lift_coefficient, lift_params, lift_residual_force_of
 from aero_env.arrays import aligned_copy, aligned_zeros, factor_times
 from aero_env.config import EnvConfig
@@ -39,7 +40,6 @@ from aero_env.kernels import layout as kl
 from aero_env.kernels.layout import RECORDED
 from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri, stationary_factor
 from aero_env.rng import counter_normals_rows
-from aero_env.semi_active import EXTRA_SIGNALS, rest_action
 
 METRIC_MODES = ("welch", "streaming")
 _P0 = len(dyn.OUTPUT_NAMES)
@@ -78,6 +78,7 @@ class QuarterCarBatch:
             raise ValueError(f"metrics must be one of {list(METRIC_MODES)}, got {metrics!r}")
         self.config = config
         self.damper = config.damper
+        self.actuator = actuator_of(config)
         self.backend = self._choose_backend(backend)
         self.threads = kn.select_threads(threads)
         self.metrics_mode = metrics
@@ -91,8 +92,8 @@ class QuarterCarBatch:
         self.record = config.record_metrics
         self.store_outputs = bool(store_outputs)
         self.streaming = self.record and metrics == "streaming"
-        self.extra_signals = EXTRA_SIGNALS if self.damper else ()
-        self.rest_action = rest_action(self.damper, config.car.damping) if self.damper else 0.0
+        self.extra_signals = self.actuator.extra_signals
+        self.rest_action = self.actuator.rest_action()
         self._per_car = config.randomize.changes_model
         self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
         n = num_cars
@@ -217,18 +218,20 @@ class QuarterCarBatch:
 
     # ------------------------------------------------------------------ models
     def _choose_backend(self, backend: str | None) -> str:
-        """The configuration's backend: the damper's sequential scheme runs on numpy only."""
-        if self.damper is None:
-            return kn.select_backend(backend)
-        if backend == "numba":
-            raise ValueError("actuator='damper' runs on the numpy backend (the numba kernel implements the "
-                             "airfoil car's collapsed sub-step scheme only); got backend='numba'")
-        if backend not in (None, "auto", "numpy"):
-            kn.select_backend(backend)  # the message for an unknown name
-        return "numpy"
+        """The backend: the requested one if the actuator's scheme has it, else its first."""
+        act = self.actuator
+        if backend is None and act.backends != ("numba", "numpy"):
+            return act.backends[0]  # (AERO_ENV_BACKEND chooses among the collapsed scheme's backends)
+        chosen = kn.select_backend(backend)
+        if backend in (None, "auto") and chosen not in act.backends:
+            return act.backends[0]
+        if chosen not in act.backends:
+            raise ValueError(f"actuator={act.name!r} runs on the {' or '.join(act.backends)} backend (its "
+                             f"{act.scheme} scheme); got backend={backend!r}")
+        return chosen
 
     def _condition_model(self, speed_kmh: float, area: float, streaming: bool = False):
-        return condition_model(self.config, speed_kmh, area, self.profile_road, streaming)
+        return condition_model(self.config, self.actuator, speed_kmh, area, self.profile_road, streaming)
 
     def _kernel_model(self, speed_kmh: float, area: float):
         return self._condition_model(speed_kmh, area, self.streaming)
@@ -248,7 +251,7 @@ class QuarterCarBatch:
         self.table = stepper.build_table(
             self.config, keys, models, consts, self.scales, self.obs_dim, profile_road=self.profile_road,
             record_mode=rec_mode, max_steps=self.max_steps, store_outputs=self.store_outputs, n_cars=self.n,
-            numpy_backend=self.backend == "numpy",
+            numpy_backend=self.backend == "numpy", actuator=self.actuator,
         )
         self._select_step_fn()
 
@@ -468,8 +471,8 @@ class QuarterCarBatch:
 
     def _outputs(self, x, command, sub=None):
         """Outputs (numpy) of states ``x`` (N, 21) under ``command`` (the damper: under the last action)."""
-        if self.damper is not None:
-            return self._damper_outputs(x, sub)
+        if self.actuator.scheme == "sequential":
+            return self._sequential_outputs(x, sub)
         if not self._per_car:
             m = self._nominal
             # einsum, not matmul: at large N a matmul is a multithreaded BLAS call, whose worker
@@ -478,7 +481,7 @@ class QuarterCarBatch:
         s = range(self.n) if sub is None else sub
         return np.stack([x[j] @ self.models[i].C_out.T + command[j] * self.models[i].D_u for j, i in enumerate(s)])
 
-    def _damper_outputs(self, x, sub=None) -> np.ndarray:
+    def _sequential_outputs(self, x, sub=None) -> np.ndarray:
         s = np.arange(self.n) if sub is None else np.asarray(sub)
         rows = self.I[kl.I_MODEL, s]
         y = np.empty((s.size, len(dyn.OUTPUT_NAMES)))

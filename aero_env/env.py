@@ -175,8 +175,7 @@ class AeroQuarterCarEnv(gym.Env):
         if self._term_flags[1]:
             terms["effort"] = effort
         info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": tdef, "alpha_command_rad": command}
-        if core.damper is not None:
-            info["damper_coefficient"] = float(core.damper.coefficient(a))
+        info.update(core.actuator.step_info(a))
         truncated = steps >= self._max_steps
         if truncated:
             info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]

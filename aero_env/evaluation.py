@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from aero_env import DAMPER_ENV_ID, ENV_ID
+from aero_env.actuators import actuator_name_for_env_id
 from aero_env.config import make_config
 from aero_env.policy import Policy, as_policy
 from aero_env.vector_env import AeroQuarterCarVectorEnv
@@ -74,11 +74,11 @@ def evaluate_policy(
 
 def _make_vector_env(policy: Policy, env_kwargs: dict[str, Any], n: int) -> tuple[Any, Any]:
     """(vector env, its config) of ``policy.env_id`` for ``n`` cars (the policy's own keywords first)."""
-    if policy.env_id not in (ENV_ID, DAMPER_ENV_ID):
-        raise ValueError(f"policy {policy.name!r}: env_id must be {ENV_ID!r} or {DAMPER_ENV_ID!r}, "
-                         f"got {policy.env_id!r}")
-    actuator = {"actuator": "damper"} if policy.env_id == DAMPER_ENV_ID else {}
-    config = make_config(**{**policy.env_kwargs(), **actuator, **env_kwargs})
+    try:
+        actuator = actuator_name_for_env_id(policy.env_id)
+    except ValueError as exc:
+        raise ValueError(f"policy {policy.name!r}: {exc}") from None
+    config = make_config(**{**policy.env_kwargs(), "actuator": actuator, **env_kwargs})
     # the paper's Welch indexes (the vector env's own default is the streaming estimate)
     return AeroQuarterCarVectorEnv(num_envs=n, config=config, metrics="welch"), config
 

@@ -1,9 +1,9 @@
 """The discrete models of a configuration's conditions, cached, and their kernel constants.
 
-One place builds the model a condition needs: the collapsed-scheme ``DiscreteModel`` of the
-airfoil car (:func:`aero_env.dynamics.build_discrete_model`, with the streaming-metric
-extension when asked) or the damper's sub-step model (:func:`aero_env.semi_active.damper_model`),
-its stationary factor (the reset's initial-state draw) and the scalar constants the step uses.
+One place builds the model a condition needs (through its actuator, :mod:`aero_env.actuators`:
+the collapsed-scheme ``DiscreteModel`` of :func:`aero_env.dynamics.build_discrete_model`, with the
+streaming-metric extension when asked, or the damper's sub-step model), its stationary factor
+(the reset's initial-state draw) and the scalar constants the step uses.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from aero_env import dynamics as dyn
 from aero_env.airfoil import hinge_gain, inverse_drag_denominator
 from aero_env.config import EnvConfig
 from aero_env.params import replace_checked
-from aero_env.semi_active import damper_model
 
 @functools.lru_cache(maxsize=512)
 def cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
@@ -49,16 +48,13 @@ def airfoil_at(config: EnvConfig, area: float):
     return config.airfoil if area == config.airfoil.area else replace_checked(config.airfoil, {"area": area})
 
 
-def condition_model(config: EnvConfig, speed_kmh: float, area: float, profile_road: bool, streaming: bool = False):
-    """The discrete model of a condition (a DiscreteModel, or the damper's DamperModel)."""
+def condition_model(config: EnvConfig, actuator, speed_kmh: float, area: float, profile_road: bool,
+                    streaming: bool = False):
+    """The discrete model of a condition, as ``actuator`` (:mod:`aero_env.actuators`) builds it."""
     cfg = config
     args = (cfg.car, airfoil_at(cfg, area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r, cfg.task.control_dt,
             cfg.task.substeps)
-    if cfg.damper is not None:
-        return damper_model(*args, cfg.reward.band_hz, streaming, cfg.damper)
-    if streaming:
-        return cached_streaming_model(*args, profile_road, cfg.reward.band_hz)
-    return cached_model(*args, profile_road, cfg.reward.band_hz)
+    return actuator.model(args, cfg.reward.band_hz, profile_road, streaming)
 
 
 def kernel_constants(config: EnvConfig, speed_mps: float, area: float, model) -> dict:

@@ -35,10 +35,10 @@ class ModelTable:
 
 def build_table(config: EnvConfig, keys: list, models: list, consts: list, scales: np.ndarray, obs_dim: int, *,
                 profile_road: bool, record_mode: int, max_steps: int, store_outputs: bool, n_cars: int,
-                numpy_backend: bool) -> ModelTable:
+                numpy_backend: bool, actuator) -> ModelTable:
     """Pack ``models`` (one per condition of ``keys``) with their constants ``consts``."""
-    sequential = config.damper is not None
-    linear = [m.sub if sequential else m for m in models]
+    sequential = actuator.scheme == "sequential"
+    linear = [actuator.linear_part(m) for m in models]
     R = 0 if profile_road else max(m.noise_factor.shape[1] for m in linear)
     lift_kind, lift = lift_params(config.airfoil)
     lay = kl.make_layout(linear, obs_dim, R, lift.size)

@@ -1,0 +1,125 @@
+"""What the action drives: the actuator interface, the airfoil and the semi-active damper.
+
+An actuator tells the batch core how to build a condition's model, which integration scheme
+it needs (``"collapsed"``: the nonlinear input depends only on an autonomous chain, one
+transition per control step, numba kernel and numpy; ``"sequential"``: the input depends on the
+car's state, sub-step by sub-step, numpy), what the car holds before its first action, which
+extra task signals it reports and what per-step info it adds.  A new actuator is a subclass
+here plus its model (as :mod:`aero_env.semi_active` is the damper's); the core, the envs, the
+metrics and the evaluator do not change.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from aero_env import semi_active
+from aero_env.config import EnvConfig
+
+
+class Actuator(ABC):
+    """The interface the batch core uses (one instance per configuration).
+
+    Attributes
+    ----------
+    name : str
+        ``EnvConfig.actuator``.
+    env_id : str
+        The registered environment id.
+    scheme : {"collapsed", "sequential"}
+        The integration scheme its model needs.
+    backends : tuple of str
+        The step backends that implement the scheme (the first is the default).
+    extra_signals : tuple of str
+        Task signals it adds to the records / streaming sums (their metrics: ``extra_metrics``).
+    extra_metrics : dict
+        Metric name -> extra signal whose episode mean it is.
+    """
+
+    name: str
+    env_id: str
+    scheme: str
+    backends: tuple[str, ...]
+    extra_signals: tuple[str, ...] = ()
+    extra_metrics: dict = {}
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+
+    @abstractmethod
+    def model(self, args: tuple, band_hz: float, profile_road: bool, streaming: bool):
+        """The discrete model of one condition; ``args`` = (car, airfoil, servo, speed [m/s],
+        alpha_r, control_dt, substeps)."""
+
+    def linear_part(self, model):
+        """The model's linear discrete part (a ``DiscreteModel``: sizes and noise rank)."""
+        return model
+
+    def rest_action(self) -> float:
+        """The normalised action the car holds before its first step."""
+        return 0.0
+
+    def step_info(self, action: float) -> dict[str, Any]:
+        """Per-step ``info`` entries of the single env for the (clipped) ``action``."""
+        return {}
+
+
+class AirfoilActuator(Actuator):
+    """The airfoil's angle of attack (``AeroQuarterCar-v0``): the collapsed scheme."""
+
+    name = "airfoil"
+    env_id = "AeroQuarterCar-v0"
+    scheme = "collapsed"
+    backends = ("numba", "numpy")
+
+    def model(self, args, band_hz, profile_road, streaming):
+        from aero_env.models import cached_model, cached_streaming_model
+
+        if streaming:
+            return cached_streaming_model(*args, profile_road, band_hz)
+        return cached_model(*args, profile_road, band_hz)
+
+
+class DamperActuator(Actuator):
+    """The semi-active damper (``AeroQuarterCarDamper-v0``, :mod:`aero_env.semi_active`): the
+    sequential scheme, airfoil at rest."""
+
+    name = "damper"
+    env_id = semi_active.DAMPER_ENV_ID
+    scheme = "sequential"
+    backends = ("numpy",)
+    extra_signals = semi_active.EXTRA_SIGNALS
+    extra_metrics = semi_active.EXTRA_METRICS
+
+    def model(self, args, band_hz, profile_road, streaming):
+        return semi_active.damper_model(*args, band_hz, streaming, self.config.damper)
+
+    def linear_part(self, model):
+        return model.sub
+
+    def rest_action(self) -> float:
+        return semi_active.rest_action(self.config.damper, self.config.car.damping)
+
+    def step_info(self, action: float) -> dict[str, Any]:
+        return {"damper_coefficient": float(self.config.damper.coefficient(np.float64(action)))}
+
+
+#: Actuators by ``EnvConfig.actuator`` name.
+ACTUATORS: dict[str, type[Actuator]] = {cls.name: cls for cls in (AirfoilActuator, DamperActuator)}
+
+
+def actuator_of(config: EnvConfig) -> Actuator:
+    """The actuator of ``config``."""
+    return ACTUATORS[config.actuator](config)
+
+
+def actuator_name_for_env_id(env_id: str) -> str:
+    """The ``actuator`` keyword of a registered env id (ValueError for an unknown id)."""
+    for cls in ACTUATORS.values():
+        if cls.env_id == env_id:
+            return cls.name
+    known = sorted(cls.env_id for cls in ACTUATORS.values())
+    raise ValueError(f"env_id must be one of {known}, got {env_id!r}")
