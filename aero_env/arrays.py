@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 #: Byte alignment of the kernel's arrays: a cache line (with rows of a multiple of 8 float64,
@@ -35,3 +37,11 @@ def factor_times(P: np.ndarray, Z: np.ndarray) -> np.ndarray:
     for j in range(1, P.shape[1]):
         out += P[:, j:j + 1] * Z[j]
     return out
+
+
+def physical_memory_bytes() -> int:
+    """The machine's physical memory [bytes] (a large number where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return 1 << 50

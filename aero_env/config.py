@@ -18,6 +18,7 @@ import numpy as np
 from aero_env.params import (
     ISO8608_CLASSES,
     ROAD_MODELS,
+    check_bounds,
     AirfoilParams,
     DamperParams,
     QuarterCarParams,
@@ -113,10 +114,8 @@ class Randomization:
             lo, hi = rng
             if lo > hi:
                 raise ValueError(f"randomize[{name!r}] has low > high: {rng!r}")
-            if name == "iri" and lo < 0:
-                raise ValueError(f"randomize['iri'] must be non-negative, got {rng!r}")
-            if name != "iri" and lo <= 0:
-                raise ValueError(f"randomize[{name!r}] must be positive, got {rng!r}")
+            for v in rng:
+                check_bounds(f"randomize[{name!r}]", name, v)
 
     @property
     def active(self) -> bool:
@@ -267,12 +266,14 @@ def make_config(
     speed_kmh = _number("speed_kmh", speed_kmh)
     iri = _number("iri", iri)
     airfoil_area = _number("airfoil_area", airfoil_area)
-    if speed_kmh <= 0 or not math.isfinite(speed_kmh):
-        raise ValueError(f"speed_kmh must be positive, got {speed_kmh!r}")
-    if iri < 0 or not math.isfinite(iri):
-        raise ValueError(f"iri must be non-negative, got {iri!r}")
-    if airfoil_area <= 0 or not math.isfinite(airfoil_area):
-        raise ValueError(f"airfoil_area must be positive, got {airfoil_area!r}")
+    check_bounds("speed_kmh", "speed_kmh", speed_kmh)
+    check_bounds("airfoil_area", "airfoil_area", airfoil_area)
+    check_bounds("control_hz", "control_hz", _number("control_hz", control_hz))
+    check_bounds("physics_hz", "physics_hz", _number("physics_hz", physics_hz))
+    if road_model == "shaped":  # (a flat road, iri = 0, leaves the normalisations undefined)
+        check_bounds("iri", "iri", iri)
+    if not isinstance(record_metrics, (bool, np.bool_)):
+        raise TypeError(f"record_metrics must be True or False, got {record_metrics!r}")
     car_p = _params_override(QuarterCarParams(), car, "car")
     if isinstance(airfoil, Mapping) and "area" in airfoil:
         raise ValueError(f"airfoil={{'area': {airfoil['area']!r}}}: set the area with airfoil_area=, "
@@ -381,14 +382,16 @@ def _check_metrics_possible(task: TaskParams, convention: str) -> None:
     from aero_env import metrics
     from aero_env.kernels.layout import RECORDED
 
-    steps = task.episode_steps
+    # a record longer than a few Welch segments passes whenever one of that length does: check at
+    # most that much (construction must not cost time in proportion to the episode)
+    steps = min(task.episode_steps, int(4 * metrics.DEFAULT_SEGMENT_S * task.control_hz) + 16)
     rng = np.random.default_rng(0)
     signals = {name: rng.standard_normal((1, max(steps, 1))) for name in RECORDED}
     try:
         metrics.episode_metrics(signals, task.control_hz, 1.0, 1.0, convention=convention)
     except ValueError as e:
         raise ValueError(
-            f"duration_s={task.duration_s:g} at control_hz={task.control_hz:g} ({steps} steps) "
+            f"duration_s={task.duration_s:g} at control_hz={task.control_hz:g} ({task.episode_steps} steps) "
             f"cannot give the episode-end metrics: {e}; use a longer duration_s, a faster "
             f"control_hz, or record_metrics=False"
         ) from None

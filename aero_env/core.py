@@ -22,7 +22,6 @@ indexes; ``"streaming"`` records nothing and keeps running sums (``docs/model.md
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -33,11 +32,12 @@ from aero_env import kernels as kn
 from aero_env import observation as obs_mod
 from aero_env.actuators import actuator_of
 from aero_env.airfoil import lift_coefficient, lift_params, lift_residual_force_of
-from aero_env.arrays import aligned_copy, aligned_zeros, factor_times
+from aero_env.arrays import aligned_copy, aligned_zeros, factor_times, physical_memory_bytes
 from aero_env.config import EnvConfig
 from aero_env.dynamics import OUT
 from aero_env.kernels import layout as kl
 from aero_env.kernels.layout import RECORDED
+from aero_env.params import check_bounds
 from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri, stationary_factor
 from aero_env.rng import counter_normals_rows
 
@@ -119,7 +119,11 @@ class QuarterCarBatch:
         self.F[self._ab + kl.A_RHN: self._ab + kl.A_VN + 1] = 1.0
         T = self.max_steps
         n_rec = len(RECORDED) + len(self.extra_signals)
-        self._rec = aligned_zeros((n_rec, T, npad)) if (self.record and not self.streaming) else np.zeros((1, 1, 1))
+        if self.record and not self.streaming:
+            self._check_record_size(n_rec * T * npad * 8)
+            self._rec = aligned_zeros((n_rec, T, npad))
+        else:
+            self._rec = np.zeros((1, 1, 1))
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
@@ -129,6 +133,17 @@ class QuarterCarBatch:
         self._norms_set = False
         self._set_norms(np.arange(n))
         self._norms_set = True
+
+    def _check_record_size(self, nbytes: int) -> None:
+        """Refuse, before allocating, Welch records that cannot fit in half the machine's memory."""
+        limit = physical_memory_bytes() // 2
+        if nbytes > limit:
+            t = self.config.task
+            raise ValueError(
+                f"duration_s={t.duration_s:g} at control_hz={t.control_hz:g} ({self.max_steps} steps) for {self.n} "
+                f"car(s) needs {nbytes / 2**30:.1f} GiB of Welch records, more than half this machine's memory "
+                f"({limit / 2**30:.1f} GiB): use metrics='streaming' (no records) or record_metrics=False, or a "
+                "shorter duration_s")
 
     def _set_conditions(self, conditions) -> None:
         cfg = self.config
@@ -141,11 +156,12 @@ class QuarterCarBatch:
             unknown = set(c) - allowed
             if unknown:
                 raise ValueError(f"conditions[{i}] has unknown key(s) {sorted(unknown)}; known: {sorted(allowed)}")
+            for key in ("speed_kmh", "airfoil_area", "iri"):
+                if key in c:
+                    check_bounds(f"conditions[{i}][{key!r}]", key, c[key])
             speed = float(c.get("speed_kmh", cfg.task.speed_kmh))
             area = float(c.get("airfoil_area", cfg.airfoil.area))
             iri = float(c.get("iri", cfg.road.iri))
-            if not (speed > 0 and area > 0 and iri >= 0 and math.isfinite(speed + area + iri)):
-                raise ValueError(f"conditions[{i}] must have positive speed and area and IRI >= 0, got {c!r}")
             if "iri" in c and self.profile_road:
                 raise ValueError("conditions[...]['iri'] needs road_model='shaped'")
             self.speed_kmh[i], self.area[i], self.iri[i] = speed, area, iri

@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
@@ -136,6 +137,7 @@ class AeroQuarterCarEnv(gym.Env):
         self._act_row = self.core.F[self.core.action_row]
         self._obs_dim = d
         self._max_steps = self.core.max_steps
+        self._needs_reset = True  # (before the first reset and after truncation)
         r = config.reward
         self._term_flags = (r.comfort_weight > 0, r.effort_weight > 0)
 
@@ -149,6 +151,7 @@ class AeroQuarterCarEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        self._needs_reset = False
         self.core.reset_cars(np.array([0]), [self.np_random])
         obs = self.core.observe_reset()[0]
         self._last_command = 0.0
@@ -157,6 +160,8 @@ class AeroQuarterCarEnv(gym.Env):
         return obs, {"condition": self.condition}
 
     def step(self, action):
+        if self._needs_reset:
+            raise ResetNeeded("AeroQuarterCarEnv: call reset() before step() (first, and after an episode ends)")
         # fast path: a one-element array (what gym.make's wrappers and SB3 pass)
         if type(action) is np.ndarray and action.size == 1:
             a = action.item()
@@ -177,6 +182,7 @@ class AeroQuarterCarEnv(gym.Env):
         info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": tdef, "alpha_command_rad": command}
         info.update(core.actuator.step_info(a))
         truncated = steps >= self._max_steps
+        self._needs_reset = truncated
         if truncated:
             info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]
         if self.render_mode == "human":

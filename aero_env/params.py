@@ -19,10 +19,34 @@ GRAVITY_MPS2 = 9.80665
 KMH = 1.0 / 3.6
 
 
+#: Plausibility bounds [low, high] of the driving condition, the rates and the servo: a road car.
+#: Beyond them the exact discretisation's matrix functions fail (eigenvalues, overflow) or the
+#: normalisations are undefined (a flat road has no passive motion to compare with).
+BOUNDS = {
+    "speed_kmh": (1.0, 600.0),  # km/h
+    "iri": (1e-4, 50.0),  # m/km (> 0: smooth motorway ~1, unpaved ~20; linear-regime studies use ~0.003)
+    "airfoil_area": (1e-3, 5.0),  # m^2
+    "control_hz": (1.0, 20000.0),  # Hz
+    "physics_hz": (1.0, 200000.0),  # Hz
+    "servo_bandwidth_hz": (0.01, 1000.0),  # Hz
+}
+
+
+def check_bounds(where: str, key: str, value: float) -> None:
+    """ValueError naming ``where`` and the value unless ``value`` lies in ``BOUNDS[key]``."""
+    lo, hi = BOUNDS[key]
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool) and lo <= value <= hi):
+        raise ValueError(f"{where} must lie in [{lo:g}, {hi:g}] (the plausible range of a road car), got {value!r}")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _require_positive(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        if not (_is_number(value) and value > 0):
             raise ValueError(
                 f"{type(obj).__name__}.{name} must be a positive finite number, got {value!r}"
             )
@@ -31,7 +55,7 @@ def _require_positive(obj: Any, *names: str) -> None:
 def _require_nonnegative(obj: Any, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        if not (_is_number(value) and value >= 0):
             raise ValueError(
                 f"{type(obj).__name__}.{name} must be a non-negative finite number, got {value!r}"
             )
@@ -158,6 +182,7 @@ class AirfoilParams:
             self, "air_density", "area", "chord", "cl_max", "stall_angle", "jones_b1",
             "jones_b2", "oswald_efficiency", "mass",
         )
+        check_bounds("AirfoilParams.area", "airfoil_area", self.area)
         _require_nonnegative(self, "jones_a1", "jones_a2", "cd0")
         if not (isinstance(self.lift_curve, str) and self.lift_curve in LIFT_CURVES):
             from aero_env.lift_table import LiftTable
@@ -210,6 +235,7 @@ class ServoParams:
 
     def __post_init__(self) -> None:
         _require_positive(self, "bandwidth_hz", "damping")
+        check_bounds("ServoParams.bandwidth_hz", "servo_bandwidth_hz", self.bandwidth_hz)
 
     @property
     def natural_frequency(self) -> float:
@@ -285,6 +311,8 @@ class TaskParams:
 
     def __post_init__(self) -> None:
         _require_positive(self, "speed_kmh", "control_hz", "physics_hz", "duration_s")
+        for name in ("speed_kmh", "control_hz", "physics_hz"):
+            check_bounds(f"TaskParams.{name}", name, getattr(self, name))
         ratio = self.physics_hz / self.control_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ValueError(

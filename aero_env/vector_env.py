@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -106,7 +107,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"the vector env does not render; got render_mode={render_mode!r}")
         config = config_from(config, kwargs)
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         mode = AutoresetMode(autoreset_mode)
         if mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -122,6 +123,10 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.core = QuarterCarBatch(config, self.num_envs, backend=backend, metrics=metrics, threads=threads,
                                     store_outputs=False, conditions=conditions)
         max_steps = self.core.max_steps
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool)
+                                              or not isinstance(max_episode_steps, (int, np.integer))
+                                              or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         self.limit = max_steps if max_episode_steps is None else min(int(max_episode_steps), max_steps)
         self.observation_names = observation_names(config.observation.kind)
         d = len(self.observation_names)
@@ -169,6 +174,8 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         core.set_actions(check_action(actions, self.num_envs))  # the size or the NaN / inf message
 
     def step(self, actions):
+        if self._rngs is None:
+            raise ResetNeeded("AeroQuarterCarVectorEnv: call reset() before step()")
         core = self.core
         n = self.num_envs
         if self._any_reset and self._needs_reset.all():  # NEXT_STEP: every car starts a new episode

@@ -55,8 +55,17 @@ def test_transfer_functions_match_paper_with_rho_1_2(name):
         assert ratio.mean() == pytest.approx(1.275 / 1.2, rel=1e-3)
 
 
+def _flat_road(**kwargs):
+    """A configuration on a flat road (IRI 0): below the keywords' plausible range (the reward's
+    normalisers are undefined there), built from the dataclasses for these closed-form tests."""
+    import dataclasses
+
+    cfg = make_config(**kwargs)
+    return dataclasses.replace(cfg, road=dataclasses.replace(cfg.road, iri=0.0))
+
+
 def test_zero_state_zero_road_is_exact_equilibrium():
-    cfg = make_config(iri=0.0, duration_s=1.0)
+    cfg = _flat_road(duration_s=1.0)
     core, ys = _run(cfg, 2, lambda t, n: np.zeros(n))
     assert np.count_nonzero(core.x) == 0
     assert np.count_nonzero(ys) == 0
@@ -69,7 +78,7 @@ def test_zero_state_zero_road_is_exact_equilibrium():
 def test_constant_angle_static_response(model, dc):
     """Held angle on a flat road: the wheel and body rise by F / k_t; the spring is unchanged."""
     alpha = math.radians(6.0)
-    cfg = make_config(iri=0.0, duration_s=8.0, airfoil={"unsteady_model": model})
+    cfg = _flat_road(duration_s=8.0, airfoil={"unsteady_model": model})
     core, ys = _run(cfg, 1, lambda t, n: np.full(n, alpha / cfg.airfoil.stall_angle))
     kv = dynamic_pressure_area(cfg.airfoil, cfg.task.speed_mps)
     force = kv * lift_coefficient(dc * alpha, cfg.airfoil)
@@ -83,7 +92,7 @@ def test_constant_angle_static_response(model, dc):
 def test_servo_step_response_closed_form():
     sv = ServoParams()
     wn, z = sv.natural_frequency, sv.damping
-    cfg = make_config(iri=0.0, duration_s=0.3, airfoil={"lift_curve": "linear"})
+    cfg = _flat_road(duration_s=0.3, airfoil={"lift_curve": "linear"})
     core, ys = _run(cfg, 1, lambda t, n: np.full(n, 0.5))
     t = np.arange(1, ys.shape[0] + 1) / cfg.task.control_hz
     wd = wn * math.sqrt(1 - z * z)
