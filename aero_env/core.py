@@ -272,6 +272,8 @@ class QuarterCarBatch:
         self._select_step_fn()
 
     def _select_step_fn(self) -> None:
+        if self.backend == "numba":
+            kn.ensure_compiled()
         self._step_fn = stepper.step_function(self.backend, self.threads, self.n, self.table,
                                               getattr(self, "_step_fn", None))
         slots = stepper.scratch_slots(self.backend, self._step_fn, self.n)

@@ -420,3 +420,30 @@ def test_adaptive_step_keeps_the_parallel_kernel_when_only_its_wake_up_is_slow(m
     modes = [ad() for _ in range(500)]
     assert ad.mode == 1
     assert modes[-100:].count(1) >= 90  # parallel, but for the periodic serial probes
+
+
+def test_the_first_compile_is_announced_and_then_recorded(tmp_path):
+    """A compile is announced on stderr before the pause, once; the next process loads quietly."""
+    import os
+
+    if not kn.HAVE_NUMBA:
+        pytest.skip("numba is not installed: nothing to compile")
+    from aero_env.kernels import cache
+
+    kn.ensure_compiled()
+    assert not cache.compile_expected()  # (this process has the kernel; its digest is recorded)
+    code = ("import gymnasium as gym, numpy as np, aero_env; e = gym.make('AeroQuarterCar-v0'); "
+            "e.reset(seed=0); e.step(np.zeros(1, np.float32))")
+    env = {**os.environ, "PYTHONPATH": os.getcwd()}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "compiling the numba step kernel" not in out.stderr
+    digest = cache._digest_file()
+    os.replace(digest, tmp_path / "saved")
+    try:  # the digest gone: the process says a compile is coming (numba then loads its cache quickly)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert out.returncode == 0, out.stderr
+        assert out.stderr.count("compiling the numba step kernel") == 1
+    finally:
+        if not os.path.exists(digest):
+            os.replace(tmp_path / "saved", digest)

@@ -99,13 +99,14 @@ from aero_env.kernels.numpy_step import (  # noqa: E402
     unpack,
     unpack_substeps,
 )
-from aero_env.kernels.warmup import warm_up  # noqa: E402
+from aero_env.kernels.warmup import ensure_compiled, warm_up  # noqa: E402
 
 if HAVE_NUMBA:
     from aero_env.kernels.numba_step import normals_kernel, step_parallel, step_serial  # noqa: F401
 
 __all__ = [
-    "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "finish_step", "layout", "load_actions",
+    "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "ensure_compiled", "finish_step", "layout",
+    "load_actions",
     "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded", "unpack",
     "unpack_substeps", "warm_up",
 ]

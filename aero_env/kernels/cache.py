@@ -71,11 +71,36 @@ class UserProvidedDependencyLocator(_DependencyStamp, caching.UserProvidedCacheL
 
 
 def install() -> None:
-    """Put the dependency-stamped locators first in numba's search order (idempotent)."""
+    """Put the dependency-stamped locators first, in numba's own order (idempotent)."""
     classes = caching.CacheImpl._locator_classes
-    for cls in (InTreeDependencyLocator, UserWideDependencyLocator, UserProvidedDependencyLocator):
-        if cls not in classes:
-            classes.insert(0, cls)
-    # numba's own order: a user-provided directory wins over the tree
-    classes.remove(UserProvidedDependencyLocator)
-    classes.insert(0, UserProvidedDependencyLocator)
+    for cls in (UserWideDependencyLocator, InTreeDependencyLocator, UserProvidedDependencyLocator):
+        if cls in classes:
+            classes.remove(cls)
+        classes.insert(0, cls)  # final order: NUMBA_CACHE_DIR, the tree, the user-wide directory
+
+
+def _digest_file() -> str:
+    from aero_env.kernels import numba_step
+
+    return os.path.join(numba_step.step_serial._cache._cache_path, "aero_env_kernel.digest")
+
+
+def compile_expected() -> bool:
+    """True when the cache holds no kernel built from the current sources (a compile is coming)."""
+    try:
+        with open(_digest_file(), encoding="ascii") as f:
+            return f.read().strip() != dependency_digest()
+    except (OSError, AttributeError, UnicodeDecodeError):
+        return True
+
+
+def mark_compiled() -> None:
+    """Record that the cached kernel matches the current sources."""
+    try:
+        path = _digest_file()
+        tmp = path + f".{os.getpid()}.tmp"
+        with open(tmp, "w", encoding="ascii") as f:
+            f.write(dependency_digest())
+        os.replace(tmp, path)
+    except (OSError, AttributeError):
+        pass

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from aero_env.kernels.backend import HAVE_NUMBA
@@ -24,3 +26,23 @@ def warm_up(parallel: bool = False) -> float:
             load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
         finish_step(core.F[core.reward_row], core.t, 1, np.empty(2), np.empty(2, dtype=bool))
     return time.perf_counter() - t0
+
+
+_READY = False
+
+
+def ensure_compiled() -> None:
+    """Compile (or load) the kernels once per process, saying so first when a compile is coming
+    (the first use on a machine, or after an edit of a source the kernel is built from)."""
+    global _READY
+    if _READY or not HAVE_NUMBA:
+        return
+    from aero_env.kernels import cache
+
+    _READY = True  # (set first: the warm-up's own batch comes back here)
+    if cache.compile_expected():
+        print("aero-env: compiling the numba step kernel (first use of this version on this machine; about a "
+              "minute, cached afterwards; AERO_ENV_BACKEND=numpy skips it)", file=sys.stderr, flush=True)
+        warm_up()
+        warm_up(parallel=True)
+        cache.mark_compiled()
