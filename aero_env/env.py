@@ -119,6 +119,8 @@ class AeroQuarterCarEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
+        # one frame per control step: a recorded video plays in real time at the control rate
+        self.metadata = {**type(self).metadata, "render_fps": int(round(config.task.control_hz))}
         self.core = QuarterCarBatch(config, 1, backend=backend, metrics=metrics)
         if self.core.max_steps > DEFAULT_EPISODE_STEPS:
             gym.logger.warn(

@@ -212,3 +212,11 @@ def test_record_video_consumes_frames(tmp_path):
     videos = list(video_dir.glob("*.mp4"))
     assert videos, f"no video written in {list(tmp_path.rglob('*'))}"
     assert all(v.stat().st_size > 0 for v in videos)
+
+
+@pytest.mark.parametrize("control_hz", [100.0, 200.0])
+def test_render_fps_is_the_control_rate(control_hz):
+    """One frame per control step: a video recorded at render_fps plays in real time."""
+    env = gym.make("AeroQuarterCar-v0", control_hz=control_hz, render_mode="rgb_array")
+    assert env.metadata["render_fps"] == int(control_hz)
+    assert env.unwrapped._renderer is None or env.unwrapped._renderer.fps == int(control_hz)
