@@ -1,13 +1,19 @@
 """``aero-bench``: the command-line entry point (``evaluate``, ``leaderboard``, ``train``,
-``synthesize``, ``figures``).  ``main(argv)`` returns the exit code: 0, or 2 for bad input (the
-message names the field or file)."""
+``synthesize``, ``figures``).  ``main(argv)`` returns the exit code: 0, 2 for bad input (the
+message names the option, field or file; outputs are checked for writability before any work
+starts), 130 when interrupted (SIGINT: one line saying how to resume, no traceback)."""
 
 from __future__ import annotations
 
 import argparse
+import math
+import shlex
 import sys
 import time
 from collections.abc import Sequence
+
+#: The ``evaluate`` intervals: Student's t with n - 1 degrees of freedom (named in the output header).
+CI_METHOD = "95 % Student-t interval of the mean over seeds (n - 1 dof)"
 
 TABLE_COLUMNS = (
     ("road_holding_improvement_pct", "RH %", "{:+.2f}"),
@@ -23,24 +29,53 @@ TABLE_COLUMNS = (
 )
 
 
+#: Columns shown with their interval half-width (``value ± ci95``).
+CI_COLUMNS = ("road_holding_improvement_pct", "comfort_improvement_pct")
+
+
 def _format_table(rows: list[tuple[str, dict]]) -> str:
-    """The ``evaluate`` table: one Markdown row per policy, the columns of :data:`TABLE_COLUMNS`."""
-    header = ["policy"] + [c[1] for c in TABLE_COLUMNS]
+    """The ``evaluate`` table: one Markdown row per policy, the columns of :data:`TABLE_COLUMNS`
+    (:data:`CI_COLUMNS` with ``± half-width`` of the t interval when there are 2 or more seeds)."""
+    from aero_bench.leaderboard.markdown import md_cell
+
+    header = ["policy"] + [c[1] + (" ± 95 %" if c[0] in CI_COLUMNS else "") for c in TABLE_COLUMNS]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, summ in rows:
-        cells = [name]
+        cells = [md_cell(name)]
         for col in TABLE_COLUMNS:
             key, _, fmt = col[:3]
             scale = col[3] if len(col) > 3 else 1.0
-            v = summ.get(key)
-            cells.append("n/a" if v is None else fmt.format(v * scale))
+            v, h = summ.get(key), summ.get(key + "_ci95")
+            cell = "n/a" if v is None or not math.isfinite(v) else fmt.format(v * scale)
+            if key in CI_COLUMNS and cell != "n/a" and h is not None and math.isfinite(h):
+                cell += f" ± {h * scale:.2f}"
+            cells.append(cell)
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
+def _t_summary(recs: list[dict]) -> dict:
+    """``summarize(recs)`` with every ``*_ci95`` half-width from Student's t (n - 1 dof), not z = 1.96."""
+    import numpy as np
+
+    from aero_env.evaluation import SUMMARY_KEYS, summarize
+    from aero_env.stats import t_halfwidth
+
+    out = summarize(recs)
+    for k in SUMMARY_KEYS:
+        if k + "_ci95" in out:
+            out[k + "_ci95"] = t_halfwidth(np.array([r[k] for r in recs if r.get(k) is not None], dtype=float))
+    return out
+
+
+def default_physics_hz(control_hz: float) -> float:
+    """The smallest whole multiple of ``control_hz`` that is at least 1000 Hz (``control_hz`` itself above)."""
+    return control_hz * max(1, math.ceil(1000.0 / control_hz - 1e-9))
+
+
 def _evaluate(args: argparse.Namespace) -> int:
     """``aero-bench evaluate``: every ``--policy`` on one condition, the paper's metrics."""
-    from aero_env.evaluation import evaluate_policy, summarize
+    from aero_env.evaluation import evaluate_policy
     from aero_env.provenance import atomic_write_json, provenance
 
     from aero_bench.registry import make_policy
@@ -50,8 +85,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     policies = [(n, make_policy(n, control_hz=args.control_hz)) for n in names]
     env_kwargs = {
         "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
-        "control_hz": args.control_hz, "duration_s": args.duration_s,
-        "metric_convention": args.metric_convention,
+        "control_hz": args.control_hz,
+        "physics_hz": args.physics_hz if args.physics_hz is not None else default_physics_hz(args.control_hz),
+        "duration_s": args.duration_s, "metric_convention": args.metric_convention,
     }
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     all_records, rows = [], []
@@ -59,15 +95,17 @@ def _evaluate(args: argparse.Namespace) -> int:
     for name, policy in policies:
         recs = evaluate_policy(policy, seeds, env_kwargs, policy_name=name)
         all_records += recs
-        rows.append((name, summarize(recs)))
+        rows.append((name, _t_summary(recs)))
     wall = time.perf_counter() - t0
     cond = ", ".join(f"{k}={v}" for k, v in env_kwargs.items())
     print(f"AeroQuarterCar-v0 evaluation: {cond}; road seeds {seeds[0]}..{seeds[-1]} "
-          f"(mean over {len(seeds)} episodes; |F|^2 reading: {args.metric_convention}; {wall:.1f} s wall)")
+          f"(mean over {len(seeds)} episodes; ± = {CI_METHOD}; |F|^2 reading: {args.metric_convention}; "
+          f"{wall:.1f} s wall)")
     print(_format_table(rows))
     if args.json:
         atomic_write_json(args.json, {
             "provenance": provenance(env_kwargs=env_kwargs, seeds=seeds),
+            "ci95_method": CI_METHOD,
             "summary": {n: s for n, s in rows},
             "episodes": all_records,
         })
@@ -75,30 +113,92 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _int(text: str, least: int) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if v < least:
+        raise argparse.ArgumentTypeError(f"must be an integer >= {least}, got {text}")
+    return v
+
+
 def _positive_int(text: str) -> int:
     """argparse type: an integer >= 1."""
-    v = int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return _int(text, 1)
+
+
+def _seed_int(text: str) -> int:
+    """argparse type: a road seed, an integer >= 0 (numpy's generators refuse negative seeds)."""
+    return _int(text, 0)
+
+
+def _positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return v
+
+
+def _design_name(text: str) -> str:
+    """argparse type: a design of :mod:`baselines.hinf` (an unknown one is an error listing them)."""
+    from baselines.hinf import known_designs
+
+    if text not in known_designs():
+        raise argparse.ArgumentTypeError(f"unknown design {text!r}; choose from {', '.join(known_designs())}")
+    return text
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``(default: X)`` after every option's help, except for None / False / empty defaults."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default in (None, False, [], argparse.SUPPRESS) or "default" in (action.help or ""):
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
+def _policy_help() -> str:
+    """``--policy``'s help: the built-in names and the shipped agents."""
+    try:
+        from agents.zoo import SHIPPED
+
+        from aero_bench.registry import known_policies
+
+        names, shipped = ", ".join(known_policies()), ", ".join(SHIPPED)
+    except ImportError:  # pragma: no cover - a broken install; the names are then listed by the error
+        names, shipped = "see the error for an unknown name", "ppo, sac, td3"
+    return (f"policy (repeatable): a built-in name ({names}), a shipped agent ({shipped}), or an agent path "
+            "(a run directory, a model directory or a .zip); default: passive and random")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``aero-bench`` parser with every subcommand."""
-    p = argparse.ArgumentParser(prog="aero-bench", description="AeroQuarterCar benchmark commands")
+    p = argparse.ArgumentParser(prog="aero-bench", description="AeroQuarterCar benchmark commands",
+                                formatter_class=_HelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
-    ev = sub.add_parser("evaluate", help="evaluate policies on road seeds and print the paper's metrics")
-    ev.add_argument("--policy", action="append",
-                    help="policy name, shipped agent or agent path (repeatable); default: passive and random")
-    ev.add_argument("--speed-kmh", type=float, default=200.0)
+    ev = sub.add_parser("evaluate", help="evaluate policies on road seeds and print the paper's metrics",
+                        formatter_class=_HelpFormatter)
+    ev.add_argument("--policy", action="append", help=_policy_help())
+    ev.add_argument("--speed-kmh", type=float, default=200.0, help="vehicle speed, km/h")
     ev.add_argument("--iri", type=float, default=3.5, help="road roughness, m/km")
     ev.add_argument("--airfoil-area", type=float, default=0.1, help="m^2")
-    ev.add_argument("--control-hz", type=float, default=200.0)
+    ev.add_argument("--control-hz", type=_positive_float, default=200.0, help="control (policy) rate, Hz")
+    ev.add_argument("--physics-hz", type=_positive_float, default=None,
+                    help="physics (integration) rate, Hz: a whole multiple of --control-hz "
+                         "(default: the smallest multiple >= 1000 Hz, e.g. 1000 for 200 Hz, 1200 for 300 Hz)")
     ev.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
     ev.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
-    ev.add_argument("--first-seed", type=int, default=1000, help="first road seed")
-    ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2")
-    ev.add_argument("--json", help="write per-episode records (with provenance) to this file")
+    ev.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed (>= 0)")
+    ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2",
+                    help="reading of |F|^2 in the paper's metrics")
+    ev.add_argument("--json", metavar="FILE",
+                    help="write per-episode records (with provenance) to this file (strict JSON: NaN -> null); "
+                         "checked for writability before the evaluation")
     ev.set_defaults(func=_evaluate)
     _add_train(sub)
     _add_leaderboard(sub)
@@ -110,7 +210,8 @@ def _add_train(sub) -> None:
     """``aero-bench train``: options and work live in :mod:`agents.train` (SB3 is imported only when it runs)."""
     from agents.train import add_arguments, run_cli
 
-    tr = sub.add_parser("train", help="train a PPO/SAC/TD3 agent from an rl_zoo3-format config (agents/train.py)")
+    tr = sub.add_parser("train", help="train a PPO/SAC/TD3 agent from an rl_zoo3-format config (agents/train.py)",
+                        formatter_class=_HelpFormatter)
     add_arguments(tr)
     tr.set_defaults(func=run_cli)
 
@@ -120,15 +221,18 @@ def _add_leaderboard(sub) -> None:
     from aero_bench.leaderboard.command import add_arguments, run
 
     lb = sub.add_parser("leaderboard",
-                        help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)")
+                        help="every policy on the fixed suite: tables, CIs, figures (docs/leaderboard.md)",
+                        formatter_class=_HelpFormatter)
     add_arguments(lb)
     lb.set_defaults(func=run)
 
 
 def _add_baselines(sub) -> None:
     """``aero-bench synthesize`` and ``aero-bench figures`` (issue 3, :mod:`baselines`)."""
-    sy = sub.add_parser("synthesize", help="re-synthesise the stored H-infinity controllers (needs slycot)")
-    sy.add_argument("--design", action="append", help="design name (repeatable); default: all")
+    sy = sub.add_parser("synthesize", help="re-synthesise the stored H-infinity controllers (needs slycot)",
+                        formatter_class=_HelpFormatter)
+    sy.add_argument("--design", action="append", type=_design_name,
+                    help="design name of baselines.hinf, e.g. hinf-paper (repeatable); default: all")
     sy.add_argument("--check", action="store_true", help="compare a fresh synthesis with the stored files")
 
     def run_synth(args: argparse.Namespace) -> int:
@@ -137,9 +241,10 @@ def _add_baselines(sub) -> None:
         return run(args.design, args.check)
 
     sy.set_defaults(func=run_synth)
-    fg = sub.add_parser("figures", help="the paper's analysis figures + docs/baselines.md (classical baselines)")
+    fg = sub.add_parser("figures", help="the paper's analysis figures + docs/baselines.md (classical baselines)",
+                        formatter_class=_HelpFormatter)
     fg.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
-    fg.add_argument("--first-seed", type=int, default=1000, help="first road seed")
+    fg.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed (>= 0)")
     fg.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
     fg.add_argument("--out", default="docs", help="docs directory to write figures/ and baselines.md into "
                                                   "(default ./docs: run from the repository root)")
@@ -153,12 +258,49 @@ def _add_baselines(sub) -> None:
     fg.set_defaults(func=run_figs)
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """Refuse (ValueError naming the option and path) an output that cannot be written, before any work."""
+    from aero_env.provenance import check_writable_dir, check_writable_file
+
+    cmd = getattr(args, "command", None)
+    if cmd == "evaluate" and args.json:
+        check_writable_file(args.json, "--json")
+    elif cmd == "leaderboard":
+        from aero_bench.leaderboard.pipeline import default_out
+
+        check_writable_dir(args.out if args.out is not None else default_out(args.quick),
+                           "--out" if args.out is not None else "output directory (default of --out)")
+    elif cmd == "figures":
+        check_writable_dir(args.out, "--out")
+    elif cmd == "train" and (args.run_dir or args.resume):
+        check_writable_dir(args.resume or args.run_dir, "--resume" if args.resume else "--run-dir")
+
+
+def interrupted_message(args: argparse.Namespace, exc: KeyboardInterrupt) -> str:
+    """The one line printed on SIGINT: what happened to the outputs and how to resume."""
+    cmd = getattr(args, "command", None)
+    if exc.args and isinstance(exc.args[0], str) and "resume" in exc.args[0]:
+        return f"aero-bench {cmd}: interrupted; {exc.args[0]}"
+    again = shlex.join(["aero-bench", *sys.argv[1:]]) if sys.argv[1:] else f"aero-bench {cmd} ..."
+    if cmd == "leaderboard":
+        return (f"aero-bench leaderboard: interrupted; finished (policy, condition) evaluations are cached: "
+                f"resume with the same command ({again})")
+    if cmd == "train":
+        return ("aero-bench train: interrupted; resume with aero-bench train --resume RUN_DIR "
+                "(the run directory printed at the start)")
+    return f"aero-bench {cmd}: interrupted; nothing was written; run it again ({again})"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``aero-bench`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_outputs(args)
         return args.func(args)
+    except KeyboardInterrupt as exc:  # SIGINT: one line, no traceback
+        print(interrupted_message(args, exc), file=sys.stderr)
+        return 130
     except (ValueError, TypeError, KeyError, ImportError) as exc:  # bad input, or a missing optional package
         print(f"aero-bench: error: {exc}", file=sys.stderr)
         return 2

@@ -11,6 +11,8 @@ implemented with numpy only:
   Several arrays passed together are resampled with the *same* indices (paired): every policy
   drives the same roads, so a ratio such as the normalised score is resampled road by road.
 * :func:`bootstrap_ci` — the plain (one-stratum) percentile bootstrap of a sample.
+* :func:`t_halfwidth` — the half-width of Student's t interval of a mean (``aero-bench evaluate``:
+  with 2-5 seeds z = 1.96 is far too narrow, t has n - 1 degrees of freedom).
 
 Arrays of scores are shaped ``(n_tasks, n_runs)`` = ``(n_conditions, n_seeds)``.
 The resampling generator is seeded (``seed``), so every interval is reproducible.
@@ -144,3 +146,18 @@ def _fmt(fmt: str, v: float) -> str:
     """``fmt.format(v)`` without a spurious "-0.00" for round-off around zero."""
     s = fmt.format(v)
     return fmt.format(0.0) if s.lstrip("+-").strip("0.") == "" else s
+
+
+def t_halfwidth(x: Sequence[float] | np.ndarray, ci: float = DEFAULT_CI) -> float:
+    """Half-width of the ``ci`` Student-t interval of the mean of ``x``: ``t_{n-1} s / sqrt(n)``.
+
+    NaN values are dropped; with fewer than two values the result is NaN (no interval).
+    """
+    from scipy.stats import t as student_t
+
+    a = np.asarray(x, dtype=float).reshape(-1)
+    a = a[np.isfinite(a)]
+    if a.size < 2:
+        return float("nan")
+    q = float(student_t.ppf(0.5 + ci / 2.0, df=a.size - 1))
+    return float(q * a.std(ddof=1) / np.sqrt(a.size))

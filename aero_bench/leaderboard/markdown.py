@@ -21,6 +21,16 @@ from aero_bench.leaderboard.runner import RunStats
 from aero_bench.leaderboard.suite import Suite
 
 
+_MD_SPECIAL = "\\`*_[]<>|#"
+
+
+def md_cell(text: object) -> str:
+    """``text`` safe inside a Markdown table cell and a heading: newlines become spaces and the characters
+    Markdown or the table syntax would interpret (``|``, ``*``, ``_``, backticks, brackets, ...) are escaped."""
+    s = " ".join(str(text).split())
+    return "".join("\\" + ch if ch in _MD_SPECIAL else ch for ch in s)
+
+
 def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry]) -> str:
     """The ranked leaderboard table (Markdown): score, IQM, the suite means, kind."""
     norm = summary["score_kind"] == "normalised"
@@ -32,7 +42,7 @@ def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry]) -> str
     for i, p in enumerate(ranked(summary), 1):
         s = summary["policies"][p]
         lines.append("| " + " | ".join([
-            str(i), p, format_interval(s["score"], sfmt), format_interval(s["score_iqm"], sfmt),
+            str(i), md_cell(p), format_interval(s["score"], sfmt), format_interval(s["score_iqm"], sfmt),
             format_interval(s.get("road_holding_improvement_pct"), "{:+.2f}"),
             format_interval(s.get("comfort_improvement_pct"), "{:+.2f}"),
             format_interval(s.get("power_rms_w"), "{:.1f}"),
@@ -91,7 +101,7 @@ def render_head(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry]
         "",
     ]
     all_notes = list(suite.grade_notes(quick)) + list(notes)
-    all_notes += [f"{p}: not evaluated ({err})" for p, err in stats.failed.items()]
+    all_notes += [f"{md_cell(p)}: not evaluated ({err})" for p, err in stats.failed.items()]
     if all_notes:
         head += ["Notes:", ""] + [f"- {n}" for n in all_notes] + [""]
     head.append(f"Wall time {wall_s:.1f} s ({len(stats.computed)} (policy, condition) evaluations computed, "
@@ -111,7 +121,8 @@ def _policy_sections(summary: dict[str, Any], suite: Suite, entries: dict[str, E
         e = entries.get(p)
         sha = f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else ""
         ident = f"`{e.policy_id}`" + sha if e else ""
-        body += [f"### {p}", "", f"{e.kind if e else ''} {ident}".strip(), "", paper_tables_md(summary, suite, p)]
+        body += [f"### {md_cell(p)}", "", f"{e.kind if e else ''} {ident}".strip(), "",
+                 paper_tables_md(summary, suite, p)]
     return body
 
 
