@@ -24,6 +24,14 @@ every record is written under a temporary name and renamed (see :mod:`agents.che
 ``--resume DIR`` continues from ``latest.json``: the step count, the learning-rate schedule,
 the normalisation statistics, the replay buffer (off-policy) and the training roads' random
 streams continue.
+
+``run.json``'s ``status``: ``running`` while a session trains; ``completed``, ``stopped (time
+budget)``, ``interrupted`` (SIGINT/SIGTERM, also during the setup before training starts: a
+checkpoint is written when a model exists), ``aborted`` (a second signal: no final
+checkpoint), ``failed`` (an error, in the session's ``error``).  Each session records its
+``pid`` and ``host``: a run that says ``running`` although that process is gone (killed with
+SIGKILL, a power cut) is *stale* (:func:`effective_status`); ``--resume`` marks that session
+``stale (process gone)`` and continues, and refuses a run whose process is still alive.
 """
 
 from __future__ import annotations
@@ -32,7 +40,9 @@ import copy
 import hashlib
 import json
 import math
+import os
 import shlex
+import socket
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -147,6 +157,31 @@ class RunPlan:
                                  self.prior is not None, self.max_minutes)
 
 
+def _process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists on this machine."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    except (OSError, ValueError, OverflowError):
+        return False
+    return True
+
+
+def effective_status(record: dict[str, Any]) -> str:
+    """``run.json``'s status, or ``stale (process gone)`` for a ``running`` run whose last session's
+    process no longer exists on this host (a run on another host, or without a pid, keeps ``running``)."""
+    status = record.get("status")
+    sessions = record.get("sessions") or [{}]
+    last = sessions[-1] if isinstance(sessions[-1], dict) else {}
+    pid, host = last.get("pid"), last.get("host")
+    if status == "running" and isinstance(pid, int) and host == socket.gethostname() and not _process_alive(pid):
+        return "stale (process gone)"
+    return str(status)
+
+
 def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None, seed: int | None,
                  timesteps: int | None, run_dir: str | Path | None, max_minutes: float | None) -> RunPlan:
     """The plan to continue the run in ``resume`` (its own config; arguments must agree with run.json)."""
@@ -157,7 +192,14 @@ def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None
         raise ConfigError("--resume DIR continues DIR; do not pass a different --run-dir")
     if not (rd / "run.json").is_file():
         raise ConfigError(f"--resume {str(rd)!r}: no run.json there (not a run directory of aero-bench train)")
-    prior = json.loads((rd / "run.json").read_text())
+    try:
+        prior = json.loads((rd / "run.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ConfigError(f"--resume {str(rd)!r}: cannot read {str(rd / 'run.json')!r}: {e}") from None
+    last = (prior.get("sessions") or [{}])[-1]
+    if (effective_status(prior) == "running" and isinstance(last, dict) and isinstance(last.get("pid"), int)
+            and last.get("host") == socket.gethostname()):
+        raise ConfigError(f"--resume {str(rd)!r}: the run is still running (pid {last['pid']}); stop it first")
     if algo is not None and algo != prior["algo"]:
         raise ConfigError(f"--algo {algo} does not match the run's algo {prior['algo']!r}")
     if seed is not None and seed != prior["seed"]:
@@ -217,13 +259,16 @@ class RunRecord:
         run_path.mkdir(parents=True, exist_ok=True)
         # (the program's name, not its machine-specific path; versions record the interpreter)
         session = {"argv": [Path(str(argv[0])).name, *map(str, argv[1:])] if argv else [], "command": command,
-                   "started": _now(), "status": "running"}
+                   "started": _now(), "status": "running", "pid": os.getpid(), "host": socket.gethostname()}
         if plan.prior is None:
             atomic_write_text(run_path / "config.yml",
                               f"# resolved from {cfg.source} by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
             record = _new_record(plan)
         else:
             record = copy.deepcopy(plan.prior)
+            if effective_status(record).startswith("stale") and record.get("sessions"):
+                record["sessions"][-1]["status"] = "stale (process gone)"
+                log(f"note: the previous session of {run_path} ended without recording it (process gone)")
             record.update(config=cfg.to_yaml_dict(), target_timesteps=cfg.n_timesteps, versions=package_versions(),
                           commit=git_commit(), status="running")
             if plan.timesteps is not None:
@@ -232,6 +277,14 @@ class RunRecord:
         record["sessions"].append(session)
         atomic_write_json(run_path / "run.json", record)
         return cls(plan, record, session, log)
+
+    def close(self, status: str, error: BaseException | None = None) -> None:
+        """Record ``status`` (and ``error``) for a session that ends before training started."""
+        if error is not None and not isinstance(error, KeyboardInterrupt):
+            self.session["error"] = f"{type(error).__name__}: {error}"
+        self.session.update(status=status, ended=_now())
+        self.record.update(status=status)
+        atomic_write_json(self.plan.run_path / "run.json", self.record)
 
     def meta(self, model) -> dict[str, Any]:
         """``meta.json`` of a model directory saved from ``model``."""
@@ -366,14 +419,22 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
     cfg = plan.cfg
     torch.set_num_threads(cfg.run.torch_threads)
     rec = RunRecord.open(plan, sys.argv if argv is None else argv, log)
-    venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
-                                 backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline)
-    if plan.latest is None:
-        (model, venv), progress = _new_model(plan, venv), _Progress()
-    else:
-        model, venv, progress = _resumed_model(plan, venv, log)
-    rec.session["start_timesteps"] = int(model.num_timesteps)
     stop = StopFlag()
+    stop.install()  # a signal during the setup stops at the first step (with a checkpoint)
+    try:
+        venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
+                                     backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline)
+        if plan.latest is None:
+            (model, venv), progress = _new_model(plan, venv), _Progress()
+        else:
+            model, venv, progress = _resumed_model(plan, venv, log)
+    except BaseException as e:  # nothing trained: the record must not say "running" forever
+        stop.restore()
+        rec.close("interrupted" if isinstance(e, KeyboardInterrupt) else "failed", e)
+        if isinstance(e, KeyboardInterrupt):
+            raise KeyboardInterrupt(_resume_hint(plan)) from None
+        raise
+    rec.session["start_timesteps"] = int(model.num_timesteps)
     monitor = TrainingMonitor(
         plan.run_path, make_evaluator(cfg), rec.meta, cfg.run.eval_freq, cfg.run.checkpoint_freq,
         cfg.run.keep_checkpoints, cfg.run.save_replay_buffer and plan.algo in OFF_POLICY, stop,
@@ -381,12 +442,11 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
         best_j=progress.best_j, curve=list(progress.curve), on_event=rec.event,
         on_checkpoint=lambda n, wall: rec.update("running", n, wall, progress.wall_offset, monitor.eval_s),
     )
-    stop.install()
     try:
         status = _learn(plan, model, monitor, stop, rec, progress_bar)
     except KeyboardInterrupt:
         rec.update("aborted", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
-        raise
+        raise KeyboardInterrupt(_resume_hint(plan)) from None
     except BaseException as e:
         rec.session["error"] = f"{type(e).__name__}: {e}"
         rec.update("failed", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
@@ -400,6 +460,14 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
               f"best J_RH {monitor.best_j:.4f}; run directory {plan.run_path}")
     return TrainResult(plan.run_path, status, n, wall, None if math.isinf(monitor.best_j) else monitor.best_j,
                        EXIT_SIGNAL.get(stop.reason or "", 0))
+
+
+def _resume_hint(plan: RunPlan) -> str:
+    """``resume with aero-bench train --resume DIR`` (or: start again, when nothing was saved yet)."""
+    if ck.read_pointer(plan.run_path, "latest") is not None:
+        return f"resume with: aero-bench train --resume {shlex.quote(str(plan.run_path))}"
+    return (f"no checkpoint in {str(plan.run_path)!r} yet, nothing to resume: start again "
+            "(another --run-dir, or remove that directory)")
 
 
 # ---------------------------------------------------------------------- CLI
@@ -424,4 +492,6 @@ def run_cli(args) -> int:
                 max_minutes=args.max_minutes)
     print(f"{res.status}: {res.num_timesteps} steps in {res.wall_s:.0f} s; best J_RH "
           f"{'n/a' if res.best_J_RH is None else f'{res.best_J_RH:.4f}'}; run directory {res.run_dir}")
+    if res.status != "completed":
+        print(f"resume with: aero-bench train --resume {shlex.quote(str(res.run_dir))}")
     return res.exit_code
