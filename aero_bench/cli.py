@@ -12,6 +12,9 @@ import sys
 import time
 from collections.abc import Sequence
 
+#: ``aero-bench figures``' default output directory (relative to the working directory; never the tracked docs).
+FIGURES_OUT = "results/figures"
+
 #: The ``evaluate`` intervals: Student's t with n - 1 degrees of freedom (named in the output header).
 CI_METHOD = "95 % Student-t interval of the mean over seeds (n - 1 dof)"
 
@@ -246,8 +249,9 @@ def _add_baselines(sub) -> None:
     fg.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
     fg.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed (>= 0)")
     fg.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
-    fg.add_argument("--out", default="docs", help="docs directory to write figures/ and baselines.md into "
-                                                  "(default ./docs: run from the repository root)")
+    fg.add_argument("--out", default=FIGURES_OUT,
+                    help=f"directory to write figures/ and baselines.md into (default ./{FIGURES_OUT}, under the "
+                         "working directory; --out docs from the repository root refreshes the tracked docs)")
 
     def run_figs(args: argparse.Namespace) -> int:
         from baselines.figures import main as figures_main
