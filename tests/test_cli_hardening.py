@@ -22,6 +22,14 @@ ROOT = Path(__file__).resolve().parent.parent
 TINY_EVAL = ["evaluate", "--policy", "passive", "--seeds", "2", "--duration-s", "0.5"]
 
 
+def _main_no_raw_interrupt(argv: list[str]) -> int:
+    """``main(argv)``; a KeyboardInterrupt escaping it fails the test (instead of stopping pytest)."""
+    try:
+        return main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("KeyboardInterrupt escaped main() (a raw traceback for the user)")
+
+
 def _no_nan_tokens(text: str) -> object:
     """json.loads refusing NaN / Infinity tokens (as strict parsers do)."""
     def refuse(tok: str):
@@ -160,7 +168,7 @@ def test_sigint_during_evaluate_is_one_line_and_130(monkeypatch, capsys):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(aero_env.evaluation, "evaluate_policy", interrupt)
-    assert main(TINY_EVAL) == 130
+    assert _main_no_raw_interrupt(TINY_EVAL) == 130
     err = capsys.readouterr().err.strip()
     assert err.startswith("aero-bench evaluate: interrupted") and "\n" not in err and "Traceback" not in err
 
@@ -172,7 +180,7 @@ def test_sigint_during_leaderboard_says_how_to_resume(monkeypatch, tmp_path, cap
         raise KeyboardInterrupt
 
     monkeypatch.setattr(command, "run_leaderboard", interrupt)
-    assert main(["leaderboard", "--out", str(tmp_path / "o")]) == 130
+    assert _main_no_raw_interrupt(["leaderboard", "--out", str(tmp_path / "o")]) == 130
     err = capsys.readouterr().err.strip()
     assert "interrupted" in err and "resume with the same command" in err and "\n" not in err
 
@@ -242,8 +250,8 @@ def test_interrupt_during_training_setup_marks_the_run(tmp_path, monkeypatch, ca
 
     monkeypatch.setattr(agents.envs, "make_training_vec_env", interrupt)
     rd = tmp_path / "run"
-    rc = main(["train", "--algo", "ppo", "--config", str(ROOT / "configs" / "ppo.yml"), "--run-dir", str(rd),
-               "--no-progress-bar"])
+    rc = _main_no_raw_interrupt(["train", "--algo", "ppo", "--config", str(ROOT / "configs" / "ppo.yml"),
+                                 "--run-dir", str(rd), "--no-progress-bar"])
     assert rc == 130
     err = capsys.readouterr().err
     assert "Traceback" not in err and "interrupted" in err and "resume" in err
@@ -296,16 +304,20 @@ def test_evaluate_intervals_use_t_and_say_so(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------------- 6. help, --physics-hz
-@pytest.mark.parametrize("command", ["evaluate", "leaderboard", "train", "figures", "synthesize"])
-def test_help_shows_defaults(command, capsys):
+@pytest.mark.parametrize("command, needles", [
+    ("evaluate", ("(default: 200.0)", "(default: 5)", "(default: 1000)", "lqg", "hinf-paper", "ppo, sac, td3",
+                  "--physics-hz")),
+    ("figures", ("(default: 5)", "(default: 60.0)", "results/figures")),
+    ("leaderboard", ()), ("train", ()), ("synthesize", ()),
+])
+def test_help_shows_defaults(command, needles, capsys):
     with pytest.raises(SystemExit) as e:
         main([command, "--help"])
     assert e.value.code == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "default" in out and "(default: None)" not in out
-    if command == "evaluate":
-        for needle in ("(default: 200.0)", "(default: 5)", "lqg", "hinf-paper", "ppo, sac, td3", "--physics-hz"):
-            assert needle in out, needle
+    assert "default" in out and "(default: None)" not in out and "(default: False)" not in out
+    for needle in needles:
+        assert needle in out, needle
 
 
 def test_default_physics_hz():
