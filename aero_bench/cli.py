@@ -280,12 +280,14 @@ def check_outputs(args: argparse.Namespace) -> None:
         check_writable_dir(args.resume or args.run_dir, "--resume" if args.resume else "--run-dir")
 
 
-def interrupted_message(args: argparse.Namespace, exc: KeyboardInterrupt) -> str:
+def interrupted_message(args: argparse.Namespace | None, exc: KeyboardInterrupt, argv: Sequence[str]) -> str:
     """The one line printed on SIGINT: what happened to the outputs and how to resume."""
     cmd = getattr(args, "command", None)
+    if cmd is None:
+        return "aero-bench: interrupted before any work started"
     if exc.args and isinstance(exc.args[0], str) and "resume" in exc.args[0]:
         return f"aero-bench {cmd}: interrupted; {exc.args[0]}"
-    again = shlex.join(["aero-bench", *sys.argv[1:]]) if sys.argv[1:] else f"aero-bench {cmd} ..."
+    again = shlex.join(["aero-bench", *argv])
     if cmd == "leaderboard":
         return (f"aero-bench leaderboard: interrupted; finished (policy, condition) evaluations are cached: "
                 f"resume with the same command ({again})")
@@ -297,13 +299,14 @@ def interrupted_message(args: argparse.Namespace, exc: KeyboardInterrupt) -> str
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``aero-bench`` with ``argv`` (default ``sys.argv[1:]``); return the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = None
     try:
+        args = build_parser().parse_args(argv)
         check_outputs(args)
         return args.func(args)
     except KeyboardInterrupt as exc:  # SIGINT: one line, no traceback
-        print(interrupted_message(args, exc), file=sys.stderr)
+        print(interrupted_message(args, exc, argv), file=sys.stderr)
         return 130
     except (ValueError, TypeError, KeyError, ImportError) as exc:  # bad input, or a missing optional package
         print(f"aero-bench: error: {exc}", file=sys.stderr)

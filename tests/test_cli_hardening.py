@@ -171,6 +171,7 @@ def test_sigint_during_evaluate_is_one_line_and_130(monkeypatch, capsys):
     assert _main_no_raw_interrupt(TINY_EVAL) == 130
     err = capsys.readouterr().err.strip()
     assert err.startswith("aero-bench evaluate: interrupted") and "\n" not in err and "Traceback" not in err
+    assert "aero-bench " + " ".join(TINY_EVAL) in err  # the command to run again
 
 
 def test_sigint_during_leaderboard_says_how_to_resume(monkeypatch, tmp_path, capsys):
@@ -258,6 +259,24 @@ def test_interrupt_during_training_setup_marks_the_run(tmp_path, monkeypatch, ca
     rec = json.loads((rd / "run.json").read_text())
     assert rec["status"] == "interrupted" and rec["sessions"][-1]["status"] == "interrupted"
     assert rec["sessions"][-1]["pid"] == os.getpid()
+
+
+def test_second_signal_while_training_is_aborted_with_a_resume_hint(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("stable_baselines3")
+    import agents.train
+
+    def abort(*a, **k):  # what StopFlag raises on a second SIGINT
+        raise KeyboardInterrupt("second SIGINT: aborting without a final checkpoint")
+
+    monkeypatch.setattr(agents.train, "_learn", abort)
+    rd = tmp_path / "run"
+    rc = _main_no_raw_interrupt(["train", "--algo", "ppo", "--config", str(ROOT / "configs" / "ppo.yml"),
+                                 "--run-dir", str(rd), "--no-progress-bar"])
+    assert rc == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback" not in "\n".join(err) and "interrupted" in err[-1] and "resume" in err[-1]
+    rec = json.loads((rd / "run.json").read_text())
+    assert rec["status"] == "aborted" and rec["sessions"][-1]["status"] == "aborted"
 
 
 # ---------------------------------------------------------------------- 4. Markdown cells
