@@ -196,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: the smallest multiple >= 1000 Hz, e.g. 1000 for 200 Hz, 1200 for 300 Hz)")
     ev.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
     ev.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
-    ev.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed (>= 0)")
+    ev.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed, >= 0")
     ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2",
                     help="reading of |F|^2 in the paper's metrics")
     ev.add_argument("--json", metavar="FILE",
@@ -247,7 +247,7 @@ def _add_baselines(sub) -> None:
     fg = sub.add_parser("figures", help="the paper's analysis figures + docs/baselines.md (classical baselines)",
                         formatter_class=_HelpFormatter)
     fg.add_argument("--seeds", type=_positive_int, default=5, help="number of road seeds")
-    fg.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed (>= 0)")
+    fg.add_argument("--first-seed", type=_seed_int, default=1000, help="first road seed, >= 0")
     fg.add_argument("--duration-s", type=float, default=60.0, help="episode length per seed, s")
     fg.add_argument("--out", default=FIGURES_OUT,
                     help=f"directory to write figures/ and baselines.md into (default ./{FIGURES_OUT}, under the "

@@ -242,6 +242,35 @@ def test_stale_running_run_is_shown_and_a_live_one_refused(tmp_path):
         plan_run(resume=rd)
 
 
+def test_resume_marks_a_stale_session_and_continues(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import yaml
+
+    from agents.train import train
+
+    data = yaml.safe_load((ROOT / "configs" / "ppo.yml").read_text())
+    sec = data["AeroQuarterCar-v0"]
+    sec.update(n_steps=256, batch_size=128, n_epochs=1, n_timesteps=512, n_envs=2,
+               policy_kwargs="dict(net_arch=[8])")
+    sec["env_kwargs"] = {**sec.get("env_kwargs", {}), "duration_s": 1.0}
+    data["aero-bench"] = {**data.get("aero-bench", {}), "eval_freq": 100_000, "n_eval_episodes": 1,
+                          "eval_duration_s": 1.0, "checkpoint_freq": 256}
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+    rd = tmp_path / "run"
+    train(algo="ppo", config=cfg, seed=0, run_dir=rd, progress_bar=False, argv=["t"], log=lambda m: None)
+    rec = json.loads((rd / "run.json").read_text())
+    rec["status"] = rec["sessions"][-1]["status"] = "running"  # as a SIGKILLed process leaves it
+    rec["sessions"][-1]["pid"] = _dead_pid()
+    (rd / "run.json").write_text(json.dumps(rec))
+    notes = []
+    res = train(resume=rd, timesteps=1024, progress_bar=False, argv=["t"], log=notes.append)
+    assert res.status == "completed" and res.num_timesteps >= 1024
+    rec = json.loads((rd / "run.json").read_text())
+    assert [s["status"] for s in rec["sessions"]] == ["stale (process gone)", "completed"]
+    assert any("process gone" in n for n in notes)
+
+
 def test_interrupt_during_training_setup_marks_the_run(tmp_path, monkeypatch, capsys):
     pytest.importorskip("stable_baselines3")
     import agents.envs
