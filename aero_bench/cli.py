@@ -47,7 +47,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     names = args.policy or ["passive", "random"]
     # unknown names fail before any work; rate-specific controllers are built for --control-hz
-    policies = [(n, make_policy(n, control_hz=args.control_hz)) for n in names]
+    policies = [(n, make_policy(n, control_hz=args.control_hz, trust_pickle=args.trust_pickle)) for n in names]
     env_kwargs = {
         "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
         "control_hz": args.control_hz, "duration_s": args.duration_s,
@@ -99,6 +99,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--first-seed", type=int, default=1000, help="first road seed")
     ev.add_argument("--metric-convention", choices=("H2", "psd_ratio_squared"), default="H2")
     ev.add_argument("--json", help="write per-episode records (with provenance) to this file")
+    ev.add_argument("--trust-pickle", action="store_true",
+                    help="also load SB3 .zip / vecnormalize.pkl agents (UNPICKLES them: they can run code; "
+                         "only for files you trust); default: weights-only agents (NAME.json, a directory "
+                         "with policy.json)")
     ev.set_defaults(func=_evaluate)
     _add_train(sub)
     _add_leaderboard(sub)

@@ -4,9 +4,13 @@ The one place that knows both :mod:`baselines` and :mod:`agents` (neither import
 
 * a name of :func:`baselines.policies.known_policies` (``passive``, ``lqg``, ...) builds that
   baseline, for the environment's control rate when it is rate-specific;
-* ``ppo`` / ``sac`` / ``td3`` (:data:`agents.zoo.SHIPPED`) load the shipped agent;
-* an existing path (a run directory, a model directory, a ``.zip``) loads that agent
-  (:func:`agents.zoo.load_agent`; this unpickles the SB3 model).
+* ``ppo`` / ``sac`` / ``td3`` (:data:`agents.zoo.SHIPPED`) load the shipped agent (its
+  weights-only files);
+* an existing path loads that agent with the one agent loader of every command,
+  :func:`agents.weights_only.load_agent`: a weights-only agent (``NAME.json`` +
+  ``NAME.safetensors``, or a directory holding ``policy.json``) by default; SB3 pickles (a run
+  directory, a model directory, a ``.zip``, ``vecnormalize.pkl``) only with ``trust_pickle``
+  (``--trust-pickle``), else refused before any file is opened.
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ def known_policies() -> list[str]:
     return classical.known_policies()
 
 
-def make_policy(name: str, control_hz: float | None = None, device: str = "cpu") -> Policy:
+def make_policy(name: str, control_hz: float | None = None, device: str = "cpu",
+                trust_pickle: bool = False) -> Policy:
     """The policy called ``name``, built for ``control_hz`` when it is rate-specific.
 
     Parameters
@@ -31,18 +36,22 @@ def make_policy(name: str, control_hz: float | None = None, device: str = "cpu")
         The environment's control rate; rate-specific baselines are designed for it
         (default: their own default rate).
     device : str
-        Torch device of a learned agent.
+        Unused (learned agents run their weights-only actor on the CPU); kept for compatibility.
+    trust_pickle : bool
+        Also load SB3 pickles (``model.zip``, ``vecnormalize.pkl``): they can run code.
 
     Raises
     ------
     ValueError
-        For an unknown name (the message lists the known ones) or an agent that cannot be loaded.
+        For an unknown name (the message lists the known ones) or an agent that cannot be loaded
+        (:class:`agents.weights_only.UnsafeAgentFile` for a pickle without ``trust_pickle``).
     """
     if name in classical.POLICIES:
         return classical.make_policy(name, **classical.policy_kwargs_for(name, control_hz))
-    from agents.zoo import SHIPPED, is_agent_reference, load_agent
+    from agents.weights_only import load_agent
+    from agents.zoo import SHIPPED, is_agent_reference
 
     if is_agent_reference(name):
-        return load_agent(name, device=device)
+        return load_agent(name, trust_pickle=trust_pickle)
     raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(known_policies())}; "
                      f"agents: {', '.join(SHIPPED)} or a run directory / model path")

@@ -49,8 +49,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import io
 import math
 import os
+import stat
 import sys
 from pathlib import Path
 from typing import Any
@@ -71,9 +73,15 @@ MANIFEST_KEYS = {
     "format": str, "format_version": int, "name": str, "algo": str, "observation": str,
     "observation_dim": int, "action_dim": int, "action_low": list, "action_high": list,
     "hidden_sizes": list, "activation": str, "output": str, "obs_normalization": (dict, type(None)),
-    "weights_file": str, "weights_sha256": str, "source": dict,
+    "weights_file": str, "weights_sha256": str, "weights_bytes": int, "source": dict,
 }
-REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k != "source")
+#: ``weights_bytes`` (the weights file's exact size, written by :func:`export_sb3`) and ``source`` are optional.
+REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k not in ("source", "weights_bytes"))
+#: Size bounds of the files an agent is read from (checked with ``fstat`` before reading).  The
+#: weights file's bound is the manifest's ``weights_bytes`` when it declares it.
+MAX_MANIFEST_BYTES = 16 << 20
+MAX_WEIGHTS_BYTES = 256 << 20
+MAX_PICKLE_BYTES = 256 << 20
 
 
 class UnsafeAgentFile(ValueError):
@@ -82,6 +90,10 @@ class UnsafeAgentFile(ValueError):
 
 class AgentFormatError(ValueError):
     """A weights-only agent whose manifest or weights are malformed."""
+
+
+class AgentFileNotFound(AgentFormatError):
+    """An agent file that does not exist."""
 
 
 # --------------------------------------------------------------------------- helpers
@@ -102,6 +114,55 @@ def sha256_file(path: str | os.PathLike) -> str:
     return h.hexdigest()
 
 
+def _file_kind(mode: int) -> str:
+    for test, kind in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISDIR, "a directory")):
+        if test(mode):
+            return kind
+    return "not a regular file"
+
+
+def _resolve_inside(path: Path, agent_dir: str | os.PathLike, what: str) -> Path:
+    """``path`` with its links resolved; :class:`UnsafeAgentFile` unless inside the resolved ``agent_dir``."""
+    try:
+        root = Path(agent_dir).resolve(strict=True)
+        real = path.resolve(strict=True)
+    except FileNotFoundError:
+        raise AgentFileNotFound(f"{path}: {what} not found") from None
+    except (OSError, RuntimeError) as exc:  # a link loop, a permission problem
+        raise AgentFormatError(f"{path}: the {what} cannot be resolved ({exc})") from None
+    if not real.is_relative_to(root):
+        raise UnsafeAgentFile(f"refusing {str(path)!r}: the {what} resolves to {str(real)!r}, outside the "
+                              f"agent's directory {str(root)!r} (agent files are read only inside it)")
+    return real
+
+
+def read_agent_file(path: str | os.PathLike, agent_dir: str | os.PathLike, max_bytes: int,
+                    what: str = "agent file") -> bytes:
+    """The bytes of an agent file: a regular file inside ``agent_dir`` (after resolving links), at most ``max_bytes``.
+
+    The file is opened non-blocking (a FIFO cannot hang the open) and checked with ``fstat`` on
+    the open descriptor before anything is read: :class:`UnsafeAgentFile` (naming the file) for
+    a path that leaves the agent's directory, a FIFO, a device (``/dev/zero``), a socket, a
+    directory, or a file larger than ``max_bytes``; :class:`AgentFormatError` if it is missing.
+    """
+    p = Path(path)
+    real = _resolve_inside(p, agent_dir, what)
+    try:
+        fd = os.open(real, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOFOLLOW", 0))
+    except OSError as exc:
+        raise AgentFormatError(f"{p}: cannot open the {what} ({exc.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise UnsafeAgentFile(f"refusing {str(p)!r}: the {what} is {_file_kind(st.st_mode)}, not a regular file")
+        if st.st_size > max_bytes:
+            raise UnsafeAgentFile(f"refusing {str(p)!r}: the {what} is {st.st_size} bytes, more than the bound "
+                                  f"of {max_bytes} bytes")
+        data = f.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise UnsafeAgentFile(f"refusing {str(p)!r}: the {what} grew beyond {max_bytes} bytes while being read")
+    return data
 
 
 def manifest_path(path: str | os.PathLike) -> Path:
@@ -118,35 +179,31 @@ def manifest_path(path: str | os.PathLike) -> Path:
     kind = "a pickle-based file" if suffix in PICKLE_SUFFIXES else "not a weights-only agent"
     raise UnsafeAgentFile(
         f"refusing {str(p)!r}: {kind} (suffix {suffix or '(none)'!r}); loading it could unpickle arbitrary "
-        f"objects and run code. The leaderboard loads agents only in the weights-only format "
+        f"objects and run code. Agents load by default only in the weights-only format "
         f"(NAME.json + NAME.safetensors, see agents/weights_only.py); convert a model you trust with "
         f"`python -m agents.weights_only export MODEL.zip --vecnormalize VECNORMALIZE.pkl --out NAME.json`, "
         f"or pass --trust-pickle if you trust this file."
     )
 
 
-def agent_files_hash(path: str | os.PathLike) -> str:
+def agent_files_hash(path: str | os.PathLike, agent_dir: str | os.PathLike | None = None) -> str:
     """sha256 over the manifest and weights bytes (the identity of a weights-only agent)."""
     mpath = manifest_path(path)
-    manifest = _read_manifest(mpath)
-    h = hashlib.sha256()
-    h.update(mpath.read_bytes())
-    h.update(b"\0")
-    h.update((mpath.parent / manifest["weights_file"]).read_bytes())
-    return h.hexdigest()
+    root = mpath.parent if agent_dir is None else Path(agent_dir)
+    raw_manifest, manifest = _read_manifest_bytes(mpath, root)
+    return hashlib.sha256(raw_manifest + b"\0" + _read_weights(mpath, root, manifest)).hexdigest()
 
 
 def _fail(mpath: Path, msg: str) -> AgentFormatError:
     return AgentFormatError(f"{mpath}: {msg}")
 
 
-def _load_manifest_json(mpath: Path) -> dict[str, Any]:
-    """The manifest file parsed as a JSON object (not yet validated)."""
+def _load_manifest_json(mpath: Path, raw: bytes) -> dict[str, Any]:
+    """The manifest's bytes parsed as a JSON object (not yet validated)."""
     try:
-        text = mpath.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise AgentFormatError(
-            f"{mpath}: manifest not found (a weights-only agent is NAME.json + NAME.safetensors)") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _fail(mpath, f"not UTF-8 ({exc})") from None
     try:
         m = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -216,11 +273,40 @@ def _check_manifest_weights_file(mpath: Path, m: dict[str, Any]) -> None:
     wf = m["weights_file"]
     if Path(wf).name != wf or not wf.endswith(".safetensors"):
         raise _fail(mpath, f"weights_file must be a plain NAME.safetensors next to the manifest, got {wf!r}")
+    if "weights_bytes" in m and not 0 < m["weights_bytes"] <= MAX_WEIGHTS_BYTES:
+        raise _fail(mpath, f"weights_bytes must be in 1..{MAX_WEIGHTS_BYTES}, got {m['weights_bytes']!r}")
 
 
-def _read_manifest(mpath: Path) -> dict[str, Any]:
+def _read_manifest_bytes(mpath: Path, agent_dir: str | os.PathLike) -> tuple[bytes, dict[str, Any]]:
+    """(the manifest's bytes, the validated manifest), read with :func:`read_agent_file`."""
+    try:
+        raw = read_agent_file(mpath, agent_dir, MAX_MANIFEST_BYTES, "manifest")
+    except AgentFileNotFound:
+        raise AgentFileNotFound(
+            f"{mpath}: manifest not found (a weights-only agent is NAME.json + NAME.safetensors)") from None
+    return raw, _validated_manifest(mpath, _load_manifest_json(mpath, raw))
+
+
+def _read_weights(mpath: Path, agent_dir: str | os.PathLike, manifest: dict[str, Any]) -> bytes:
+    """The weights file's bytes (inside ``agent_dir``, bounded by ``weights_bytes`` or :data:`MAX_WEIGHTS_BYTES`)."""
+    wpath = mpath.parent / manifest["weights_file"]
+    declared = manifest.get("weights_bytes")
+    try:
+        raw = read_agent_file(wpath, agent_dir, declared or MAX_WEIGHTS_BYTES, "weights file")
+    except AgentFileNotFound:
+        raise _fail(mpath, f"weights file {manifest['weights_file']!r} not found") from None
+    if declared is not None and len(raw) != declared:
+        raise _fail(mpath, f"weights file {wpath.name} is {len(raw)} bytes, the manifest declares {declared}")
+    return raw
+
+
+def _read_manifest(mpath: Path, agent_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """The validated manifest; :class:`AgentFormatError` naming the first problem found."""
-    m = _load_manifest_json(mpath)
+    return _read_manifest_bytes(mpath, mpath.parent if agent_dir is None else agent_dir)[1]
+
+
+def _validated_manifest(mpath: Path, m: dict[str, Any]) -> dict[str, Any]:
+    """``m`` if it is a valid manifest; :class:`AgentFormatError` naming the first problem found."""
     _check_manifest_keys(mpath, m)
     _check_manifest_choices(mpath, m)
     _check_manifest_architecture(mpath, m)
@@ -338,24 +424,26 @@ class WeightsOnlyPolicy(Policy):
                              f"the environment gives {config.observation.kind!r}")
 
 
-def load_weights_only(path: str | os.PathLike) -> WeightsOnlyPolicy:
+def load_weights_only(path: str | os.PathLike, agent_dir: str | os.PathLike | None = None) -> WeightsOnlyPolicy:
     """Load a ``NAME.json`` + ``NAME.safetensors`` agent.  Nothing is unpickled.
 
-    Raises :class:`UnsafeAgentFile` for another suffix (before opening it) and
-    :class:`AgentFormatError` for a malformed manifest, a weights hash mismatch, a file that is
-    not safetensors, or missing / extra / mis-shaped tensors.
+    Both files are read with :func:`read_agent_file`: regular files inside ``agent_dir``
+    (default: the manifest's directory) after resolving links, of bounded size.
+
+    Raises :class:`UnsafeAgentFile` for another suffix (before opening it) or a file that is not
+    a bounded regular file inside the agent's directory, and :class:`AgentFormatError` for a
+    malformed manifest, a weights hash mismatch, a file that is not safetensors, or missing /
+    extra / mis-shaped tensors.
     """
     mpath = manifest_path(path)
     require("safetensors", "torch")
     from safetensors import SafetensorError
     from safetensors.numpy import load as st_load
 
-    manifest = _read_manifest(mpath)
+    root = mpath.parent if agent_dir is None else Path(agent_dir)
+    raw_manifest, manifest = _read_manifest_bytes(mpath, root)
     wpath = mpath.parent / manifest["weights_file"]
-    try:
-        raw = wpath.read_bytes()
-    except FileNotFoundError:
-        raise _fail(mpath, f"weights file {manifest['weights_file']!r} not found") from None
+    raw = _read_weights(mpath, root, manifest)
     digest = hashlib.sha256(raw).hexdigest()
     if digest != manifest["weights_sha256"]:
         raise _fail(mpath, f"weights_sha256 mismatch: the manifest says {manifest['weights_sha256']}, "
@@ -374,7 +462,7 @@ def load_weights_only(path: str | os.PathLike) -> WeightsOnlyPolicy:
             raise _fail(mpath, f"tensor {k!r} has non-finite values")
     if "obs_var" in tensors and np.any(tensors["obs_var"] < 0):
         raise _fail(mpath, "obs_var must be non-negative")
-    h = hashlib.sha256(mpath.read_bytes() + b"\0" + raw).hexdigest()
+    h = hashlib.sha256(raw_manifest + b"\0" + raw).hexdigest()
     return WeightsOnlyPolicy(manifest, tensors, files_sha256=h, path=str(mpath))
 
 
@@ -564,6 +652,7 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
     wpath = mpath.with_suffix(".safetensors")
     manifest["weights_file"] = wpath.name
     manifest["weights_sha256"] = hashlib.sha256(raw).hexdigest()
+    manifest["weights_bytes"] = len(raw)
     manifest["source"]["max_abs_action_diff_vs_sb3"] = err
     atomic_write_bytes(wpath, raw)
     atomic_write_json(mpath, manifest)
@@ -590,32 +679,46 @@ def resolve_sb3_files(ref: str | os.PathLike) -> tuple[Path, Path | None, dict[s
     return Path(zp), (Path(vn) if vn else None), dict(meta or {})
 
 
+def _zero_schedule(_progress: float) -> float:
+    return 0.0
+
+
 def load_sb3_trusted(path: str | os.PathLike, vecnormalize: str | os.PathLike | None = None,
                      algo: str | None = None):
-    """UNPICKLES: (model, vec_normalize or None, meta) of an SB3 model.  Only for files the user trusts."""
+    """UNPICKLES: (model, vec_normalize or None, meta) of an SB3 model.  Only for files the user trusts.
+
+    Even trusted, the files are read as data first (:func:`read_agent_file`: regular files inside
+    the model's directory, at most :data:`MAX_PICKLE_BYTES`), then unpickled from memory.
+    """
     import pickle
 
     require("stable_baselines3", "torch")
     import stable_baselines3 as sb3
 
     p, found_vn, meta = resolve_sb3_files(path)
+    raw = read_agent_file(p, p.parent, MAX_PICKLE_BYTES, "SB3 model")
+    vpath = Path(vecnormalize) if vecnormalize else found_vn
+    raw_vn = None
+    if vpath is not None:
+        raw_vn = read_agent_file(vpath, vpath.parent if vecnormalize else p.parent, MAX_PICKLE_BYTES,
+                                 "VecNormalize file")
     algo = algo or meta.get("algo")
     algos = [algo.upper()] if algo else list(SB3_ALGOS)
+    # inference only: rl_zoo3's schedule objects would need rl_zoo3 to unpickle
+    custom = {"learning_rate": 0.0, "lr_schedule": _zero_schedule, "clip_range": _zero_schedule,
+              "clip_range_vf": None}
     model, errors = None, []
     for name in algos:
         try:
-            model = getattr(sb3, name).load(str(p), device="cpu")
+            model = getattr(sb3, name).load(io.BytesIO(raw), device="cpu", custom_objects=custom)
             break
         except Exception as exc:  # noqa: BLE001  (try the next algorithm)
             errors.append(f"{name}: {type(exc).__name__}: {exc}")
     if model is None:
         raise AgentFormatError(f"{p}: not loadable as an SB3 model ({'; '.join(errors)})")
-    vpath = Path(vecnormalize) if vecnormalize else found_vn
-    vn = None
-    if vpath is not None:
-        with open(vpath, "rb") as f:
-            vn = pickle.load(f)  # noqa: S301  (trusted by the caller)
-    meta = {**meta, "_model_zip": str(p), "_vecnormalize": str(vpath) if vpath else None}
+    vn = pickle.loads(raw_vn) if raw_vn is not None else None  # noqa: S301  (trusted by the caller)
+    meta = {**meta, "_model_zip": str(p), "_vecnormalize": str(vpath) if vpath else None,
+            "_sha256": hashlib.sha256(raw + (b"\0" + raw_vn if raw_vn is not None else b"")).hexdigest()}
     return model, vn, meta
 
 
@@ -624,36 +727,86 @@ def _meta_observation(meta: dict[str, Any]) -> str:
     return obs if obs in ("sensors", "full_state") else "sensors"
 
 
-def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | None = None) -> WeightsOnlyPolicy:
-    """The leaderboard's loader: a weights-only pair, or (only with ``trust_pickle``) an SB3 zip.
+def pickle_refusal(ref: str | os.PathLike) -> UnsafeAgentFile:
+    """The refusal of an agent that is only SB3 pickles, naming the files (none is opened)."""
+    try:
+        zp, vn, _ = resolve_sb3_files(ref)
+        files = " and ".join(repr(str(f)) for f in (zp, vn) if f is not None)
+    except ValueError:  # not an SB3 model layout: name the file itself
+        files = repr(str(ref))
+    return UnsafeAgentFile(
+        f"refusing {files}: SB3 pickle files (loading them could run arbitrary code). Agents load in the "
+        f"weights-only format by default (NAME.json + NAME.safetensors, or a directory holding policy.json); "
+        f"pass --trust-pickle (trust_pickle=True) if you trust these files, or convert them once with "
+        f"`python -m agents.weights_only export {ref}`.")
 
-    ``path`` is ``NAME.json``, ``NAME.safetensors`` or a directory holding ``policy.json``.
 
-    Without ``trust_pickle`` any suffix but ``.json`` / ``.safetensors`` raises
-    :class:`UnsafeAgentFile` before the file is opened.  A trusted zip is converted in memory to
-    the weights-only actor (so it runs through exactly the same code); its
-    ``files_sha256`` is the sha256 of the zip (and of the VecNormalize file, if any).
-    """
-    p = Path(path)
-    if p.is_dir() and (p / "policy.json").is_file():  # a model directory with its weights-only export
-        p = p / "policy.json"
+def _weights_only_target(ref: str | os.PathLike) -> tuple[Path, Path] | None:
+    """(manifest, agent directory) when ``ref`` is a weights-only agent (a manifest, its weights, or a
+    directory holding ``policy.json``); None when it is something else."""
+    p = Path(ref)
+    if p.is_dir():
+        m = p / "policy.json"
+        return (m, p) if os.path.lexists(m) else None
     if p.suffix.lower() in SAFE_SUFFIXES:
-        pol = load_weights_only(p)
+        mp = manifest_path(p)
+        return mp, mp.parent
+    return None
+
+
+def resolve_agent_reference(ref: str | os.PathLike) -> tuple[Path, str | None]:
+    """(the path of ``ref``, its default name): a shipped name becomes its ``agents/zoo/`` directory."""
+    from agents import zoo
+
+    if isinstance(ref, str) and ref in zoo.SHIPPED and not Path(ref).exists():
+        d = zoo.shipped_dir(ref)
+        if not d.exists():
+            raise ValueError(
+                f"the {ref!r} agent is not shipped yet ({d} does not exist): train one with "
+                f"`aero-bench train --algo {ref} --config configs/{ref}.yml` and pass its run directory "
+                f"as --policy PATH (with --trust-pickle), or its weights-only export")
+        return d, ref
+    p = Path(ref)
+    if not os.path.lexists(p):
+        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(zoo.SHIPPED)}) "
+                         f"nor an existing path")
+    return p, None
+
+
+def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | None = None) -> WeightsOnlyPolicy:
+    """The one agent loader of every command (``evaluate``, ``leaderboard``, the registry).
+
+    ``path`` is a shipped agent name (``ppo``: its ``agents/zoo/ppo/policy.json``), ``NAME.json``,
+    ``NAME.safetensors`` or a directory holding ``policy.json`` (read with
+    :func:`load_weights_only`: data only, bounded regular files inside the agent's directory), or,
+    only with ``trust_pickle``, an SB3 ``.zip``, a model directory, a training run or an rl_zoo3
+    log directory (:func:`agents.zoo.resolve_model`).
+
+    Without ``trust_pickle`` a pickle (any suffix but ``.json`` / ``.safetensors``, a directory
+    with only ``model.zip`` / ``vecnormalize.pkl``) raises :class:`UnsafeAgentFile` naming the
+    files and the flag, before any of them is opened.  A trusted zip is converted in memory to
+    the weights-only actor (so it runs through exactly the same code); its ``files_sha256`` is
+    the sha256 of the zip (and of the VecNormalize file, if any).
+    """
+    p, default_name = resolve_agent_reference(path)
+    name = name or default_name
+    target = _weights_only_target(p)
+    if target is not None:
+        pol = load_weights_only(*target)
         if name:
             pol.name = name
         return pol
     if not trust_pickle:
+        if p.is_dir():
+            raise pickle_refusal(p)
         manifest_path(p)  # raises UnsafeAgentFile
     if p.suffix.lower() != ".zip" and not p.is_dir():
         raise AgentFormatError(f"{p}: with --trust-pickle only SB3 .zip models (or model directories) are "
                                f"supported, got {p.suffix!r}")
     model, vn, meta = load_sb3_trusted(p)
-    h = hashlib.sha256(Path(meta["_model_zip"]).read_bytes())
-    if meta["_vecnormalize"]:
-        h.update(b"\0" + Path(meta["_vecnormalize"]).read_bytes())
     pol = policy_from_sb3(model, vn, name=name or (p.name if p.is_dir() else p.stem),
                           observation=_meta_observation(meta))
-    pol.files_sha256 = h.hexdigest()
+    pol.files_sha256 = meta["_sha256"]
     pol.path = meta["_model_zip"]
     return pol
 

@@ -22,7 +22,8 @@ from aero_env.evaluation import evaluate_policy  # noqa: E402
 from agents import seeds as seed_mod  # noqa: E402
 from agents.config import ConfigError, load_config  # noqa: E402
 from agents.train import train  # noqa: E402
-from agents.zoo import ZOO_DIR, LearnedAgent, load_agent  # noqa: E402
+from agents.weights_only import UnsafeAgentFile, WeightsOnlyPolicy  # noqa: E402
+from agents.zoo import ZOO_DIR, load_agent  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
@@ -188,8 +189,11 @@ def test_tiny_training_run_gives_an_evaluable_policy(tmp_path, algo):
     from aero_bench.registry import make_policy
 
     for ref in (rd, rd / json.loads((rd / "latest.json").read_text())["path"] / "model.zip"):
-        agent = make_policy(str(ref))
-        assert isinstance(agent, LearnedAgent) and agent.algo == algo and agent.normalizer is not None
+        with pytest.raises(UnsafeAgentFile, match="--trust-pickle"):  # a run's files are SB3 pickles
+            make_policy(str(ref))
+        agent = make_policy(str(ref), trust_pickle=True)  # the weights-only actor of the trusted pickles
+        assert isinstance(agent, WeightsOnlyPolicy) and agent.algo.lower() == algo
+        assert agent.manifest["obs_normalization"] is not None
         recs = evaluate_policy(agent, LEADERBOARD, {"duration_s": 1.0})
         assert len(recs) == 2 and all(math.isfinite(r["J_RH"]) for r in recs)
         a1, _ = agent.predict(np.zeros(8, dtype=np.float32), deterministic=True)
@@ -200,7 +204,7 @@ def test_loaded_policy_normalises_like_vecnormalize(tmp_path):
     """The loaded agent's predict == model.predict on VecNormalize-normalised observations."""
     cfg = tiny_config(tmp_path, "ppo", steps=1024)
     res = train(algo="ppo", config=cfg, seed=1, run_dir=tmp_path / "run", progress_bar=False, argv=["t"], log=quiet)
-    agent = load_agent(res.run_dir / "checkpoints" / f"step_{res.num_timesteps:010d}")
+    agent = load_agent(res.run_dir / "checkpoints" / f"step_{res.num_timesteps:010d}", trust_pickle=True)
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.envs import make_training_vec_env
@@ -232,7 +236,7 @@ def test_resume_continues_the_step_count(tmp_path, algo):
     assert rec["target_timesteps"] == 3000 and rec["wall_s"] >= s1["wall_s"] + s2["wall_s"] - 0.1
     steps = [int(line.split(",")[0]) for line in (r2.run_dir / "eval.csv").read_text().splitlines()[1:]]
     assert steps == sorted(steps) and steps[0] == 0 and steps[-1] == r2.num_timesteps
-    agent = load_agent(r2.run_dir / json.loads((r2.run_dir / "latest.json").read_text())["path"])
+    agent = load_agent(r2.run_dir / json.loads((r2.run_dir / "latest.json").read_text())["path"], trust_pickle=True)
     assert agent.model.num_timesteps == r2.num_timesteps
     if algo == "sac":
         assert agent.model.num_timesteps > 1500  # trained past the first session on the restored buffer
@@ -294,7 +298,7 @@ def test_sigterm_leaves_a_loadable_checkpoint(tmp_path):
     assert rec["status"] == "interrupted"
     latest = json.loads((run_dir / "latest.json").read_text())
     assert latest["num_timesteps"] == rec["num_timesteps"] > 0
-    agent = load_agent(run_dir / latest["path"])
+    agent = load_agent(run_dir / latest["path"], trust_pickle=True)
     recs = evaluate_policy(agent, LEADERBOARD[:1], {"duration_s": 1.0})
     assert math.isfinite(recs[0]["J_RH"])
     r2 = train(resume=run_dir, timesteps=latest["num_timesteps"] + 1000, progress_bar=False, argv=["t"], log=quiet)

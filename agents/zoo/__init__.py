@@ -1,10 +1,12 @@
 """Learned agents as policies: shipped ones by name (``ppo``, ``sac``, ``td3``) or any run/model path.
 
-``load_agent(ref)`` returns a :class:`LearnedAgent`, an object with stable-baselines3's
+``load_agent(ref, trust_pickle=True)`` returns a :class:`LearnedAgent`, an object with stable-baselines3's
 ``predict(observation, state, episode_start, deterministic)`` that applies the saved
 observation normalisation (``VecNormalize`` statistics) *inside* ``predict``, so
 :func:`aero_env.evaluation.evaluate_policy` and ``aero-bench evaluate --policy REF`` use it as
-they use any baseline.
+they use any baseline.  It unpickles the SB3 files, so it refuses without ``trust_pickle``;
+the commands (``aero-bench evaluate``, ``leaderboard``) load agents with
+:func:`agents.weights_only.load_agent` instead: weights-only by default.
 
 ``ref`` may be
 
@@ -25,6 +27,7 @@ Layout of a model directory (written atomically by the trainer): ``model.zip`` (
 from __future__ import annotations
 
 import json
+import os
 import pickle
 import shutil
 import zipfile
@@ -142,7 +145,7 @@ def is_agent_reference(name: str) -> bool:
     """True if ``name`` designates a learned agent (a shipped name or an existing path)."""
     if name in SHIPPED:
         return True
-    return ("/" in name or name.endswith(".zip") or Path(name).exists())
+    return ("/" in name or name.endswith((".zip", ".json", ".safetensors")) or os.path.lexists(name))
 
 
 def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
@@ -167,8 +170,9 @@ def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
         return p, (vn if vn.exists() else None), _read_meta(p.parent)
     for pointer in ("best.json", "latest.json"):  # a run directory of aero-bench train
         if (p / pointer).exists():
-            target = p / json.loads((p / pointer).read_text())["path"]
+            target = p / _read_json(p / pointer, p).get("path", "")
             if (target / MODEL_FILE).exists():
+                _inside(target, p, pointer)
                 return resolve_model(target)
     if (p / MODEL_FILE).exists():
         vn = p / VECNORM_FILE
@@ -182,9 +186,29 @@ def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
                      f"or an rl_zoo3 log directory)")
 
 
+def _read_json(f: Path, agent_dir: Path) -> dict[str, Any]:
+    """A JSON object of an agent's directory, read as data (a bounded regular file inside ``agent_dir``)."""
+    from agents.weights_only import MAX_MANIFEST_BYTES, read_agent_file
+
+    raw = read_agent_file(f, agent_dir, MAX_MANIFEST_BYTES, f.name)
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{f}: not a valid UTF-8 JSON file ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{f}: expected a JSON object")
+    return data
+
+
+def _inside(target: Path, run_dir: Path, pointer: str) -> None:
+    """ValueError unless ``target`` (named by ``run_dir/pointer``) is inside ``run_dir`` once links are resolved."""
+    if not target.resolve().is_relative_to(run_dir.resolve()):
+        raise ValueError(f"{run_dir / pointer}: points to {str(target)!r}, outside the run directory")
+
+
 def _read_meta(d: Path) -> dict[str, Any]:
     f = d / META_FILE
-    return json.loads(f.read_text()) if f.exists() else {}
+    return _read_json(f, d) if f.exists() else {}
 
 
 def detect_algo(model_zip: Path) -> str:
@@ -204,10 +228,20 @@ def _zero_schedule(_progress: float) -> float:
     return 0.0
 
 
-def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None) -> LearnedAgent:
-    """A :class:`LearnedAgent` from a shipped name or a path (see the module docstring)."""
+def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None, *,
+               trust_pickle: bool = False) -> LearnedAgent:
+    """UNPICKLES: a :class:`LearnedAgent` (the SB3 model itself) from a shipped name or a path.
+
+    Only with ``trust_pickle=True`` (else :class:`agents.weights_only.UnsafeAgentFile` naming the
+    files, none opened).  The commands load agents with :func:`agents.weights_only.load_agent`
+    (weights-only by default); this is for Python code that needs the SB3 model of files it trusts.
+    """
     from agents.algos import algo_class
 
+    if not trust_pickle:
+        from agents.weights_only import pickle_refusal
+
+        raise pickle_refusal(ref)
     model_zip, vecnorm, meta = resolve_model(ref)
     algo = meta.get("algo") or detect_algo(model_zip)
     # inference only: the training schedules are not needed, and rl_zoo3's schedule objects would
