@@ -91,6 +91,8 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
         mats = {k: _matrix(records, p, k, cids, seeds) for k in METRICS}
         rh = mats["road_holding_improvement_pct"]
         if np.isnan(rh).any():
+            notes.append(f"{p}: left out of the leaderboard: {int(np.isnan(rh).sum())} of {rh.size} episodes "
+                         f"have no finite road_holding_improvement_pct")
             continue
         s: dict[str, Any] = {"episodes": int(rh.size)}
         s.update({k: _mean_est(mats[k]) for k in METRICS if not np.isnan(mats[k]).any()})

@@ -1,14 +1,22 @@
-"""The per-(policy, condition) cache of per-seed records.
+"""The per-(policy, condition) cache of per-seed records, verified on every read.
 
 One JSON per (policy id, condition key) under ``OUT/cache/<policy id>/``: the *condition key*
 is the condition id + a hash of the complete environment keywords.  A file is used only when
-its format, policy id and environment keywords match (see ``docs/leaderboard.md``).
+its format, policy id, condition and environment keywords match, and each of its records only
+when it passes :func:`record_problem` (see ``docs/leaderboard.md``): the keys of a record, finite
+numbers, the seed, condition, policy and environment it claims equal to the request, and its
+content hash (``record_sha256``, written with the record).  Whatever fails is recomputed and
+said so (:attr:`CacheRead.problems` become notes of the leaderboard).  The hash detects edited,
+truncated or corrupted records; it is not a signature (anyone who can write the cache can
+recompute it).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +25,22 @@ from aero_env.provenance import atomic_write_json
 from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.suite import Condition
 
-CACHE_FORMAT = 1
+#: 2: every record carries its content hash ``record_sha256`` (files of format 1 are recomputed).
+CACHE_FORMAT = 2
+HASH_KEY = "record_sha256"
+#: Numbers every record must hold, finite (what the leaderboard aggregates and reports).
+REQUIRED_NUMBERS = ("J_RH", "J_C", "road_holding_improvement_pct", "comfort_improvement_pct", "power_rms_w",
+                    "alpha_saturation_fraction", "mean_reward")
+#: Environment keywords a record states and that must equal the request's.
+ENV_FIELDS = ("speed_kmh", "iri", "airfoil_area", "control_hz", "duration_s", "metric_convention")
+
+
+@dataclass
+class CacheRead:
+    """The verified records of a cache file by seed (``str(seed)``) and what was wrong with the rest."""
+
+    records: dict[str, dict[str, Any]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
 
 
 def env_key(env_kwargs: dict[str, Any]) -> str:
@@ -30,23 +53,124 @@ def cache_path(out_dir: str | Path, entry: Entry, cond: Condition, env_kwargs: d
     return Path(out_dir) / "cache" / entry.policy_id / f"{cond.id}-{env_key(env_kwargs)}.json"
 
 
-def read_cache(path: Path, entry: Entry, env_kwargs: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The cached records by seed (``str(seed)``); empty when absent, unreadable or for another key."""
+def record_hash(record: dict[str, Any]) -> str:
+    """sha256 of the canonical JSON of ``record`` without its ``record_sha256``."""
+    body = {k: v for k, v in record.items() if k != HASH_KEY}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _number_problem(record: dict[str, Any]) -> str | None:
+    """The first missing or non-finite number of ``record``, or None."""
+    for k in REQUIRED_NUMBERS:
+        v = record.get(k)
+        if k not in record:
+            return f"missing key {k!r}"
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return f"{k} is not a number ({v!r})"
+    for k, v in record.items():
+        if isinstance(v, float) and not math.isfinite(v):
+            return f"{k} is not finite ({v!r})"
+    return None
+
+
+def _claim_problem(record: dict[str, Any], seed: str, entry: Entry, cond: Condition,
+                   env_kwargs: dict[str, Any]) -> str | None:
+    """The first thing ``record`` claims (seed, condition, policy, environment) that is not the request, or None."""
+    claims = {"seed": int(seed), "condition_id": cond.id, "policy_id": entry.policy_id,
+              "observation": entry.observation}
+    for k in ENV_FIELDS:
+        if k in env_kwargs and not (k == "iri" and record.get("road_model", "shaped") != "shaped"):
+            claims[k] = env_kwargs[k]
+    for k, want in claims.items():
+        if k not in record:
+            return f"missing key {k!r}"
+        if isinstance(record[k], bool) or record[k] != want:
+            return f"{k} is {record[k]!r}, the request is {want!r}"
+    return None
+
+
+def record_problem(record: Any, seed: str, entry: Entry, cond: Condition, env_kwargs: dict[str, Any]) -> str | None:
+    """Why the cached ``record`` under ``seed`` cannot be used for this request, or None if it can."""
+    if not isinstance(record, dict):
+        return f"not a JSON object ({type(record).__name__})"
+    if not seed.lstrip("-").isdigit():
+        return f"seed key {seed!r} is not an integer"
+    problem = _number_problem(record) or _claim_problem(record, seed, entry, cond, env_kwargs)
+    if problem:
+        return problem
+    if record.get(HASH_KEY) != record_hash(record):
+        return ("no content hash" if HASH_KEY not in record
+                else "content hash mismatch (the record was changed after it was written)")
+    return None
+
+
+def _load(path: Path) -> tuple[Any, str | None]:
+    """(the parsed file, None) or (None, why it cannot be parsed)."""
     try:
-        data = json.loads(path.read_text())
-    except (FileNotFoundError, json.JSONDecodeError, OSError):
-        return {}
-    if (not isinstance(data, dict) or data.get("cache_format") != CACHE_FORMAT
-            or data.get("policy_id") != entry.policy_id or data.get("env_kwargs") != env_kwargs):
-        return {}
-    recs = data.get("records")
-    return recs if isinstance(recs, dict) else {}
+        raw = path.read_bytes()
+    except OSError as exc:
+        return None, f"unreadable ({exc.strerror or exc})"
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return None, f"not UTF-8 ({exc.reason} at byte {exc.start})"
+    try:
+        return json.loads(text), None
+    except json.JSONDecodeError as exc:
+        return None, f"malformed JSON ({exc.msg} at line {exc.lineno} column {exc.colno})"
+
+
+def _header_problem(data: Any, entry: Entry, cond: Condition, env_kwargs: dict[str, Any]) -> str | None:
+    """Why the file (as a whole) is not for this request, or None."""
+    if not isinstance(data, dict):
+        return "not a JSON object"
+    if data.get("cache_format") != CACHE_FORMAT:
+        return f"cache format {data.get('cache_format')!r}, this version writes {CACHE_FORMAT}"
+    for k, want in (("policy_id", entry.policy_id), ("condition_id", cond.id), ("env_kwargs", env_kwargs)):
+        if data.get(k) != want:
+            return f"{k} is {data.get(k)!r}, the request is {want!r}"
+    if not isinstance(data.get("records"), dict):
+        return "no 'records' object"
+    return None
+
+
+def read_cache(path: Path, entry: Entry, cond: Condition, env_kwargs: dict[str, Any]) -> CacheRead:
+    """The verified cached records by seed; each record or file that fails verification is a problem.
+
+    An absent file is no problem (nothing cached).  Problems name the file (and the seed) and
+    the reason; their records are left out, so the caller recomputes them.
+    """
+    out = CacheRead()
+    if not path.exists():
+        return out
+    data, problem = _load(path)
+    problem = problem or _header_problem(data, entry, cond, env_kwargs)
+    if problem:
+        out.problems.append(f"cache file {path}: {problem}")
+        return out
+    for seed, rec in data["records"].items():
+        problem = record_problem(rec, seed, entry, cond, env_kwargs)
+        if problem:
+            out.problems.append(f"cache file {path}, seed {seed}: {problem}")
+        else:
+            out.records[seed] = rec
+    return out
+
+
+def _hashed(record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` as it reads back from JSON (numpy scalars converted), with its content hash."""
+    from aero_env.provenance import _jsonable
+
+    rec = json.loads(json.dumps({k: v for k, v in record.items() if k != HASH_KEY}, default=_jsonable))
+    rec[HASH_KEY] = record_hash(rec)
+    return rec
 
 
 def write_cache(path: Path, entry: Entry, cond: Condition, env_kwargs: dict[str, Any],
                 records: dict[str, dict[str, Any]]) -> None:
-    """Write the records of (``entry``, ``cond``) atomically."""
+    """Write the records of (``entry``, ``cond``) atomically, each with its content hash."""
     atomic_write_json(path, {
         "cache_format": CACHE_FORMAT, "policy": entry.name, "policy_id": entry.policy_id,
-        "condition_id": cond.id, "env_kwargs": env_kwargs, "records": records,
+        "condition_id": cond.id, "env_kwargs": env_kwargs,
+        "records": {s: _hashed(r) for s, r in records.items()},
     })

@@ -62,6 +62,9 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     for n in notes:
         log(f"  note: {n}")
     records, stats = run_suite(su, entries, out_dir, quick=quick, use_cache=use_cache, log=log)
+    for n in stats.recomputed:  # cache records that failed verification: said in the output
+        log(f"  note: {n}")
+    notes += stats.recomputed
     ok = [e for e in entries if e.name not in stats.failed]
     summary = aggregate(records, su, [e.name for e in ok], seeds, notes)
     for r in records:

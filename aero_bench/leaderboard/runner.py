@@ -14,7 +14,7 @@ from typing import Any
 from aero_env.evaluation import evaluate_policy
 from aero_env.provenance import git_commit
 
-from aero_bench.leaderboard.cache import cache_path, read_cache, write_cache
+from aero_bench.leaderboard.cache import HASH_KEY, CacheRead, cache_path, read_cache, write_cache
 from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.fingerprint import code_fingerprint
 from aero_bench.leaderboard.suite import Condition, Suite
@@ -28,6 +28,7 @@ class RunStats:
     cached: list[tuple[str, str]] = field(default_factory=list)  # fully served from cache
     failed: dict[str, str] = field(default_factory=dict)  # policy -> error
     seconds: dict[str, float] = field(default_factory=dict)
+    recomputed: list[str] = field(default_factory=list)  # cache records that failed verification, and why
 
 
 @dataclass(frozen=True)
@@ -53,18 +54,30 @@ def _compute(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[in
 
 
 def _run_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, quick: bool, use_cache: bool,
-                   stamp: _Stamp) -> tuple[list[dict[str, Any]], bool]:
-    """(records of every suite seed for ``entry`` on ``cond``, whether anything was computed)."""
+                   stamp: _Stamp, problems: list[str]) -> tuple[list[dict[str, Any]], bool]:
+    """(records of every suite seed for ``entry`` on ``cond``, whether anything was computed).
+
+    When a cached record fails verification (:func:`read_cache`) every seed of the condition is
+    recomputed, in one batch as in a clean run (a stochastic policy's draws depend on the batch),
+    and why is appended to ``problems``.
+    """
     seeds = suite.seeds(quick)
     kw = suite.env_kwargs(cond, quick, entry.observation)
     path = cache_path(out_dir, entry, cond, kw)
-    have = read_cache(path, entry, kw) if use_cache else {}
+    got = read_cache(path, entry, cond, kw) if use_cache else CacheRead()
+    problems += [f"{p}: recomputed (all seeds of {entry.name} on {cond.id})" for p in got.problems]
+    have = {} if got.problems else got.records
     missing = [s for s in seeds if str(s) not in have]
     if missing:
         for r in _compute(entry, cond, kw, missing, stamp):
             have[str(r["seed"])] = r
+    if missing or got.problems:
         write_cache(path, entry, cond, kw, have)
-    return [{**have[str(s)], "policy": entry.name} for s in seeds], bool(missing)
+    return [{**_without_hash(have[str(s)]), "policy": entry.name} for s in seeds], bool(missing)
+
+
+def _without_hash(record: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in record.items() if k != HASH_KEY}
 
 
 def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike, quick: bool = False,
@@ -72,7 +85,8 @@ def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike
     """Evaluate every (policy, condition) not in the cache; return all per-episode records.
 
     A policy that fails (cannot be built, refuses the environment, raises) is reported in
-    ``RunStats.failed`` and left out; the others go on.
+    ``RunStats.failed`` and left out; the others go on.  Cached records that fail verification
+    are recomputed and listed (with the reason) in ``RunStats.recomputed``.
     """
     out_dir = Path(out_dir)
     n_seeds = len(suite.seeds(quick))
@@ -85,7 +99,8 @@ def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike
         n_comp = 0
         try:
             for cond in suite.conditions:
-                recs, computed = _run_condition(entry, cond, suite, out_dir, quick, use_cache, stamp)
+                recs, computed = _run_condition(entry, cond, suite, out_dir, quick, use_cache, stamp,
+                                                stats.recomputed)
                 (stats.computed if computed else stats.cached).append((entry.name, cond.id))
                 n_comp += computed
                 mine += recs
