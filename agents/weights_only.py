@@ -15,6 +15,7 @@ pair of plain-data files:
                                         # "tanh": tanh-squashed, rescaled to the bounds (SAC, TD3)
      "obs_normalization": {"clip_obs": 10.0, "epsilon": 1e-08},   # or null
      "weights_file": "ppo.safetensors", "weights_sha256": "<sha256 of that file>",
+     "weights_bytes": 19900,            # optional: the file's exact size (its read bound)
      "source": {...}}                   # free-form provenance (not interpreted)
 
 ``NAME.safetensors`` (parsed by :mod:`safetensors`, which has no code path that unpickles):
@@ -33,9 +34,11 @@ The deterministic actor it describes is exactly SB3's (``deterministic=True``)::
 deterministic)`` (stochastic sampling is not part of the format: ``deterministic=False`` returns
 the deterministic action too).  :func:`export_sb3` writes the pair from a trained SB3 model and
 its VecNormalize and checks that both give the same actions (max |diff| <= 1e-5, typically
-~1e-7).  :func:`load_agent` is the leaderboard's only loader: anything but a ``.json`` /
+~1e-7).  :func:`load_agent` is the one agent loader of every command (``evaluate``,
+``leaderboard``, :func:`aero_bench.registry.make_policy`): anything but a ``.json`` /
 ``.safetensors`` pair (``.zip``, ``.pkl``, ``.pt``, ...) is refused *before the file is opened*
-unless ``trust_pickle=True``.
+unless ``trust_pickle=True``.  Agent files are data: :func:`read_agent_file` reads only regular
+files inside the agent's directory (after resolving links), of bounded size.
 
 Command line (exporting unpickles the model: do it only for files you trust)::
 

@@ -32,7 +32,10 @@ observation set).  A record is reused only when all three match; changing any so
 the environment or the baselines, a package version, an agent file or a condition recomputes
 it; editing reporting code (this package, ``aero_env/stats.py``, ``render.py``,
 ``provenance.py``) or the suite's version / description does not.  Seeds missing from a cache
-file are computed in one batch and merged.  ``--no-cache`` ignores (and overwrites) the cache.
+file are computed in one batch and merged.  Every record is verified when read (:mod:`.cache`:
+keys, finite numbers, the seed / condition / policy / environment it claims, its content hash);
+a condition with a failing record is recomputed whole and the output notes which and why.
+``--no-cache`` ignores (and overwrites) the cache.
 """
 
 from aero_bench.leaderboard.aggregate import aggregate

@@ -23,7 +23,9 @@ from aero_bench.leaderboard.runner import RunStats
 from aero_bench.leaderboard.suite import Suite
 
 CACHE_RULE = ("reuse a record iff policy id (name + code fingerprint [+ agent file sha256]) and the "
-              "complete environment keywords and the seed match")
+              "complete environment keywords and the seed match, and the record verifies (keys, finite "
+              "numbers, the seed/condition/policy/environment it claims, its content hash); a condition "
+              "with a failing record is recomputed, with a note")
 
 
 def csv_text(records: list[dict[str, Any]]) -> str:
