@@ -176,7 +176,8 @@ def _policy_help() -> str:
     except ImportError:  # pragma: no cover - a broken install; the names are then listed by the error
         names, shipped = "see the error for an unknown name", "ppo, sac, td3"
     return (f"policy (repeatable): a built-in name ({names}), a shipped agent ({shipped}), or an agent path "
-            "(a run directory, a model directory or a .zip); default: passive and random")
+            "(weights-only: NAME.json or a directory with policy.json; SB3 .zip files and run directories "
+            "with --trust-pickle); default: passive and random")
 
 
 def build_parser() -> argparse.ArgumentParser:
