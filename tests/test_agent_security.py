@@ -118,7 +118,9 @@ def test_weights_only_beside_crafted_pickles_never_opens_them(tmp_path, capsys):
         shutil.copy(PPO / f, d / f)
     assert main(["evaluate", "--policy", str(d), "--policy", "ppo", *FAST]) == 0
     out = capsys.readouterr().out
-    assert f"| {d} |" in out and "| ppo |" in out
+    from aero_bench.leaderboard.markdown import md_cell
+
+    assert f"| {md_cell(str(d))} |" in out and "| ppo |" in out
     assert not marker.exists()
 
 

@@ -166,8 +166,8 @@ def test_records_are_checked_against_the_request():
     for key, value, needle in (("condition_id", "slow", "condition_id is 'slow'"),
                                ("policy_id", "other@1", "policy_id"), ("speed_kmh", 150.0, "speed_kmh is 150.0"),
                                ("duration_s", 60.0, "duration_s"), ("power_rms_w", "1.0", "not a number"),
-                               ("mean_reward", math.inf, "not finite"), ("seed", True, "seed is True")):
-        bad = cache._hashed({**good, key: value})
+                               ("mean_reward", math.inf, "not a number (None)"), ("seed", True, "seed is True")):
+        bad = cache._hashed({**good, key: value})  # (strict JSON: an infinity reads back as null)
         assert needle in cache.record_problem(bad, "7", entry, cond, kw), (key, value)
     assert "not a JSON object" in cache.record_problem([1, 2], "7", entry, cond, kw)
     assert "no content hash" in cache.record_problem({k: v for k, v in good.items() if k != cache.HASH_KEY},

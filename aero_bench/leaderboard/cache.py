@@ -159,9 +159,9 @@ def read_cache(path: Path, entry: Entry, cond: Condition, env_kwargs: dict[str, 
 
 def _hashed(record: dict[str, Any]) -> dict[str, Any]:
     """``record`` as it reads back from JSON (numpy scalars converted), with its content hash."""
-    from aero_env.provenance import _jsonable
+    from aero_env.provenance import dumps_strict
 
-    rec = json.loads(json.dumps({k: v for k, v in record.items() if k != HASH_KEY}, default=_jsonable))
+    rec = json.loads(dumps_strict({k: v for k, v in record.items() if k != HASH_KEY}))
     rec[HASH_KEY] = record_hash(rec)
     return rec
 
