@@ -116,15 +116,17 @@ class Suite:
         raise KeyError(cid)
 
     def grade_notes(self, quick: bool = False) -> list[str]:
-        """Warnings for an unregistered suite or one below the leaderboard standard."""
+        """Warnings for an unregistered suite or one below the minimum for ranked numbers."""
         notes = []
         if not self.registered:
             notes.append(f"suite {self.name!r} version {self.version} is not registered (SUITE_HASHES): "
                          f"not the official leaderboard")
         n, d = len(self.seeds(quick)), self.duration_s(quick)
         if n < MIN_SEEDS or d < MIN_DURATION_S:
-            notes.append(f"{'--quick: ' if quick else ''}{n} seeds x {d:g} s per condition is below the leaderboard "
-                         f"standard ({MIN_SEEDS} x {MIN_DURATION_S:g} s): indicative numbers only")
+            full = f"{len(self.seeds(False))} x {self.duration_s(False):g} s"
+            notes.append(f"{'--quick: ' if quick else ''}{n} seeds x {d:g} s per condition is below the minimum for "
+                         f"ranked numbers ({MIN_SEEDS} x {MIN_DURATION_S:g} s; this suite's full run is {full}): "
+                         "indicative numbers only")
         return notes
 
 
