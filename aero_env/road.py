@@ -660,6 +660,10 @@ def iso8608_profile(
 _SPLIT = re.compile(r"[,;\s]+")
 
 
+#: Largest measured-profile file read [bytes].
+MAX_PROFILE_BYTES = 256 << 20
+
+
 def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """Read a measured profile from a two-column text file.
 
@@ -687,39 +691,47 @@ def load_profile_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         file, the line and the cell), or a file without data rows.
     """
     name = os.fspath(path)
-    if not os.path.isfile(name):
-        raise FileNotFoundError(f"profile file not found: {name!r}")
+    if not os.path.isfile(name):  # (also a FIFO or a device: not a regular file, never opened)
+        raise FileNotFoundError(f"profile file not found (or not a regular file): {name!r}")
+    if os.path.getsize(name) > MAX_PROFILE_BYTES:
+        raise ValueError(f"profile file {name!r} is {os.path.getsize(name)} bytes, more than {MAX_PROFILE_BYTES}")
+    with open(name, "rb") as fh:
+        raw = fh.read(MAX_PROFILE_BYTES + 1)
+    try:
+        content = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"profile file {name!r} is not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r})"
+                         ) from None
     distance: list[float] = []
     elevation: list[float] = []
     first = True
-    with open(name, encoding="utf-8-sig") as fh:
-        for lineno, line in enumerate(fh, start=1):
-            text = line.strip()
-            if not text or text.startswith("#"):
-                continue
-            cells = [c for c in _SPLIT.split(text) if c]
-            parsed: list[float | None] = []
-            for cell in cells:
-                try:
-                    parsed.append(float(cell))
-                except ValueError:
-                    parsed.append(None)
-            if first and len(cells) == 2 and all(p is None for p in parsed):
-                first = False  # header line
-                continue
-            first = False
-            if len(cells) != 2:
+    for lineno, line in enumerate(content.splitlines(), start=1):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        cells = [c for c in _SPLIT.split(text) if c]
+        parsed: list[float | None] = []
+        for cell in cells:
+            try:
+                parsed.append(float(cell))
+            except ValueError:
+                parsed.append(None)
+        if first and len(cells) == 2 and all(p is None for p in parsed):
+            first = False  # header line
+            continue
+        first = False
+        if len(cells) != 2:
+            raise ValueError(
+                f"{name}: line {lineno} has {len(cells)} cells, expected 2 "
+                f"(distance_m, elevation_m): {text!r}"
+            )
+        for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed, strict=True):
+            if p is None:
                 raise ValueError(
-                    f"{name}: line {lineno} has {len(cells)} cells, expected 2 "
-                    f"(distance_m, elevation_m): {text!r}"
+                    f"{name}: line {lineno}: {col} cell {cell!r} is not a number"
                 )
-            for col, cell, p in zip(("distance_m", "elevation_m"), cells, parsed, strict=True):
-                if p is None:
-                    raise ValueError(
-                        f"{name}: line {lineno}: {col} cell {cell!r} is not a number"
-                    )
-            distance.append(parsed[0])
-            elevation.append(parsed[1])
+        distance.append(parsed[0])
+        elevation.append(parsed[1])
     if not distance:
         raise ValueError(f"{name}: no data rows (expected two columns distance_m, elevation_m)")
     return np.asarray(distance, dtype=np.float64), np.asarray(elevation, dtype=np.float64)

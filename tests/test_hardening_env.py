@@ -132,3 +132,16 @@ def test_welch_records_that_cannot_fit_are_refused_before_allocation(monkeypatch
     with pytest.raises(ValueError, match=r"duration_s=600 .*GiB of Welch records.*metrics='streaming'"):
         _vec("AeroQuarterCar-v0", n=8, duration_s=600.0, metrics="welch")
     _vec("AeroQuarterCar-v0", n=8, duration_s=600.0, metrics="streaming")  # no records: fine
+
+
+def test_a_profile_file_that_is_not_text_names_the_file(tmp_path):
+    import os
+
+    bad = tmp_path / "profile.csv"
+    bad.write_bytes(b"\xff\xfe\x00 not text")
+    with pytest.raises(ValueError, match=r"profile file .*profile.csv.* is not UTF-8"):
+        gym.make("AeroQuarterCar-v0", road_model="profile", profile=str(bad))
+    fifo = tmp_path / "fifo.csv"
+    os.mkfifo(fifo)  # never opened: not a regular file
+    with pytest.raises(FileNotFoundError, match="not a regular file"):
+        gym.make("AeroQuarterCar-v0", road_model="profile", profile=str(fifo))
