@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from typing import Any
 
@@ -11,6 +10,7 @@ import numpy as np
 from aero_env.actuators import actuator_name_for_env_id
 from aero_env.config import make_config
 from aero_env.policy import Policy, as_policy
+from aero_env.stats import t_halfwidth
 from aero_env.vector_env import AeroQuarterCarVectorEnv
 
 SUMMARY_KEYS = (
@@ -109,12 +109,12 @@ def run_episodes(policy: Any, env: Any, seeds: list[int]) -> tuple[dict[str, np.
 
 
 def summarize(records: list[dict[str, Any]]) -> dict[str, float]:
-    """Mean over episodes of each summary metric (and the 95 % normal half-width)."""
+    """Mean over episodes of each summary metric and the half-width of its 95 % Student-t interval."""
     out: dict[str, float] = {"episodes": float(len(records))}
     for k in SUMMARY_KEYS:
         vals = np.array([r[k] for r in records if r.get(k) is not None], dtype=float)
         if vals.size == 0:
             continue
         out[k] = float(vals.mean())
-        out[k + "_ci95"] = float(1.96 * vals.std(ddof=1) / math.sqrt(vals.size)) if vals.size > 1 else float("nan")
+        out[k + "_ci95"] = t_halfwidth(vals) if vals.size > 1 else float("nan")  # (Student's t, n - 1 dof)
     return out

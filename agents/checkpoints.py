@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from aero_env.provenance import atomic_write_json
+from aero_env.provenance import atomic_write_json, dumps_strict
 
 from agents.envs import get_rng_states
 from agents.zoo import META_FILE, MODEL_FILE, VECNORM_FILE
@@ -65,8 +65,9 @@ def save_model_dir(dest: Path, model, vecnorm, meta: dict[str, Any], *, replay_b
         if rng:
             states = get_rng_states(model.get_env())
             if states is not None:
-                (tmp / RNG_FILE).write_text(json.dumps(states))
-        (tmp / META_FILE).write_text(json.dumps({**meta, "saved_unix": time.time()}, indent=2, default=str) + "\n")
+                (tmp / RNG_FILE).write_text(dumps_strict(states))
+        meta_plain = json.loads(json.dumps({**meta, "saved_unix": time.time()}, default=str))  # (str() of the rest)
+        (tmp / META_FILE).write_text(dumps_strict(meta_plain, indent=2) + "\n")
         _fsync_tree(tmp)
         if dest.exists():  # same step saved twice (e.g. final == periodic): swap it out
             trash = dest.parent / f".{dest.name}.old-{os.getpid()}"

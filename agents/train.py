@@ -381,9 +381,23 @@ def _resumed_model(plan: RunPlan, venv, log: Callable[[str], None]):
     return model, venv, progress
 
 
+def _whole_rollouts(remaining: int, model, rec: RunRecord) -> int:
+    """``remaining`` rounded up to whole rollouts for on-policy algorithms (PPO collects n_steps x n_envs
+    steps at a time), said in the run's log so that the step count and the progress bar agree."""
+    n_steps, n_envs = getattr(model, "n_steps", None), getattr(model, "n_envs", None)
+    if remaining <= 0 or not isinstance(n_steps, int) or not isinstance(n_envs, int):
+        return remaining
+    rollout = n_steps * n_envs
+    rounded = -(-remaining // rollout) * rollout
+    if rounded != remaining:
+        rec.event(f"{type(model).__name__} collects whole rollouts of {rollout} steps ({n_steps} steps x {n_envs} "
+                  f"envs): training runs {rounded} steps, not {remaining}")
+    return rounded
+
+
 def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bool) -> str:
     """Train to the target (or until stopped); the last evaluation and checkpoint; return the status."""
-    remaining = plan.cfg.n_timesteps - int(model.num_timesteps)
+    remaining = _whole_rollouts(plan.cfg.n_timesteps - int(model.num_timesteps), model, rec)
     status = "completed"
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=monitor, progress_bar=progress_bar,

@@ -7,11 +7,18 @@ import argparse
 from aero_bench.leaderboard.pipeline import DEFAULT_OUT, DEFAULT_OUT_QUICK, run_leaderboard
 
 
+def _known_names() -> str:
+    from aero_bench.registry import known_policies
+
+    return ", ".join(known_policies())
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``leaderboard`` subcommand's options."""
     p.add_argument("--suite", help="suite YAML (default: the built-in suite_v1.yml)")
     p.add_argument("--policy", action="extend", nargs="+", default=[], metavar="NAME_OR_PATH",
-                   help="extra policy: a known name or a weights-only agent NAME.json (repeatable)")
+                   help=f"extra policy (repeatable): a known name ({_known_names()}) or a weights-only agent "
+                        "NAME.json / a directory with policy.json")
     p.add_argument("--out", help=f"output directory (default ./{DEFAULT_OUT}/, with --quick ./{DEFAULT_OUT_QUICK}/)")
     p.add_argument("--quick", action="store_true", help="the suite's quick seeds/duration (same grid)")
     p.add_argument("--trust-pickle", action="store_true",

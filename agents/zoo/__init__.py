@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from aero_env.provenance import dumps_strict
 from aero_env import ENV_ID
 from aero_env.policy import Policy
 
@@ -278,7 +279,7 @@ def export_agent(run_or_model: str | Path, dest: str | Path) -> Path:
     meta = dict(meta)
     meta.setdefault("algo", detect_algo(model_zip))
     meta["exported_from"] = str(model_zip.parent)
-    (tmp / META_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+    (tmp / META_FILE).write_text(dumps_strict(meta, indent=2) + "\n")
     if src.is_dir():
         for f in ("run.json", "config.yml", "eval.csv"):
             if (src / f).exists():
