@@ -453,3 +453,18 @@ def test_figures_skipped_without_matplotlib(tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert (out / "leaderboard.md").exists() and not (out / "tradeoff.png").exists()
     assert any("matplotlib" in m for m in logged)
+
+
+def test_references_on_another_actuator_are_not_ranked():
+    """The damper references act through the suspension: listed in their own table, not in the ranking
+    or the charts (issue 11)."""
+    from aero_bench.leaderboard.aggregate import other_actuators, ranked
+
+    est = {"point": 0.0, "lo": 0.0, "hi": 0.0}
+    summary = {"policies": {
+        "lqg": {"score": {**est, "point": 1.3}, "env_id": "AeroQuarterCar-v0"},
+        "ground-hook": {"score": {**est, "point": 2.0}, "env_id": "AeroQuarterCarDamper-v0"},
+        "passive": {"score": est},
+    }}
+    assert ranked(summary) == ["lqg", "passive"]
+    assert other_actuators(summary) == ["ground-hook"]

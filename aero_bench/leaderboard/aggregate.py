@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from aero_env import ENV_ID
+
 from aero_env.stats import iqm, stratified_bootstrap
 
 from aero_bench.leaderboard.suite import Suite
@@ -98,10 +100,20 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
         s.update({k: _mean_est(mats[k]) for k in METRICS if not np.isnan(mats[k]).any()})
         s["score"], s["score_iqm"] = _score(rh, ref_m)
         s["conditions"] = _per_condition(mats, cids)
+        s["env_id"] = next((r.get("env_id") for r in records if r.get("policy") == p and r.get("env_id")), ENV_ID)
         out["policies"][p] = s
     return out
 
 
 def ranked(summary: dict[str, Any]) -> list[str]:
-    """The policies of an :func:`aggregate` summary, best score first."""
-    return sorted(summary["policies"], key=lambda p: -summary["policies"][p]["score"]["point"])
+    """The ranked policies of an :func:`aggregate` summary, best score first: those acting through the
+    airfoil (``AeroQuarterCar-v0``).  References that act through another actuator (the damper's) are
+    not comparable in a ranking: :func:`other_actuators`."""
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == ENV_ID]
+    return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])
+
+
+def other_actuators(summary: dict[str, Any]) -> list[str]:
+    """The policies that act through another actuator than the airfoil, best score first (not ranked)."""
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) != ENV_ID]
+    return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])

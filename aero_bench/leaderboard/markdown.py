@@ -7,7 +7,7 @@ from typing import Any
 
 from aero_env.stats import format_interval
 
-from aero_bench.leaderboard.aggregate import ranked
+from aero_bench.leaderboard.aggregate import other_actuators, ranked
 from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.paper import (
     CONVENTION_LABEL,
@@ -31,18 +31,21 @@ def md_cell(text: object) -> str:
     return "".join("\\" + ch if ch in _MD_SPECIAL else ch for ch in s)
 
 
-def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry]) -> str:
-    """The ranked leaderboard table (Markdown): score, IQM, the suite means, kind."""
+def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry], policies: list[str] | None = None,
+                      numbered: bool = True) -> str:
+    """The ranked leaderboard table (Markdown): score, IQM, the suite means, kind (``policies``: another
+    list than the ranked one, e.g. :func:`other_actuators`, unnumbered)."""
     norm = summary["score_kind"] == "normalised"
     ref = summary["reference_policy"]
     score_h = f"score (passive 0, {ref} 1)" if norm else "score = RH % (raw; reference absent)"
     head = ["#", "policy", score_h, "score IQM", "road holding %", "comfort %", "power RMS W", "saturation", "kind"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     sfmt = "{:.3f}" if norm else "{:+.2f}"
-    for i, p in enumerate(ranked(summary), 1):
+    for i, p in enumerate(ranked(summary) if policies is None else policies, 1):
         s = summary["policies"][p]
         lines.append("| " + " | ".join([
-            str(i), md_cell(p), format_interval(s["score"], sfmt), format_interval(s["score_iqm"], sfmt),
+            str(i) if numbered else "-", md_cell(p), format_interval(s["score"], sfmt),
+            format_interval(s["score_iqm"], sfmt),
             format_interval(s.get("road_holding_improvement_pct"), "{:+.2f}"),
             format_interval(s.get("comfort_improvement_pct"), "{:+.2f}"),
             format_interval(s.get("power_rms_w"), "{:.1f}"),
@@ -100,6 +103,16 @@ def render_head(summary: dict[str, Any], suite: Suite, entries: dict[str, Entry]
         leaderboard_table(summary, entries),
         "",
     ]
+    others = other_actuators(summary)
+    if others:
+        head += [
+            "References on another actuator (the semi-active damper of `AeroQuarterCarDamper-v0`: the paper's "
+            "Fig. 4 references; not ranked, not in the charts). Same roads, same passive car; the score is on the "
+            "same scale but they act through the suspension, not through an airfoil:",
+            "",
+            leaderboard_table(summary, entries, policies=others, numbered=False),
+            "",
+        ]
     all_notes = list(suite.grade_notes(quick)) + list(notes)
     all_notes += [f"{md_cell(p)}: not evaluated ({err})" for p, err in stats.failed.items()]
     if all_notes:
@@ -117,7 +130,7 @@ def _policy_sections(summary: dict[str, Any], suite: Suite, entries: dict[str, E
             f"mean over {len(suite.seeds(quick))} "
             f"roads [95 % bootstrap CI]. Paper H∞ columns: the paper's own H-infinity numbers (quarter car, Tables "
             f"V-VII); {PAPER_CONVENTION_NOTE}. Power is defined by this package (docs/model.md), not by the paper.", ""]
-    for p in ranked(summary):
+    for p in ranked(summary) + other_actuators(summary):
         e = entries.get(p)
         sha = f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else ""
         ident = f"`{e.policy_id}`" + sha if e else ""
