@@ -486,14 +486,22 @@ def _did_you_mean(name: str, known: list[str] | tuple[str, ...]) -> str:
 
 
 # ---------------------------------------------------------------------- loading
+#: Largest config file read [bytes].
+MAX_CONFIG_BYTES = 1 << 20
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
     import yaml
 
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"config file not found: {str(path)!r}" + ("" if not p.exists() else " (not a file)"))
+    if p.stat().st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: {p.stat().st_size} bytes, more than {MAX_CONFIG_BYTES} for a config file")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.safe_load(p.read_bytes().decode("utf-8-sig"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {e.start})") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML: {e}") from None
     if not isinstance(data, dict):

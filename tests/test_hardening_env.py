@@ -145,3 +145,12 @@ def test_a_profile_file_that_is_not_text_names_the_file(tmp_path):
     os.mkfifo(fifo)  # never opened: not a regular file
     with pytest.raises(FileNotFoundError, match="not a regular file"):
         gym.make("AeroQuarterCar-v0", road_model="profile", profile=str(fifo))
+
+
+def test_a_training_config_that_is_not_text_names_the_file(tmp_path):
+    from agents.config import ConfigError, load_config
+
+    bad = tmp_path / "ppo.yml"
+    bad.write_bytes(b"\xff\xfe not text")
+    with pytest.raises(ConfigError, match=r"ppo.yml: not UTF-8"):
+        load_config(bad, algo="ppo")
