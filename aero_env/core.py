@@ -30,6 +30,7 @@ from aero_env import dynamics as dyn
 from aero_env import episode, profiles, stepper
 from aero_env import kernels as kn
 from aero_env import observation as obs_mod
+from aero_env import reward as reward_mod
 from aero_env.actuators import actuator_of
 from aero_env.airfoil import lift_coefficient, lift_params, lift_residual_force_of
 from aero_env.arrays import aligned_copy, aligned_zeros, factor_times, physical_memory_bytes
@@ -77,7 +78,6 @@ class QuarterCarBatch:
         if metrics not in METRIC_MODES:
             raise ValueError(f"metrics must be one of {list(METRIC_MODES)}, got {metrics!r}")
         self.config = config
-        self.damper = config.damper
         self.actuator = actuator_of(config)
         self.backend = self._choose_backend(backend)
         self.threads = kn.select_threads(threads)
@@ -447,14 +447,10 @@ class QuarterCarBatch:
     def terms(self) -> dict[str, np.ndarray]:
         """Reward terms of the last step (copies)."""
         ab = self._ab
-        r = self.config.reward
-        only_road = not (self.store_outputs or r.comfort_weight > 0 or r.effort_weight > 0)
-        out = {"road_holding": self.F[ab + (kl.A_REW if only_road else kl.A_TROAD)].copy()}
-        if r.comfort_weight > 0:
-            out["comfort"] = self.F[ab + kl.A_TCOMF].copy()
-        if r.effort_weight > 0:
-            out["effort"] = self.F[ab + kl.A_TEFF].copy()
-        return out
+        names = self.reward_term_names()
+        only_road = not self.store_outputs and names == ["road_holding"]
+        rows = {"road_holding": kl.A_REW if only_road else kl.A_TROAD, "comfort": kl.A_TCOMF, "effort": kl.A_TEFF}
+        return {name: self.F[ab + rows[name]].copy() for name in names}
 
     def step(self, action: np.ndarray) -> dict[str, Any]:
         """Advance every car by one control period.
@@ -479,13 +475,7 @@ class QuarterCarBatch:
 
     def reward_term_names(self) -> list[str]:
         """Names of the reward terms this configuration reports."""
-        r = self.config.reward
-        names = ["road_holding"]
-        if r.comfort_weight > 0:
-            names.append("comfort")
-        if r.effort_weight > 0:
-            names.append("effort")
-        return names
+        return reward_mod.term_names(self.config.reward)
 
     def _outputs(self, x, command, sub=None):
         """Outputs (numpy) of states ``x`` (N, 21) under ``command`` (the damper: under the last action)."""

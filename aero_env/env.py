@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
+from aero_env.actuators import Actuator
 from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.dynamics import OUT
@@ -142,6 +143,8 @@ class AeroQuarterCarEnv(gym.Env):
         self._needs_reset = True  # (before the first reset and after truncation)
         r = config.reward
         self._term_flags = (r.comfort_weight > 0, r.effort_weight > 0)
+        act = self.core.actuator  # (per-step info only from an actuator that defines it: none on the hot path)
+        self._step_info = act.step_info if type(act).step_info is not Actuator.step_info else None
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -182,7 +185,8 @@ class AeroQuarterCarEnv(gym.Env):
         if self._term_flags[1]:
             terms["effort"] = effort
         info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": tdef, "alpha_command_rad": command}
-        info.update(core.actuator.step_info(a))
+        if self._step_info is not None:
+            info.update(self._step_info(a))
         truncated = steps >= self._max_steps
         self._needs_reset = truncated
         if truncated:

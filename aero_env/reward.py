@@ -64,6 +64,12 @@ def reward_terms(
     return terms
 
 
+def term_names(params: RewardParams) -> list[str]:
+    """The names of the reward terms ``params`` gives (the keys of :func:`reward_terms`)."""
+    return ["road_holding"] + (["comfort"] if params.comfort_weight > 0 else []) + (
+        ["effort"] if params.effort_weight > 0 else [])
+
+
 def total_reward(terms: dict[str, np.ndarray], params: RewardParams) -> np.ndarray:
     """Sum of the terms (N,)."""
     it = iter(terms.values())

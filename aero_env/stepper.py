@@ -48,6 +48,8 @@ def build_table(config: EnvConfig, keys: list, models: list, consts: list, scale
     else:
         mtab = np.stack([kl.pack_model(lay, m, scales, c, lift) for m, c in zip(models, consts, strict=True)])
         unpacked = [kn.unpack(lay, row) for row in mtab] if numpy_backend else None
+    for u in unpacked or ():
+        u["reward"] = config.reward  # (the numpy backend's reward: reward.reward_terms)
     r = config.reward
     meta = kl.make_meta(
         lay, obs_full=config.observation.kind == "full_state", lift_kind=lift_kind,

@@ -18,40 +18,15 @@ import pytest
 import yaml
 
 from aero_bench import leaderboard as lb
-from aero_bench.leaderboard import cache, runner
+from aero_bench.leaderboard import cache
+from leaderboard_helpers import TINY, write_suite
 
-SUITE = {
-    "version": 902,
-    "name": "tiny-cache-test",
-    "description": "two conditions, two roads, two seconds",
-    "env": {"control_hz": 200.0, "duration_s": 2.0, "metric_convention": "H2"},
-    "seeds": {"first": 1_000_000, "count": 2},
-    "reference_policy": "passive",
-    "conditions": [
-        {"id": "slow", "speed_kmh": 150.0, "iri": 3.5, "airfoil_area": 0.1},
-        {"id": "nominal", "speed_kmh": 200.0, "iri": 3.5, "airfoil_area": 0.1},
-    ],
-    "tables": [{"id": "speed", "paper_table": "V", "vary": "speed_kmh", "conditions": ["slow", "nominal"]}],
-}
+SUITE = {k: v for k, v in TINY.items() if k != "quick"} | {"version": 902, "name": "tiny-cache-test"}
 POLICIES = ["random", "sky-hook"]  # + passive (the reference); sky-hook: the damper env's records
 
 
-@pytest.fixture
-def counting(monkeypatch):
-    calls = []
-    real = runner.evaluate_policy
-
-    def wrapped(policy, seeds, env_kwargs=None, policy_name=None):
-        calls.append((policy_name, env_kwargs["speed_kmh"], tuple(seeds)))
-        return real(policy, seeds, env_kwargs, policy_name)
-
-    monkeypatch.setattr(runner, "evaluate_policy", wrapped)
-    return calls
-
-
 def run(tmp_path: Path, out: Path, logged: list[str] | None = None):
-    suite = tmp_path / "suite.yml"
-    suite.write_text(yaml.safe_dump(SUITE, sort_keys=False))
+    suite = write_suite(tmp_path, SUITE)
     return lb.run_leaderboard(suite=suite, out=out, only=True, include_shipped=False, policies=POLICIES,
                               log=(logged.append if logged is not None else lambda *_: None))
 

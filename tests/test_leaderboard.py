@@ -20,29 +20,8 @@ import pytest
 import yaml
 
 from aero_bench import leaderboard as lb
-from aero_bench.leaderboard import runner
 from aero_env.stats import bootstrap_ci, iqm, stratified_bootstrap
-
-TINY = {
-    "version": 900,
-    "name": "tiny-test",
-    "description": "two conditions, two roads, two seconds",
-    "env": {"control_hz": 200.0, "duration_s": 2.0, "metric_convention": "H2"},
-    "seeds": {"first": 1_000_000, "count": 2},
-    "quick": {"seed_count": 1, "duration_s": 3.0},
-    "reference_policy": "passive",
-    "conditions": [
-        {"id": "slow", "speed_kmh": 150.0, "iri": 3.5, "airfoil_area": 0.1},
-        {"id": "nominal", "speed_kmh": 200.0, "iri": 3.5, "airfoil_area": 0.1},
-    ],
-    "tables": [{"id": "speed", "paper_table": "V", "vary": "speed_kmh", "conditions": ["slow", "nominal"]}],
-}
-
-
-def write_suite(tmp_path: Path, data: dict, name: str = "suite.yml") -> Path:
-    p = tmp_path / name
-    p.write_text(yaml.safe_dump(data, sort_keys=False))
-    return p
+from leaderboard_helpers import TINY, write_suite
 
 
 # ============================================================================ suite
@@ -174,19 +153,6 @@ def test_normalised_score_passive_zero_reference_one(tmp_path):
 
 
 # ============================================================================ run, cache, outputs
-@pytest.fixture
-def counting(monkeypatch):
-    calls = []
-    real = runner.evaluate_policy
-
-    def wrapped(policy, seeds, env_kwargs=None, policy_name=None):
-        calls.append((policy_name, env_kwargs["speed_kmh"], tuple(seeds)))
-        return real(policy, seeds, env_kwargs, policy_name)
-
-    monkeypatch.setattr(runner, "evaluate_policy", wrapped)
-    return calls
-
-
 def run_tiny(tmp_path, **kw):
     kw.setdefault("policies", ["random"])
     kw.setdefault("log", lambda *_: None)

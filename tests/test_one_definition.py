@@ -60,8 +60,8 @@ KERNEL_HELPERS = {
 #: The functions the numpy backend imports, by the name it uses.
 NUMPY_BACKEND_USES = {
     "lift_residual_force_of": airfoil.lift_residual_force_of, "actuator_power_of": airfoil.actuator_power_of,
-    "road_holding_term": reward.road_holding_term, "comfort_term": reward.comfort_term,
-    "effort_term": reward.effort_term,
+    # (the reward terms through reward.reward_terms, which calls road_holding_term, comfort_term, effort_term)
+    "reward_terms": reward.reward_terms, "total_reward": reward.total_reward,
 }
 
 # a stalling polar (positive angles only: extended oddly), used by both halves of the file

@@ -41,17 +41,12 @@ from aero_env.kernels.layout import (
     K_NSTD,
     K_SAT,
     K_STATIC,
-    K_WC,
-    K_WE,
     M_ABASE,
-    M_COMFORT,
-    M_EFFORT,
     M_LIFT,
     M_N,
     M_OBS_FULL,
     M_PROFILE,
     M_RECORD,
-    M_REWARD_VAR,
     M_SENSOR_NOISE,
     M_STBASE,
     M_STORE_Y,
@@ -76,14 +71,12 @@ from aero_env.kernels.layout import (
     Y_AACC,
     Y_AEFF,
     Y_ARATE,
-    Y_CS,
     Y_PTD,
-    Y_RH,
     Y_TD,
     Y_WAL,
     Layout,
 )
-from aero_env.reward import comfort_term, effort_term, road_holding_term
+from aero_env.reward import reward_terms, total_reward
 from aero_env.rng import counter_normals_block, counter_normals_rows
 
 
@@ -201,23 +194,14 @@ def _observe(lay, u, meta, ix, y, x_next, a, kind, g):
 
 
 def _reward(u, meta, F, y, a, g):
+    """The reward and its terms (``reward.reward_terms``) into ``F``."""
     ab = int(meta[M_ABASE])
-    k = u["k"]
-    if meta[M_REWARD_VAR]:
-        road = road_holding_term(y[:, Y_TD], F[ab + A_VN, g])
-    else:
-        road = road_holding_term(y[:, Y_RH], F[ab + A_RHN, g])
-    total = road.copy()
-    F[ab + A_TROAD, g] = road
-    if meta[M_COMFORT]:
-        c = comfort_term(y[:, Y_CS], F[ab + A_CN, g], k[K_WC])
-        F[ab + A_TCOMF, g] = c
-        total += c
-    if meta[M_EFFORT]:
-        e = effort_term(a, k[K_WE])
-        F[ab + A_TEFF, g] = e
-        total += e
-    F[ab + A_REW, g] = total
+    params = u["reward"]
+    terms = reward_terms(y, a, F[ab + A_RHN, g], F[ab + A_CN, g], F[ab + A_VN, g], params)
+    for name, row in (("road_holding", A_TROAD), ("comfort", A_TCOMF), ("effort", A_TEFF)):
+        if name in terms:
+            F[ab + row, g] = terms[name]
+    F[ab + A_REW, g] = total_reward(terms, params)
 
 
 def _record(u, meta, F, ix, rec, y, command, kind, g, extra):
