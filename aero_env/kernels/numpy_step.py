@@ -86,9 +86,10 @@ def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dic
     return {
         # (C-contiguous copies: einsum's summation order follows the memory layout, which pickling
         # would otherwise change)
-        "scheme": "substeps", "model": model, "Phi_T": np.ascontiguousarray(sub.Ad.T), "Gam": sub.Bu.copy(),
-        "L_T": np.ascontiguousarray(sub.noise_factor.T), "C_T": np.ascontiguousarray(sub.C_out.T),
-        "v_mid": np.ascontiguousarray(model.v_mid), "M": model.substeps, "rank": sub.noise_factor.shape[1],
+        # ("Phi_v": the transition with the midpoint probe as one more column: one product per sub-step)
+        "scheme": "substeps", "model": model, "Phi_v": np.ascontiguousarray(np.column_stack([sub.Ad.T, model.v_mid])),
+        "Gam": sub.Bu.copy(), "L_T": np.ascontiguousarray(sub.noise_factor.T),
+        "C_T": np.ascontiguousarray(sub.C_out.T), "M": model.substeps, "rank": sub.noise_factor.shape[1],
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
         "lift": lift,
     }
@@ -163,13 +164,16 @@ def _advance_substeps(u, meta, F, ix, g, x, a):
     ctrl = model.control(a)
     noise = _substep_normals(ix[I_NKEY, g].view(np.uint64), ix[I_T, g], u["rank"], M)
     noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None, None]
+    # (einsum, not matmul: a car's bits do not depend on the batch size)
+    noise_x = np.einsum("nmr,rs->nms", noise, u["L_T"])  # the noise responses of all sub-steps at once
     total = np.zeros(g.size)
-    for j in range(M):  # (einsum, not matmul: a car's bits do not depend on the batch size)
-        probe = np.einsum("ns,s->n", x, u["v_mid"])
+    S = x.shape[1]
+    for j in range(M):
+        xv = np.einsum("ns,st->nt", x, u["Phi_v"])  # [transition of x | midpoint probe of x]
+        probe = xv[:, S]
         f = model.held_input(probe, ctrl)
         total += model.substep_signal(probe, f, ctrl)
-        x = (np.einsum("ns,st->nt", x, u["Phi_T"]) + f[:, None] * u["Gam"]
-             + np.einsum("nr,rs->ns", noise[:, j], u["L_T"]))
+        x = (xv[:, :S] + f[:, None] * u["Gam"]) + noise_x[:, j]
     return x, model.step_signals(total, ctrl), ctrl
 
 
