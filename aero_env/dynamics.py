@@ -71,6 +71,10 @@ class DiscreteModel:
         L with L L^T the covariance of the road-noise response over T, for sigma = 1 m.
     E_mid : (M, 5) ndarray
         alpha_eff at the sub-step midpoints from [alpha, alpha_rate, x1, x2, command].
+    E_power : (M, 2, 5) ndarray
+        alpha_rate and alpha_accel at the sub-step midpoints from the same vector: with
+        ``E_mid`` the inputs of the actuator power at every physics sample (the step's power
+        RMS is the midpoint rule for its mean square).
     C_out : (p, n) ndarray, D_u : (p,) ndarray
         Linear outputs ``OUTPUT_NAMES`` at the end of a step (``D_u`` multiplies the command).
     kv : float
@@ -86,6 +90,7 @@ class DiscreteModel:
     G_slope: np.ndarray
     noise_factor: np.ndarray
     E_mid: np.ndarray
+    E_power: np.ndarray
     C_out: np.ndarray
     D_u: np.ndarray
     kv: float
@@ -267,15 +272,7 @@ def build_discrete_model(
     G_slope[:, _mask(n, AERO)] = 0.0
     if not profile_road:
         L[AERO] = 0.0
-    # alpha_eff at sub-step midpoints from the chain state and the command
-    ia = np.arange(AERO.start, AERO.stop)
-    Aa = A[np.ix_(ia, ia)]
-    ba = cp["b_u"][ia]
-    E_mid = np.zeros((substeps, 5))
-    for j in range(substeps):
-        Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
-        E_mid[j, :4] = cp["c_eff"] @ Pa
-        E_mid[j, 4] = cp["c_eff"] @ Ga[:, 0]
+    E_mid, E_power = _midpoint_maps(cp, substeps, h)
     rh_norm = comfort_norm = 0.0
     if not profile_road:
         P = scipy.linalg.solve_continuous_lyapunov(A, -2.0 * a_t * np.outer(cp["b_noise"], cp["b_noise"]))
@@ -283,9 +280,29 @@ def build_discrete_model(
         rh_norm = float(C[OUT["road_holding_signal"]] @ P @ C[OUT["road_holding_signal"]])
         comfort_norm = float(C[OUT["comfort_signal"]] @ P @ C[OUT["comfort_signal"]])
     return DiscreteModel(
-        Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=E_mid,
+        Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=E_mid, E_power=E_power,
         C_out=cp["C_out"], D_u=cp["D_u"], kv=float(cp["kv"]), rh_norm=rh_norm, comfort_norm=comfort_norm,
     )
+
+
+def _midpoint_maps(cp: dict, substeps: int, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The chain's outputs at the sub-step midpoints (j + 1/2) h from [chain state, command]:
+    ``alpha_eff`` (E_mid, (M, 5)) and ``alpha_rate``, ``alpha_accel`` (E_power, (M, 2, 5))."""
+    ia = np.arange(AERO.start, AERO.stop)
+    Aa = cp["A"][np.ix_(ia, ia)]
+    ba = cp["b_u"][ia]
+    C = cp["C_out"][:, ia]
+    E_mid = np.zeros((substeps, 5))
+    E_power = np.zeros((substeps, 2, 5))
+    for j in range(substeps):
+        Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
+        E_mid[j, :4] = cp["c_eff"] @ Pa
+        E_mid[j, 4] = cp["c_eff"] @ Ga[:, 0]
+        for q, name in enumerate(("alpha_rate", "alpha_accel")):
+            c = C[OUT[name]]
+            E_power[j, q, :4] = c @ Pa
+            E_power[j, q, 4] = c @ Ga[:, 0] + cp["D_u"][OUT[name]]
+    return E_mid, E_power
 
 
 def stationary_covariance(
@@ -357,5 +374,5 @@ def streaming_model(model: DiscreteModel) -> DiscreteModel:
     D_u = np.concatenate([model.D_u, np.zeros(2)])
     return DiscreteModel(
         Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=model.E_mid,
-        C_out=C, D_u=D_u, kv=model.kv, rh_norm=model.rh_norm, comfort_norm=model.comfort_norm,
+        E_power=model.E_power, C_out=C, D_u=D_u, kv=model.kv, rh_norm=model.rh_norm, comfort_norm=model.comfort_norm,
     )

@@ -176,7 +176,8 @@ def damper_model(car, airfoil, servo, speed_mps: float, alpha_r: float, control_
     n, p = dyn.N_STATES, cp["C_out"].shape[0]
     sub = DiscreteModel(
         Ad=Phi, Bu=Gam[:, 0], G_res=np.zeros((substeps, n)), G_slope=np.zeros((substeps, n)),
-        noise_factor=dyn.covariance_factor(Qh), E_mid=np.zeros((substeps, 5)), C_out=cp["C_out"],
+        noise_factor=dyn.covariance_factor(Qh), E_mid=np.zeros((substeps, 5)),
+        E_power=np.zeros((substeps, 2, 5)), C_out=cp["C_out"],
         D_u=np.zeros(p), kv=float(cp["kv"]), rh_norm=0.0, comfort_norm=0.0,
     )
     if streaming:

@@ -6,6 +6,10 @@ case and asks for the same observations, rewards and end-of-episode metrics bit 
 Each case is (env id, backend, vector or single, keywords); actions are a fixed
 pseudo-random sequence (seeded numpy ``Generator``) so that the stall, the servo and the
 saturation all take part.
+
+One column was re-recorded since, by a named change: ``power_rms_w`` moved from the control
+instants to every physics sample (issue 11; ``python tests/reference_episodes.py --power``
+rewrites that column only, every other number stays as recorded before the redesign).
 """
 
 from __future__ import annotations
@@ -88,5 +92,15 @@ def record() -> None:
     print(f"wrote {DATA} ({len(CASES)} cases)")
 
 
+def record_power() -> None:
+    """Re-record the ``power_rms_w`` column of every case's metrics, nothing else."""
+    ref = dict(np.load(DATA))
+    col = METRIC_KEYS.index("power_rms_w")
+    for name, case in CASES.items():
+        ref[f"{name}/metrics"][..., col] = run_case(*case)["metrics"][..., col]
+    np.savez_compressed(DATA, **ref)
+    print(f"rewrote the power_rms_w column of {DATA} ({len(CASES)} cases)")
+
+
 if __name__ == "__main__":
-    sys.exit(record())
+    sys.exit(record_power() if sys.argv[1:] == ["--power"] else record())

@@ -8,7 +8,8 @@ observations still bit for bit.  The damper variant now runs on the one batch co
 state is the core's stationary draw (the airfoil chain exactly at rest, where the old damper
 core's factor product left ~1e-17 rad), its normalisers the core's, so it is held to the
 round-off of those (1e-9 relative, 1e-12 absolute; the metrics, percentages near zero among
-them, 1e-7).
+them, 1e-7).  The ``power_rms_w`` column was re-recorded when the power RMS moved to the
+physics rate (a named change, ``reference_episodes.record_power``).
 """
 
 import numpy as np

@@ -25,8 +25,9 @@ from aero_env.provenance import atomic_write_json
 from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.suite import Condition
 
-#: 2: every record carries its content hash ``record_sha256`` (files of format 1 are recomputed).
-CACHE_FORMAT = 2
+#: 2: every record carries its content hash ``record_sha256``; 3: ``power_rms_w`` over every physics
+#: sample (not the control instants).  Files of an older format are recomputed.
+CACHE_FORMAT = 3
 HASH_KEY = "record_sha256"
 #: Numbers every record must hold, finite (what the leaderboard aggregates and reports).
 REQUIRED_NUMBERS = ("J_RH", "J_C", "road_holding_improvement_pct", "comfort_improvement_pct", "power_rms_w",

@@ -3,9 +3,9 @@
 One packed row of ``mtab`` per distinct discrete model (:func:`pack_model`): the transition
 matrix (dense, stride ``NS``), held-input response, outputs, observation scales and scalar
 constants (:data:`CONSTANTS`) at fixed offsets (``O_*``), then the residual-lift and slope
-responses, the midpoint map of alpha_eff, the noise factor and the packed lift curve
-(offsets in ``meta``, :class:`Layout`).  ``meta`` holds sizes and switches (``M_*``); the
-per-car rows of ``F`` after the state and outputs are ``A_*``, the streaming sums ``ST_*``;
+responses, the midpoint maps of alpha_eff and of the power's rate and acceleration, the noise
+factor and the packed lift curve (offsets in ``meta``, :class:`Layout`).  ``meta`` holds sizes
+and switches (``M_*``); the per-car rows of ``F`` after the state and outputs are ``A_*``, the streaming sums ``ST_*``;
 ``I`` holds the step counter, the two noise keys and the model row (``I_*``).  The output rows
 ``Y_*`` and the recorded / streamed signals are looked up by name in the model's outputs.
 """
@@ -50,7 +50,7 @@ O_VAR = O_ISC + DMAX
 # meta
 (M_S, M_M, M_R, M_P, M_D, M_OBS_FULL, M_LIFT, M_REWARD_VAR, M_COMFORT, M_EFFORT, M_SENSOR_NOISE,
  M_RECORD, M_T, M_PROFILE, M_YBASE, M_ABASE, M_STBASE, M_O_GRES, M_O_GS, M_O_E, M_O_L, M_K,
- M_STORE_Y, M_N, M_O_LIFT, M_NLIFT, M_HEADER) = range(27)
+ M_STORE_Y, M_N, M_O_LIFT, M_NLIFT, M_O_PW, M_HEADER) = range(28)
 
 RECORD_NONE, RECORD_WELCH, RECORD_STREAMING = 0, 1, 2
 
@@ -104,6 +104,9 @@ WRES = WO + DMAX  # residual lift forces of the sub-steps (fused path: 5 rows)
 W_ROWS = WRES + 5
 
 #: The signals recorded for the Welch metrics (``metrics.episode_metrics`` inputs), in order.
+#: ``power`` is the RMS of the actuator power over the step's physics samples (the sub-step
+#: midpoints, ``DiscreteModel.E_mid`` / ``E_power``) [W], so its RMS over the steps is the power
+#: RMS at the physics rate.
 RECORDED = (
     "tire_deflection", "passive_tire_deflection", "chassis_accel", "passive_chassis_accel",
     "road_height", "alpha", "alpha_command", "power",
@@ -170,7 +173,8 @@ class Layout:
         self.o_gres = O_VAR
         self.o_gs = self.o_gres + M * NS
         self.o_e = self.o_gs + M * NS
-        self.o_l = self.o_e + M * 5
+        self.o_pw = self.o_e + M * 5  # E_power: sub-step j's rate map at o_pw + 10 j, accel at + 5
+        self.o_l = self.o_pw + M * 10
         self.o_lift = self.o_l + NS * max(R, 1)
         self.K = self.o_lift + n_lift
 
@@ -208,6 +212,7 @@ def pack_model(lay: Layout, m, scales: np.ndarray, k: dict, lift: np.ndarray) ->
     g[:, :S] = m.G_slope
     row[lay.o_gs:lay.o_gs + M * NS] = g.reshape(-1)
     row[lay.o_e:lay.o_e + M * 5] = m.E_mid.reshape(-1)
+    row[lay.o_pw:lay.o_pw + M * 10] = m.E_power.reshape(-1)
     L = np.zeros((max(R, 1), NS))  # noise direction q, state r at q * NS + r
     r = min(R, m.noise_factor.shape[1])
     L[:r, :S] = m.noise_factor[:, :r].T
@@ -240,6 +245,7 @@ def make_meta(lay: Layout, *, obs_full: bool, lift_kind: int, reward_variance: b
     meta[[M_O_GRES, M_O_GS, M_O_E, M_O_L]] = lay.o_gres, lay.o_gs, lay.o_e, lay.o_l
     meta[M_K] = lay.K
     meta[M_O_LIFT] = lay.o_lift
+    meta[M_O_PW] = lay.o_pw
     meta[M_NLIFT] = lay.n_lift
     meta[M_STORE_Y] = store_outputs
     return meta

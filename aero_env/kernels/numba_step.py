@@ -55,6 +55,7 @@ from aero_env.kernels.layout import (
     M_N,
     M_NLIFT,
     M_O_E,
+    M_O_PW,
     M_O_GRES,
     M_O_GS,
     M_O_L,
@@ -351,21 +352,45 @@ def _road_reward_v(Wsig, Wnorm, Wroad, Wrew, k0, k1):
         Wrew[U(k)] = road
 
 @rjit
-def _power_loop(Wy, Wpw, k0, k1, inertia, hk, cd0, inv_cd_den, kind, lp):
+def _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, inv_cd_den, kind, lp):
     for k in range(k0, k1):
-        Wpw[U(k)] = _power(Wy[U(Y_AEFF * CHUNK + k)], Wy[U(Y_ARATE * CHUNK + k)], Wy[U(Y_AACC * CHUNK + k)],
-                           kind, lp, inertia, hk, cd0, inv_cd_den)
+        Wpw[U(k)] = 0.0
+    for j in range(M):
+        e0, e1, e2 = mtab[um, U(oe + 5 * j)], mtab[um, U(oe + 5 * j + 1)], mtab[um, U(oe + 5 * j + 2)]
+        e3, e4 = mtab[um, U(oe + 5 * j + 3)], mtab[um, U(oe + 5 * j + 4)]
+        r0, r1, r2 = mtab[um, U(op + 10 * j)], mtab[um, U(op + 10 * j + 1)], mtab[um, U(op + 10 * j + 2)]
+        r3, r4 = mtab[um, U(op + 10 * j + 3)], mtab[um, U(op + 10 * j + 4)]
+        a0, a1, a2 = mtab[um, U(op + 10 * j + 5)], mtab[um, U(op + 10 * j + 6)], mtab[um, U(op + 10 * j + 7)]
+        a3, a4 = mtab[um, U(op + 10 * j + 8)], mtab[um, U(op + 10 * j + 9)]
+        for k in range(k0, k1):
+            x5 = F[U(5), U(lo + k)]
+            x6 = F[U(6), U(lo + k)]
+            x7 = F[U(7), U(lo + k)]
+            x8 = F[U(8), U(lo + k)]
+            cmd = Wc[U(k)]
+            ae = e0 * x5 + e1 * x6 + e2 * x7 + e3 * x8 + e4 * cmd
+            ar = r0 * x5 + r1 * x6 + r2 * x7 + r3 * x8 + r4 * cmd
+            aa = a0 * x5 + a1 * x6 + a2 * x7 + a3 * x8 + a4 * cmd
+            p = _power(ae, ar, aa, kind, lp, inertia, hk, cd0, inv_cd_den)
+            Wpw[U(k)] += p * p
+    inv_m = 1.0 / M
+    for k in range(k0, k1):
+        Wpw[U(k)] = np.sqrt(Wpw[U(k)] * inv_m)
 
 
 @kjit
-def _power_v(Wy, Wpw, k0, k1, inertia, hk, cd0, inv_cd_den, kind, lp):
-    """Actuator mechanical power (``airfoil.actuator_power_of``) [W]."""
+def _power_v(mtab, um, meta, F, Wc, Wpw, lo, k0, k1, kind, lp):
+    """RMS of the actuator mechanical power (``airfoil.actuator_power_of``) over the step's physics
+    samples, the sub-step midpoints of the start-of-step chain state and the held command [W]."""
+    oe, op, M = meta[M_O_E], meta[M_O_PW], meta[M_M]
+    inertia, hk = mtab[um, U(O_K + K_INERTIA)], mtab[um, U(O_K + K_HK)]
+    cd0, icd = mtab[um, U(O_K + K_CD0)], mtab[um, U(O_K + K_INVCDDEN)]
     if kind == LIFT_CUBIC:
-        _power_loop(Wy, Wpw, k0, k1, inertia, hk, cd0, inv_cd_den, LIFT_CUBIC, lp)
+        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_CUBIC, lp)
     elif kind == LIFT_TABLE:
-        _power_loop(Wy, Wpw, k0, k1, inertia, hk, cd0, inv_cd_den, LIFT_TABLE, lp)
+        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_TABLE, lp)
     else:
-        _power_loop(Wy, Wpw, k0, k1, inertia, hk, cd0, inv_cd_den, LIFT_LINEAR, lp)
+        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_LINEAR, lp)
 
 
 @rjit
@@ -643,10 +668,9 @@ def _run(mtab, m, meta, F, W, ws, ix, slopes, lo, k0, k1):
                wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], k0, k1, meta[M_S] == NS)
     _observe(mtab, um, meta, W, ws, ix, lo, k0, k1, kv, kind, lp)
     _reward(mtab, um, meta, W, ws, k0, k1)
-    if meta[M_RECORD] != RECORD_NONE:  # actuator power (recorded signals only)
-        _power_v(wv[WY * CHUNK:(WY + NP) * CHUNK], wv[W_PW * CHUNK:(W_PW + 1) * CHUNK], k0, k1,
-                 mtab[um, U(O_K + K_INERTIA)], mtab[um, U(O_K + K_HK)], mtab[um, U(O_K + K_CD0)],
-                 mtab[um, U(O_K + K_INVCDDEN)], kind, lp)
+    if meta[M_RECORD] != RECORD_NONE:  # actuator power (recorded signals only; F still holds x_k)
+        _power_v(mtab, um, meta, F, wv[W_CMD * CHUNK:(W_CMD + 1) * CHUNK], wv[W_PW * CHUNK:(W_PW + 1) * CHUNK],
+                 lo, k0, k1, kind, lp)
 
 
 @kjit

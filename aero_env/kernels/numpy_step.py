@@ -68,9 +68,7 @@ from aero_env.kernels.layout import (
     ST_PLIFT,
     ST_SAT,
     STREAMED,
-    Y_AACC,
     Y_AEFF,
-    Y_ARATE,
     Y_PTD,
     Y_TD,
     Y_WAL,
@@ -105,6 +103,7 @@ def unpack(lay: Layout, row: np.ndarray) -> dict:
         "G_slope": row[lay.o_gs:lay.o_gs + M * NS].reshape(M, NS)[:, :S].copy(),
         "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(Rp, NS)[:R, :S].copy(),
         "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
+        "E_power": row[lay.o_pw:lay.o_pw + M * 10].reshape(M, 2, 5).copy(),
         "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
         "scheme": "collapsed", "scales": row[O_SC:O_SC + lay.D].copy(),
         "k": row[O_K:O_K + N_K].copy(), "lift": row[lay.o_lift:lay.o_lift + lay.n_lift].copy(),
@@ -208,13 +207,27 @@ def _reward(u, meta, F, y, a, g):
     F[ab + A_REW, g] = total_reward(terms, params)
 
 
-def _record(u, meta, F, ix, rec, y, command, kind, g, extra):
+def _map(e, chain):
+    """e . chain, summed left to right as the kernel does."""
+    return e[0] * chain[0] + e[1] * chain[1] + e[2] * chain[2] + e[3] * chain[3] + e[4] * chain[4]
+
+
+def step_power_rms(u, x, command, kind):
+    """RMS of the actuator power (``airfoil.actuator_power_of``) over the step's physics samples,
+    the sub-step midpoints of the start-of-step chain state ``x[:, 5:9]`` and the held ``command`` [W]."""
     k = u["k"]
-    if extra:  # no airfoil: no angle power
-        pw = np.zeros(g.size)
-    else:
-        pw = actuator_power_of(y[:, Y_AEFF], y[:, Y_ARATE], y[:, Y_AACC], kind, u["lift"], k[K_INERTIA], k[K_HK],
-                               k[K_CD0], k[K_INVCDDEN])
+    chain = (x[:, 5], x[:, 6], x[:, 7], x[:, 8], command)
+    E_mid, E_pw = u["E_mid_T"].T, u["E_power"]
+    ms = np.zeros(x.shape[0])
+    for j in range(E_mid.shape[0]):
+        p = actuator_power_of(_map(E_mid[j], chain), _map(E_pw[j, 0], chain), _map(E_pw[j, 1], chain), kind,
+                              u["lift"], k[K_INERTIA], k[K_HK], k[K_CD0], k[K_INVCDDEN])
+        ms += p * p
+    return np.sqrt(ms * (1.0 / E_mid.shape[0]))
+
+
+def _record(u, meta, F, ix, rec, y, command, pw, g, extra):
+    k = u["k"]
     signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
                "alpha_command": command, "power": pw}
     if int(meta[M_RECORD]) == RECORD_WELCH:
@@ -250,12 +263,14 @@ def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
         x_next = _advance(lay, u, meta, F, ix, slopes, g, F[:S, g].T, command, kind)
         extra = {}
         y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
+    record = int(meta[M_RECORD]) != RECORD_NONE
+    pw = step_power_rms(u, F[:S, g].T, command, kind) if record and not extra else np.zeros(g.size)
     F[:S, g] = x_next.T
     if meta[M_STORE_Y]:
         F[yb:yb + P, g] = y.T
         F[ab + A_CMD, g] = command
     obs[g] = _observe(lay, u, meta, ix, y, x_next, a, kind, g)
     _reward(u, meta, F, y, a, g)
-    if int(meta[M_RECORD]) != RECORD_NONE:
-        _record(u, meta, F, ix, rec, y, command, kind, g, extra)
+    if record:
+        _record(u, meta, F, ix, rec, y, command, pw, g, extra)
     ix[I_T, g] += 1
