@@ -29,9 +29,18 @@ streams continue.
 budget)``, ``interrupted`` (SIGINT/SIGTERM, also during the setup before training starts: a
 checkpoint is written when a model exists), ``aborted`` (a second signal: no final
 checkpoint), ``failed`` (an error, in the session's ``error``).  Each session records its
-``pid`` and ``host``: a run that says ``running`` although that process is gone (killed with
-SIGKILL, a power cut) is *stale* (:func:`effective_status`); ``--resume`` marks that session
-``stale (process gone)`` and continues, and refuses a run whose process is still alive.
+``pid`` and ``host``, and while it runs a daemon thread refreshes its ``heartbeat`` (UTC ISO
+time) and ``heartbeat_s`` (epoch seconds) every ``heartbeat_interval_s`` (recorded;
+:data:`HEARTBEAT_INTERVAL_S` = 30 s by default) with an atomic rewrite of ``run.json``.  A run that
+says ``running`` although its process is gone (killed with SIGKILL, a power cut, a lost cluster
+node) is *stale* (:func:`effective_status`): ``stale (process gone)`` at once when the session ran
+on this host and its pid no longer exists; ``stale (no heartbeat since <UTC time>)``, on any host,
+when the heartbeat is older than :func:`stale_after_s` (:data:`HEARTBEAT_MISSED` intervals plus
+:data:`HEARTBEAT_MARGIN_S`: 120 s by default; the margin absorbs clock skew between hosts and a slow
+shared filesystem).  ``--resume`` marks a stale session with that status and continues; it refuses
+a run whose process is alive on this host, or whose heartbeat (written on another host) is fresh,
+naming the host and the heartbeat's age.  Runs written before heartbeats (no ``heartbeat_s``)
+are judged by the pid alone: on another host they stay ``running`` and ``--resume`` continues them.
 """
 
 from __future__ import annotations
@@ -44,8 +53,10 @@ import os
 import shlex
 import socket
 import sys
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +69,13 @@ from agents.config import ALGOS, ConfigError, TrainConfig, load_config
 from agents.seeds import SEED_RANGES, check_train_seed, eval_seeds
 
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
+
+HEARTBEAT_INTERVAL_S = 30.0
+"""Seconds between refreshes of a running session's heartbeat in ``run.json`` (``train(heartbeat_interval_s=)``)."""
+HEARTBEAT_MISSED = 3
+"""A running session is stale once this many heartbeat intervals have passed without one, plus ..."""
+HEARTBEAT_MARGIN_S = 30.0
+"""... this margin (clock skew between hosts, a slow shared filesystem, a busy machine)."""
 
 
 @dataclass
@@ -72,6 +90,10 @@ class TrainResult:
 
 def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def _utc_iso(t: float) -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t))
 
 
 def _sha256(path: str | Path) -> str | None:
@@ -170,16 +192,65 @@ def _process_alive(pid: int) -> bool:
     return True
 
 
-def effective_status(record: dict[str, Any]) -> str:
-    """``run.json``'s status, or ``stale (process gone)`` for a ``running`` run whose last session's
-    process no longer exists on this host (a run on another host, or without a pid, keeps ``running``)."""
-    status = record.get("status")
+def stale_after_s(interval_s: float) -> float:
+    """Age (s) beyond which the heartbeat of a session refreshed every ``interval_s`` is stale."""
+    return HEARTBEAT_MISSED * interval_s + HEARTBEAT_MARGIN_S
+
+
+def _positive(x: Any) -> float | None:
+    """``x`` as a float if it is a finite positive number (not a bool), else None."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+        return None
+    return float(x)
+
+
+def _last_session(record: dict[str, Any]) -> dict[str, Any]:
     sessions = record.get("sessions") or [{}]
-    last = sessions[-1] if isinstance(sessions[-1], dict) else {}
-    pid, host = last.get("pid"), last.get("host")
-    if status == "running" and isinstance(pid, int) and host == socket.gethostname() and not _process_alive(pid):
+    return sessions[-1] if isinstance(sessions[-1], dict) else {}
+
+
+def _heartbeat(session: dict[str, Any]) -> tuple[float, float] | None:
+    """(epoch seconds of the session's last heartbeat, its staleness bound in s), or None when the
+    session has none (written before heartbeats)."""
+    t = _positive(session.get("heartbeat_s"))
+    if t is None:
+        return None
+    return t, stale_after_s(_positive(session.get("heartbeat_interval_s")) or HEARTBEAT_INTERVAL_S)
+
+
+def effective_status(record: dict[str, Any], now: float | None = None) -> str:
+    """``run.json``'s status; for a ``running`` run, ``stale (process gone)`` if its last session ran on
+    this host and that pid no longer exists, ``stale (no heartbeat since <UTC time>)`` if its heartbeat
+    is older than :func:`stale_after_s` (any host; ``now`` defaults to ``time.time()``).  A session
+    without a heartbeat (older runs) on another host, or without a pid, keeps ``running``."""
+    status = record.get("status")
+    if status != "running":
+        return str(status)
+    last = _last_session(record)
+    pid = last.get("pid")
+    if isinstance(pid, int) and last.get("host") == socket.gethostname() and not _process_alive(pid):
         return "stale (process gone)"
-    return str(status)
+    hb = _heartbeat(last)
+    if hb is not None and (time.time() if now is None else now) - hb[0] > hb[1]:
+        return f"stale (no heartbeat since {_utc_iso(hb[0])})"
+    return "running"
+
+
+def _refuse_a_live_run(rd: Path, prior: dict[str, Any]) -> None:
+    """:class:`ConfigError` if the run in ``rd`` is still running: its process is alive on this host,
+    or its heartbeat is fresh (another host)."""
+    if effective_status(prior) != "running":
+        return
+    last = _last_session(prior)
+    pid, host = last.get("pid"), last.get("host")
+    if isinstance(pid, int) and host == socket.gethostname():
+        raise ConfigError(f"--resume {str(rd)!r}: the run is still running (pid {pid}); stop it first")
+    hb = _heartbeat(last)
+    if hb is not None:
+        age = max(time.time() - hb[0], 0.0)
+        raise ConfigError(f"--resume {str(rd)!r}: the run is still running on host {host!r} (pid {pid}): its "
+                          f"last heartbeat was {age:.0f} s ago ({_utc_iso(hb[0])}); stop it there first (if it "
+                          f"was killed, it is stale once the heartbeat is {hb[1]:.0f} s old)")
 
 
 def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None, seed: int | None,
@@ -196,10 +267,7 @@ def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None
         prior = json.loads((rd / "run.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ConfigError(f"--resume {str(rd)!r}: cannot read {str(rd / 'run.json')!r}: {e}") from None
-    last = (prior.get("sessions") or [{}])[-1]
-    if (effective_status(prior) == "running" and isinstance(last, dict) and isinstance(last.get("pid"), int)
-            and last.get("host") == socket.gethostname()):
-        raise ConfigError(f"--resume {str(rd)!r}: the run is still running (pid {last['pid']}); stop it first")
+    _refuse_a_live_run(rd, prior)
     if algo is not None and algo != prior["algo"]:
         raise ConfigError(f"--algo {algo} does not match the run's algo {prior['algo']!r}")
     if seed is not None and seed != prior["seed"]:
@@ -245,46 +313,116 @@ def plan_run(algo: str | None = None, config: str | Path | None = None, seed: in
     return plan
 
 
+class _Heartbeat:
+    """A daemon thread calling ``beat()`` every ``interval_s`` seconds until :meth:`stop` (it dies
+    with the process, so a killed run's heartbeat stops).  A failing beat is reported once through
+    ``warn`` (until one succeeds again) and retried at the next interval."""
+
+    def __init__(self, beat: Callable[[], None], interval_s: float, warn: Callable[[str], None]) -> None:
+        self._beat, self.interval_s, self._warn = beat, interval_s, warn
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="run.json heartbeat", daemon=True)
+
+    def _run(self) -> None:
+        failing = False
+        while not self._stop.wait(self.interval_s):
+            try:
+                self._beat()
+                failing = False
+            except Exception as e:  # the previous run.json stays; the next beat retries
+                if not failing:
+                    self._warn(f"warning: could not refresh the heartbeat in run.json: {type(e).__name__}: {e}")
+                failing = True
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=60.0)
+
+
 class RunRecord:
-    """``run.json``, ``config.yml`` and ``train.log`` of a run: opened (written) by :meth:`open`."""
+    """``run.json``, ``config.yml`` and ``train.log`` of a run: opened (written) by :meth:`open`.
+
+    The record and the session are changed and written under a lock (the heartbeat thread writes too):
+    change them through the methods (:meth:`set_session`, :meth:`update`, :meth:`close`).
+    """
 
     def __init__(self, plan: RunPlan, record: dict[str, Any], session: dict[str, Any],
                  log: Callable[[str], None]) -> None:
         self.plan, self.record, self.session, self.log = plan, record, session, log
+        self._lock = threading.Lock()
 
     @classmethod
-    def open(cls, plan: RunPlan, argv: Sequence[str], log: Callable[[str], None]) -> RunRecord:
+    def open(cls, plan: RunPlan, argv: Sequence[str], log: Callable[[str], None],
+             heartbeat_interval_s: float = HEARTBEAT_INTERVAL_S) -> RunRecord:
         """Create the run directory, write the resolved config and the record with a new session."""
         cfg, run_path, command = plan.cfg, plan.run_path, plan.command
         run_path.mkdir(parents=True, exist_ok=True)
         # (the program's name, not its machine-specific path; versions record the interpreter)
         session = {"argv": [Path(str(argv[0])).name, *map(str, argv[1:])] if argv else [], "command": command,
-                   "started": _now(), "status": "running", "pid": os.getpid(), "host": socket.gethostname()}
+                   "started": _now(), "status": "running", "pid": os.getpid(), "host": socket.gethostname(),
+                   "heartbeat_interval_s": heartbeat_interval_s}
         if plan.prior is None:
             atomic_write_text(run_path / "config.yml",
                               f"# resolved from {cfg.source} by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
             record = _new_record(plan)
         else:
             record = copy.deepcopy(plan.prior)
-            if effective_status(record).startswith("stale") and record.get("sessions"):
-                record["sessions"][-1]["status"] = "stale (process gone)"
-                log(f"note: the previous session of {run_path} ended without recording it (process gone)")
+            previous = effective_status(record)
+            if previous.startswith("stale") and record.get("sessions"):
+                record["sessions"][-1]["status"] = previous
+                log(f"note: the previous session of {run_path} ended without recording it "
+                    f"({previous.removeprefix('stale (').removesuffix(')')})")
             record.update(config=cfg.to_yaml_dict(), target_timesteps=cfg.n_timesteps, versions=package_versions(),
                           commit=git_commit(), status="running")
             if plan.timesteps is not None:
                 atomic_write_text(run_path / "config.yml",
                                   f"# resolved by: {command}\n" + _dump_yaml(cfg.to_yaml_dict()))
         record["sessions"].append(session)
-        atomic_write_json(run_path / "run.json", record)
-        return cls(plan, record, session, log)
+        rec = cls(plan, record, session, log)
+        with rec._lock:
+            rec._write()
+        return rec
+
+    def _write(self) -> None:
+        """Write ``run.json`` atomically (the caller holds the lock); a running session's heartbeat is
+        stamped first (a failed write leaves the previous file)."""
+        if self.session.get("status") == "running":
+            t = time.time()
+            self.session.update(heartbeat=_utc_iso(t), heartbeat_s=round(t, 3))
+        atomic_write_json(self.plan.run_path / "run.json", self.record)
+
+    def beat(self) -> None:
+        """Refresh the session's heartbeat in ``run.json`` (nothing once the session has ended)."""
+        with self._lock:
+            if self.session.get("status") == "running":
+                self._write()
+
+    @contextmanager
+    def heartbeat(self) -> Iterator[None]:
+        """Refresh the heartbeat every ``heartbeat_interval_s`` (a daemon thread) while the block runs."""
+        hb = _Heartbeat(self.beat, float(self.session["heartbeat_interval_s"]), self.log)
+        hb.start()
+        try:
+            yield
+        finally:
+            hb.stop()
+
+    def set_session(self, **fields: Any) -> None:
+        """Set fields of the session record (written with the next update)."""
+        with self._lock:
+            self.session.update(fields)
 
     def close(self, status: str, error: BaseException | None = None) -> None:
         """Record ``status`` (and ``error``) for a session that ends before training started."""
-        if error is not None and not isinstance(error, KeyboardInterrupt):
-            self.session["error"] = f"{type(error).__name__}: {error}"
-        self.session.update(status=status, ended=_now())
-        self.record.update(status=status)
-        atomic_write_json(self.plan.run_path / "run.json", self.record)
+        with self._lock:
+            if error is not None and not isinstance(error, KeyboardInterrupt):
+                self.session["error"] = f"{type(error).__name__}: {error}"
+            self.session.update(status=status, ended=_now())
+            self.record.update(status=status)
+            self._write()
 
     def meta(self, model) -> dict[str, Any]:
         """``meta.json`` of a model directory saved from ``model``."""
@@ -301,16 +439,15 @@ class RunRecord:
 
     def update(self, status: str, n: int, wall: float, wall_offset: float, eval_s: float) -> None:
         """Record the session's status, steps and timings and the current pointers in ``run.json``."""
-        start = self.session["start_timesteps"]
-        self.session.update(status=status, ended=_now(), end_timesteps=n, wall_s=round(wall - wall_offset, 2),
-                            steps_per_s=round((n - start) / max(wall - wall_offset, 1e-9), 1),
-                            eval_s=round(eval_s, 2))
-        self.record.update(status=status, num_timesteps=n, wall_s=round(wall, 2))
-        for name in ("best", "latest"):
-            pointer = ck.read_pointer(self.plan.run_path, name)
-            if pointer is not None:
-                self.record[name] = pointer
-        atomic_write_json(self.plan.run_path / "run.json", self.record)
+        pointers = {name: ck.read_pointer(self.plan.run_path, name) for name in ("best", "latest")}
+        with self._lock:
+            start = self.session["start_timesteps"]
+            self.session.update(status=status, ended=_now(), end_timesteps=n, wall_s=round(wall - wall_offset, 2),
+                                steps_per_s=round((n - start) / max(wall - wall_offset, 1e-9), 1),
+                                eval_s=round(eval_s, 2))
+            self.record.update(status=status, num_timesteps=n, wall_s=round(wall, 2))
+            self.record.update({k: v for k, v in pointers.items() if v is not None})
+            self._write()
 
 
 def _new_record(plan: RunPlan) -> dict[str, Any]:
@@ -418,21 +555,30 @@ def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bo
 def train(algo: str | None = None, config: str | Path | None = None, seed: int | None = None,
           timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
           progress_bar: bool = True, max_minutes: float | None = None, argv: Sequence[str] | None = None,
-          log: Callable[[str], None] | None = None) -> TrainResult:
+          log: Callable[[str], None] | None = None, heartbeat_interval_s: float = HEARTBEAT_INTERVAL_S) -> TrainResult:
     """Train (or resume) one agent; see the module docstring.  Errors in the inputs raise
-    :class:`agents.config.ConfigError` (a ValueError) before anything trains."""
+    :class:`agents.config.ConfigError` (a ValueError) before anything trains.  ``heartbeat_interval_s``:
+    seconds between heartbeats in ``run.json`` (tests use a short one)."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    if _positive(heartbeat_interval_s) is None:
+        raise ValueError(f"heartbeat_interval_s must be a positive number, got {heartbeat_interval_s!r}")
     plan = plan_run(algo, config, seed, timesteps, run_dir, resume, max_minutes)
 
     import torch
 
+    torch.set_num_threads(plan.cfg.run.torch_threads)
+    rec = RunRecord.open(plan, sys.argv if argv is None else argv, log, float(heartbeat_interval_s))
+    with rec.heartbeat():
+        return _train_session(plan, rec, progress_bar, max_minutes)
+
+
+def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minutes: float | None) -> TrainResult:
+    """The session of :func:`train` once ``run.json`` says it runs: set up, learn, record the outcome."""
     from agents.algos import OFF_POLICY
     from agents.callbacks import StopFlag, TrainingMonitor
     from agents.envs import make_training_vec_env
 
-    cfg = plan.cfg
-    torch.set_num_threads(cfg.run.torch_threads)
-    rec = RunRecord.open(plan, sys.argv if argv is None else argv, log)
+    cfg, log = plan.cfg, rec.log
     stop = StopFlag()
     stop.install()  # a signal during the setup stops at the first step (with a checkpoint)
     try:
@@ -448,7 +594,7 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
         if isinstance(e, KeyboardInterrupt):
             raise KeyboardInterrupt(_resume_hint(plan)) from None
         raise
-    rec.session["start_timesteps"] = int(model.num_timesteps)
+    rec.set_session(start_timesteps=int(model.num_timesteps))
     monitor = TrainingMonitor(
         plan.run_path, make_evaluator(cfg), rec.meta, cfg.run.eval_freq, cfg.run.checkpoint_freq,
         cfg.run.keep_checkpoints, cfg.run.save_replay_buffer and plan.algo in OFF_POLICY, stop,
@@ -462,7 +608,7 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
         rec.update("aborted", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
         raise KeyboardInterrupt(_resume_hint(plan)) from None
     except BaseException as e:
-        rec.session["error"] = f"{type(e).__name__}: {e}"
+        rec.set_session(error=f"{type(e).__name__}: {e}")
         rec.update("failed", int(model.num_timesteps), monitor.wall_s(), progress.wall_offset, monitor.eval_s)
         raise
     finally:

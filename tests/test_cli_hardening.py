@@ -9,6 +9,7 @@ import os
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -242,8 +243,8 @@ def test_stale_running_run_is_shown_and_a_live_one_refused(tmp_path):
         plan_run(resume=rd)
 
 
-def test_resume_marks_a_stale_session_and_continues(tmp_path):
-    pytest.importorskip("stable_baselines3")
+def _tiny_trained_run(tmp_path: Path) -> Path:
+    """A completed 512-step PPO run (1 s episodes, 2 envs, a checkpoint every 256 steps)."""
     import yaml
 
     from agents.train import train
@@ -259,6 +260,14 @@ def test_resume_marks_a_stale_session_and_continues(tmp_path):
     cfg.write_text(yaml.safe_dump(data, sort_keys=False))
     rd = tmp_path / "run"
     train(algo="ppo", config=cfg, seed=0, run_dir=rd, progress_bar=False, argv=["t"], log=lambda m: None)
+    return rd
+
+
+def test_resume_marks_a_stale_session_and_continues(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from agents.train import train
+
+    rd = _tiny_trained_run(tmp_path)
     rec = json.loads((rd / "run.json").read_text())
     rec["status"] = rec["sessions"][-1]["status"] = "running"  # as a SIGKILLed process leaves it
     rec["sessions"][-1]["pid"] = _dead_pid()
@@ -269,6 +278,156 @@ def test_resume_marks_a_stale_session_and_continues(tmp_path):
     rec = json.loads((rd / "run.json").read_text())
     assert [s["status"] for s in rec["sessions"]] == ["stale (process gone)", "completed"]
     assert any("process gone" in n for n in notes)
+
+
+# heartbeats: a run killed on another host (shared filesystem, cluster node) is stale once its heartbeat is old
+OTHER_HOST = "node-17.cluster.example"
+
+
+def _other_host_session(heartbeat_age_s: float, interval_s: float = 30.0) -> dict:
+    t = time.time() - heartbeat_age_s
+    return {"pid": 4242, "host": OTHER_HOST, "status": "running", "heartbeat_interval_s": interval_s,
+            "heartbeat": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t)), "heartbeat_s": t}
+
+
+def test_effective_status_by_heartbeat_whatever_the_host():
+    pytest.importorskip("stable_baselines3")
+    from agents.train import HEARTBEAT_INTERVAL_S, effective_status, stale_after_s
+
+    assert stale_after_s(HEARTBEAT_INTERVAL_S) == 120.0  # the documented default bound
+    rec = {"status": "running", "sessions": [_other_host_session(3600.0)]}
+    hb = rec["sessions"][0]["heartbeat"]
+    assert effective_status(rec) == f"stale (no heartbeat since {hb})"
+    assert effective_status({**rec, "sessions": [_other_host_session(5.0)]}) == "running"
+    assert effective_status({**rec, "status": "completed"}) == "completed"
+    # the bound follows the interval the session recorded: 3 x 1 s + 30 s
+    short = {**rec, "sessions": [_other_host_session(0.0, interval_s=1.0)]}
+    t0 = short["sessions"][0]["heartbeat_s"]
+    assert effective_status(short, now=t0 + 32.0) == "running"
+    assert effective_status(short, now=t0 + 34.0).startswith("stale (no heartbeat since")
+    # this host, the pid alive (reused by another process?) but no heartbeat for an hour: stale too
+    here = {**_other_host_session(3600.0), "host": socket.gethostname(), "pid": os.getpid()}
+    assert effective_status({**rec, "sessions": [here]}).startswith("stale (no heartbeat since")
+    # a run written before heartbeats keeps the old behaviour: on another host it stays "running"
+    old = {k: v for k, v in _other_host_session(3600.0).items() if not k.startswith("heartbeat")}
+    assert effective_status({**rec, "sessions": [old]}) == "running"
+
+
+def test_resume_refuses_a_run_with_a_fresh_heartbeat_on_another_host(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from agents.config import ConfigError
+    from agents.train import plan_run
+
+    rd = tmp_path / "run"
+    rd.mkdir()
+    text = json.dumps({"algo": "ppo", "seed": 0, "status": "running", "sessions": [_other_host_session(5.0)]})
+    (rd / "run.json").write_text(text)
+    with pytest.raises(ConfigError, match=rf"still running on host '{OTHER_HOST}' \(pid 4242\).* [56] s ago"):
+        plan_run(resume=rd)
+    assert (rd / "run.json").read_text() == text
+
+
+def test_resume_continues_a_run_from_another_host_whose_heartbeat_is_old(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from agents.train import effective_status, train
+
+    rd = _tiny_trained_run(tmp_path)
+    rec = json.loads((rd / "run.json").read_text())
+    rec["status"] = "running"  # as a node that lost power an hour ago leaves it
+    rec["sessions"][-1].update(_other_host_session(3600.0))
+    (rd / "run.json").write_text(json.dumps(rec))
+    stale = f"stale (no heartbeat since {rec['sessions'][-1]['heartbeat']})"
+    assert effective_status(rec) == stale
+    notes = []
+    res = train(resume=rd, timesteps=1024, progress_bar=False, argv=["t"], log=notes.append)
+    assert res.status == "completed" and res.num_timesteps >= 1024
+    rec = json.loads((rd / "run.json").read_text())
+    assert [s["status"] for s in rec["sessions"]] == [stale, "completed"]
+    assert rec["sessions"][-1]["host"] == socket.gethostname() and "heartbeat_s" in rec["sessions"][-1]
+    assert any("no heartbeat since" in n for n in notes)
+
+
+def test_heartbeat_advances_during_a_real_training_run(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import threading
+
+    from test_agents import tiny_config
+
+    from agents.train import train
+
+    # no evaluation or checkpoint during training: every refresh seen comes from the heartbeat thread
+    cfg = tiny_config(tmp_path, "ppo", steps=4096, eval_freq=100_000, checkpoint_freq=100_000)
+    rd = tmp_path / "run"
+    seen, done = [], threading.Event()
+
+    def sample() -> None:  # reads run.json while it trains: always whole JSON
+        while not done.is_set():
+            try:
+                text = (rd / "run.json").read_text()
+            except FileNotFoundError:
+                continue
+            rec = json.loads(text)
+            if rec["status"] == "running":
+                seen.append(rec["sessions"][-1]["heartbeat_s"])
+            time.sleep(0.005)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    try:
+        res = train(algo="ppo", config=cfg, seed=0, run_dir=rd, progress_bar=False, argv=["t"],
+                    log=lambda m: None, heartbeat_interval_s=0.05)
+    finally:
+        done.set()
+        sampler.join(timeout=10)
+    assert res.status == "completed"
+    assert seen == sorted(seen) and len(set(seen)) >= 4, seen
+    last = json.loads((rd / "run.json").read_text())["sessions"][-1]
+    assert last["status"] == "completed" and last["heartbeat_interval_s"] == 0.05
+    assert last["heartbeat_s"] >= max(seen)
+
+
+def test_a_failed_heartbeat_write_leaves_the_previous_run_json(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    import errno
+
+    from test_agents import tiny_config
+
+    from agents.train import RunRecord, plan_run
+
+    rd = tmp_path / "run"
+    plan = plan_run(algo="ppo", config=tiny_config(tmp_path, "ppo"), run_dir=rd)
+    warnings = []
+    rec = RunRecord.open(plan, ["t"], warnings.append, heartbeat_interval_s=0.02)
+    before = (rd / "run.json").read_bytes()
+    assert json.loads(before)["sessions"][-1]["heartbeat_s"] > 0
+    real_fdopen = os.fdopen
+
+    class HalfThenDiskFull:  # the temporary file gets half the bytes, then the disk is full
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def write(self, data):
+            self.f.write(data[: len(data) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fdopen", lambda fd, *a, **k: HalfThenDiskFull(real_fdopen(fd, *a, **k)))
+    with pytest.raises(OSError, match="No space"):
+        rec.beat()
+    with rec.heartbeat():  # the thread survives failing beats and says so once
+        time.sleep(0.2)
+    monkeypatch.undo()
+    assert (rd / "run.json").read_bytes() == before
+    assert sorted(p.name for p in rd.iterdir()) == ["config.yml", "run.json"]  # no temporary left behind
+    assert len(warnings) == 1 and "could not refresh the heartbeat" in warnings[0] and "No space" in warnings[0]
+    rec.beat()
+    after = json.loads((rd / "run.json").read_text())["sessions"][-1]
+    assert after["heartbeat_s"] > json.loads(before)["sessions"][-1]["heartbeat_s"]
 
 
 def test_interrupt_during_training_setup_marks_the_run(tmp_path, monkeypatch, capsys):
