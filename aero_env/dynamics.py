@@ -82,6 +82,8 @@ class DiscreteModel:
     rh_norm, comfort_norm : float
         Stationary mean squares of the road-holding and comfort weighted signals of the
         passive car for sigma = 1 m (eq. 6 road only; 0 for profile roads).
+    chain_states : tuple of tuple of int
+        The states of each corner's airfoil chain (one corner: ``AERO``).
     """
 
     Ad: np.ndarray
@@ -96,6 +98,8 @@ class DiscreteModel:
     kv: float
     rh_norm: float
     comfort_norm: float
+    #: The states of each corner's airfoil chain [alpha, alpha_rate, x1, x2] (one corner).
+    chain_states: tuple = (tuple(range(AERO.start, AERO.stop)),)
 
 
 def continuous_plant(

@@ -2,7 +2,8 @@
 
 :func:`build_table` packs each distinct condition's model for the backend: the numba kernel's
 rows (``kernels.layout.pack_model``, collapsed scheme) and, for the numpy backend, the dense
-matrices (``kernels.unpack``) or a sequential-scheme model's data (``kernels.unpack_substeps``).
+matrices (``kernels.unpack_model``: any size, any number of corners) or a sequential-scheme
+model's data (``kernels.unpack_substeps``).
 :func:`step_function` picks the implementation: numpy, or the numba kernel serial, threaded or
 adaptive (``kernels.AdaptiveStep``).  Every choice gives the same contract
 ``fn(mtab, meta, F, I, rec, slopes, W, obs)``.
@@ -47,7 +48,8 @@ def build_table(config: EnvConfig, keys: list, models: list, consts: list, scale
         unpacked = [kn.unpack_substeps(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
     else:
         mtab = np.stack([kl.pack_model(lay, m, scales, c, lift) for m, c in zip(models, consts, strict=True)])
-        unpacked = [kn.unpack(lay, row) for row in mtab] if numpy_backend else None
+        unpacked = ([kn.unpack_model(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
+                    if numpy_backend else None)
     for u in unpacked or ():
         u["reward"] = config.reward  # (the numpy backend's reward: reward.reward_terms)
     r = config.reward

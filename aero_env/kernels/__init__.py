@@ -96,7 +96,9 @@ from aero_env.kernels.epilogue import finish_step, load_actions  # noqa: E402
 from aero_env.kernels.numpy_step import (  # noqa: E402
     step_numpy,
     substep_outputs,
-    unpack,
+    collapsed_advance,
+    collapsed_outputs,
+    unpack_model,
     unpack_substeps,
 )
 from aero_env.kernels.warmup import ensure_compiled, warm_up  # noqa: E402
@@ -107,6 +109,7 @@ if HAVE_NUMBA:
 __all__ = [
     "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "ensure_compiled", "finish_step", "layout",
     "load_actions",
-    "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded", "unpack",
+    "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded",
+    "unpack_model", "collapsed_advance", "collapsed_outputs",
     "unpack_substeps", "warm_up",
 ]

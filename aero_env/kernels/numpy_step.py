@@ -52,15 +52,6 @@ from aero_env.kernels.layout import (
     M_STORE_Y,
     M_T,
     M_YBASE,
-    N_K,
-    NP,
-    NS,
-    O_AD,
-    O_BU,
-    O_C,
-    O_DU,
-    O_K,
-    O_SC,
     RECORD_NONE,
     RECORD_WELCH,
     RECORDED,
@@ -93,21 +84,68 @@ def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dic
     }
 
 
-def unpack(lay: Layout, row: np.ndarray) -> dict:
-    """Dense matrices of a packed model row."""
-    S, M, R, P = lay.S, lay.M, lay.R, lay.P
-    Rp = max(R, 1)
-    return {
-        "Ad_T": row[O_AD:O_AD + NS * NS].reshape(NS, NS)[:S, :S].T.copy(), "Bu": row[O_BU:O_BU + S].copy(),
-        "G_res": row[lay.o_gres:lay.o_gres + M * NS].reshape(M, NS)[:, :S].copy(),
-        "G_slope": row[lay.o_gs:lay.o_gs + M * NS].reshape(M, NS)[:, :S].copy(),
-        "L_T": row[lay.o_l:lay.o_l + NS * Rp].reshape(Rp, NS)[:R, :S].copy(),
-        "E_mid_T": row[lay.o_e:lay.o_e + M * 5].reshape(M, 5).T.copy(),
-        "E_power": row[lay.o_pw:lay.o_pw + M * 10].reshape(M, 2, 5).copy(),
-        "C_T": row[O_C:O_C + NP * NS].reshape(NP, NS)[:P, :S].T.copy(), "D_u": row[O_DU:O_DU + P].copy(),
-        "scheme": "collapsed", "scales": row[O_SC:O_SC + lay.D].copy(),
-        "k": row[O_K:O_K + N_K].copy(), "lift": row[lay.o_lift:lay.o_lift + lay.n_lift].copy(),
+def _per_corner(a: np.ndarray, corner_axis: int, C: int) -> np.ndarray:
+    """``a`` with its corner axis first (a one-corner model's arrays have none: C = 1)."""
+    a = np.asarray(a, dtype=float)
+    return np.ascontiguousarray(np.moveaxis(a, corner_axis, 0) if C > 1 else a[None])
+
+
+def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
+    """The numpy step data of a collapsed-scheme model ``m`` of any size and any number of corners.
+
+    ``m`` has the fields of :class:`aero_env.dynamics.DiscreteModel`; a model with C > 1 corners
+    (e.g. :mod:`aero_env.full_car`) has the per-corner inputs ``Bu`` (S, C), ``G_res`` (M, S, C),
+    ``E_mid`` (M, C, 5), ``E_power`` (M, C, 2, 5) (optional), ``D_u`` (P, C) and ``chain_states``
+    (C, 4), the states of each corner's airfoil chain.  Corner c's arrays are ``u[...][c]``.
+    """
+    C = len(m.chain_states)
+    out = {
+        "scheme": "collapsed", "C": C, "chain": np.asarray(m.chain_states, dtype=np.intp),
+        "Ad_T": np.ascontiguousarray(m.Ad.T), "Bu_T": _per_corner(m.Bu, 1, C),
+        "G_res": _per_corner(m.G_res, 2, C),  # (C, M, S)
+        "G_slope": np.ascontiguousarray(getattr(m, "G_slope", np.zeros((m.G_res.shape[0], m.Ad.shape[0])))),
+        "L_T": np.ascontiguousarray(m.noise_factor.T),
+        "E_mid_T": np.ascontiguousarray(np.swapaxes(_per_corner(m.E_mid, 1, C), 1, 2)),  # (C, 5, M)
+        "C_T": np.ascontiguousarray(m.C_out.T), "D_u": _per_corner(m.D_u, 1, C),  # (C, P)
+        "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
+        "lift": np.asarray(lift, dtype=float),
     }
+    power = getattr(m, "E_power", None)
+    out["E_power"] = None if power is None else _per_corner(power, 1, C)  # (C, M, 2, 5)
+    return out
+
+
+def _chain_inputs(u, x: np.ndarray, command: np.ndarray, c: int) -> np.ndarray:
+    """Corner c's [chain state, command] (N, 5)."""
+    return np.concatenate([x[:, u["chain"][c]], command[:, c:c + 1]], axis=1)
+
+
+def collapsed_advance(u, x: np.ndarray, command: np.ndarray, kind: int, noise=None, slope=None) -> np.ndarray:
+    """The collapsed scheme's new states (N, S) of states ``x`` (N, S) under the held commands
+    ``command`` (N, C) [rad]: transition, commands, each corner's lift residual held over each
+    sub-step at its midpoint value (``airfoil.lift_residual_force_of``), the road noise
+    ``noise`` (N, R) (times sigma) and the slope rates ``slope`` (N, M) of profile roads."""
+    k = u["k"]
+    x_next = x @ u["Ad_T"]
+    for c in range(u["C"]):
+        x_next += command[:, c:c + 1] * u["Bu_T"][c]
+    if kind != LIFT_LINEAR:
+        for c in range(u["C"]):
+            a_mid = _chain_inputs(u, x, command, c) @ u["E_mid_T"][c]
+            x_next += lift_residual_force_of(a_mid, k[K_KV], kind, u["lift"]) @ u["G_res"][c]
+    if noise is not None:
+        x_next += noise @ u["L_T"]
+    if slope is not None:
+        x_next += slope @ u["G_slope"]
+    return x_next
+
+
+def collapsed_outputs(u, x: np.ndarray, command: np.ndarray) -> np.ndarray:
+    """The linear outputs (N, P) of states ``x`` under the commands ``command`` (N, C)."""
+    y = x @ u["C_T"]
+    for c in range(u["C"]):
+        y += command[:, c:c + 1] * u["D_u"][c]
+    return y
 
 
 def step_numpy(lay: Layout, unpacked: list, meta, F, ix, rec, slopes, obs):
@@ -127,21 +165,16 @@ def step_numpy(lay: Layout, unpacked: list, meta, F, ix, rec, slopes, obs):
 
 
 def _advance(lay, u, meta, F, ix, slopes, g, x, command, kind):
-    """The new states of the cars ``g``: transition, held command, lift residual, noise, slope."""
-    k = u["k"]
+    """The new states of the cars ``g`` (one corner): :func:`collapsed_advance` with their road noise
+    (counter normals times sigma) or slope rates."""
     t = ix[I_T, g]
-    x_next = x @ u["Ad_T"]
-    x_next += command[:, None] * u["Bu"]
-    if kind != LIFT_LINEAR:
-        chain = np.concatenate([x[:, 5:9], command[:, None]], axis=1)
-        x_next += lift_residual_force_of(chain @ u["E_mid_T"], k[K_KV], kind, u["lift"]) @ u["G_res"]
+    noise = slope = None
     if lay.R > 0:
         noise = counter_normals_rows(ix[I_NKEY, g].view(np.uint64), t, lay.R)
         noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None]
-        x_next += noise @ u["L_T"]
     if meta[M_PROFILE]:
-        x_next += slopes[g, np.minimum(t, int(meta[M_T]) - 1)] @ u["G_slope"]
-    return x_next
+        slope = slopes[g, np.minimum(t, int(meta[M_T]) - 1)]
+    return collapsed_advance(u, x, command[:, None], kind, noise, slope)
 
 
 def _substep_normals(keys: np.ndarray, t: np.ndarray, r: int, m: int) -> np.ndarray:
@@ -207,23 +240,27 @@ def _reward(u, meta, F, y, a, g):
     F[ab + A_REW, g] = total_reward(terms, params)
 
 
+def step_power_rms(u, x, command, kind):
+    """RMS of each corner's actuator power (``airfoil.actuator_power_of``) over the step's physics
+    samples, the sub-step midpoints of the start-of-step chain states and the held commands
+    ``command`` (N, C) [W] (N, C)."""
+    k = u["k"]
+    out = np.zeros(command.shape)
+    for c in range(u["C"]):
+        v = _chain_inputs(u, x, command, c)
+        chain = [v[:, i] for i in range(5)]
+        E_mid, E_pw = u["E_mid_T"][c].T, u["E_power"][c]
+        for j in range(E_mid.shape[0]):
+            p = actuator_power_of(_map(E_mid[j], chain), _map(E_pw[j, 0], chain), _map(E_pw[j, 1], chain), kind,
+                                  u["lift"], k[K_INERTIA], k[K_HK], k[K_CD0], k[K_INVCDDEN])
+            out[:, c] += p * p
+        out[:, c] = np.sqrt(out[:, c] * (1.0 / E_mid.shape[0]))
+    return out
+
+
 def _map(e, chain):
     """e . chain, summed left to right as the kernel does."""
     return e[0] * chain[0] + e[1] * chain[1] + e[2] * chain[2] + e[3] * chain[3] + e[4] * chain[4]
-
-
-def step_power_rms(u, x, command, kind):
-    """RMS of the actuator power (``airfoil.actuator_power_of``) over the step's physics samples,
-    the sub-step midpoints of the start-of-step chain state ``x[:, 5:9]`` and the held ``command`` [W]."""
-    k = u["k"]
-    chain = (x[:, 5], x[:, 6], x[:, 7], x[:, 8], command)
-    E_mid, E_pw = u["E_mid_T"].T, u["E_power"]
-    ms = np.zeros(x.shape[0])
-    for j in range(E_mid.shape[0]):
-        p = actuator_power_of(_map(E_mid[j], chain), _map(E_pw[j, 0], chain), _map(E_pw[j, 1], chain), kind,
-                              u["lift"], k[K_INERTIA], k[K_HK], k[K_CD0], k[K_INVCDDEN])
-        ms += p * p
-    return np.sqrt(ms * (1.0 / E_mid.shape[0]))
 
 
 def _record(u, meta, F, ix, rec, y, command, pw, g, extra):
@@ -262,9 +299,9 @@ def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
         command = a * u["k"][K_AMAX]
         x_next = _advance(lay, u, meta, F, ix, slopes, g, F[:S, g].T, command, kind)
         extra = {}
-        y = x_next @ u["C_T"] + command[:, None] * u["D_u"]
+        y = collapsed_outputs(u, x_next, command[:, None])
     record = int(meta[M_RECORD]) != RECORD_NONE
-    pw = step_power_rms(u, F[:S, g].T, command, kind) if record and not extra else np.zeros(g.size)
+    pw = step_power_rms(u, F[:S, g].T, command[:, None], kind)[:, 0] if record and not extra else np.zeros(g.size)
     F[:S, g] = x_next.T
     if meta[M_STORE_Y]:
         F[yb:yb + P, g] = y.T
