@@ -1,0 +1,196 @@
+"""Exact discretisation of the full car's augmented plant over one control period.
+
+As :func:`aero_env.dynamics.build_discrete_model` does for the quarter car: the linear
+dynamics by zero-order hold (:func:`aero_env.dynamics.zoh`) at the physics sub-step, the
+road noise by Van Loan's method over the control period
+(:func:`aero_env.dynamics.van_loan_covariance`, one term per independent noise), the
+alpha_eff midpoint maps of each corner's chain, and the passive normalisers by Lyapunov
+(:func:`passive_mean_squares`).
+Entries that are structurally zero (no path in the continuous plant's graph) are set to
+exactly 0, and the passive twin's blocks are copies of the active car's (equal in exact
+arithmetic), so a passive policy reproduces the twin to round-off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from aero_env.dynamics import covariance_factor, van_loan_covariance, zoh
+from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
+from aero_env.full_car.plant import OUTPUT_NAMES, FullCarPlant, continuous_full_car_plant
+from aero_env.params import AirfoilParams, ServoParams
+
+
+@dataclass(frozen=True)
+class FullCarDiscreteModel:
+    """The full car's discrete model, :class:`aero_env.dynamics.DiscreteModel` with per-corner inputs.
+
+    Attributes
+    ----------
+    Ad : (n, n) ndarray
+        State transition over the control period T.
+    Bu : (n, 4) ndarray
+        Response to each corner's zero-order-held angle command [per rad].
+    G_res : (M, n, 4) ndarray
+        Response to a unit residual lift force [N] on corner i held over sub-step j.
+    noise_factor : (n, r) ndarray
+        L with L L^T the covariance of the road-noise response over T, for sigma = 1 m.
+    E_mid : (M, 4, 5) ndarray
+        Corner i's alpha_eff at sub-step j's midpoint from [alpha, alpha_rate, x1, x2, command].
+    C_out : (p, n) ndarray, D_u : (p, 4) ndarray
+        Outputs ``output_names`` at the end of a step (``D_u`` multiplies the commands).
+    output_names, state_names : tuple of str
+    slices : dict of str to slice
+        The state blocks (``plant.FullCarPlant.slices``).
+    kv : float
+        1/2 rho V^2 S [N].
+    rh_norm, comfort_norm : (4,) ndarray
+        Stationary mean squares of each corner's road-holding and comfort weighted signals of
+        the passive car for sigma = 1 m (Lyapunov).
+    delay_s, pade_order, delay_error
+        The rear wheels' delay L / V [s], its Pade order and largest error in its band.
+    """
+
+    Ad: np.ndarray
+    Bu: np.ndarray
+    G_res: np.ndarray
+    noise_factor: np.ndarray
+    E_mid: np.ndarray
+    C_out: np.ndarray
+    D_u: np.ndarray
+    output_names: tuple
+    state_names: tuple
+    slices: dict
+    kv: float
+    rh_norm: np.ndarray
+    comfort_norm: np.ndarray
+    delay_s: float
+    pade_order: int
+    delay_error: float
+
+    @property
+    def n_states(self) -> int:
+        return self.Ad.shape[0]
+
+    def out(self, name: str) -> int:
+        """Row of output ``name`` in ``C_out``."""
+        return self.output_names.index(name)
+
+
+def reachability(A: np.ndarray) -> np.ndarray:
+    """R[i, j]: state i depends on state j through the graph of A (R[i, i] True)."""
+    R = (A != 0.0) | np.eye(A.shape[0], dtype=bool)
+    while True:
+        nxt = (R.astype(np.int64) @ R.astype(np.int64)) > 0
+        if (nxt == R).all():
+            return R
+        R = nxt
+
+
+def _sub_step_responses(cp: FullCarPlant, h: float, substeps: int):
+    """Ad, Bu (n, 4), G_res (M, n, 4) from the sub-step zoh."""
+    n = cp.A.shape[0]
+    Phi_h, Gam_h = zoh(cp.A, np.hstack([cp.b_u, cp.b_res]), h)
+    powers = [np.eye(n)]
+    for _ in range(substeps):
+        powers.append(Phi_h @ powers[-1])
+    Bu = sum(powers[substeps - 1 - j] @ Gam_h[:, :4] for j in range(substeps))
+    G_res = np.stack([powers[substeps - 1 - j] @ Gam_h[:, 4:] for j in range(substeps)])
+    return powers[substeps], Bu, G_res
+
+
+def _midpoint_maps(cp: FullCarPlant, h: float, substeps: int) -> np.ndarray:
+    E = np.zeros((substeps, 4, 5))
+    for i in range(4):
+        blk = cp.aero(i)
+        Aa, ba = cp.A[blk, blk], cp.b_u[blk, i]
+        for j in range(substeps):
+            Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
+            E[j, i, :4] = cp.c_eff @ Pa
+            E[j, i, 4] = cp.c_eff @ Ga[:, 0]
+    return E
+
+
+def _structural_zeros(cp: FullCarPlant, Ad, Bu, G_res, L) -> None:
+    """Zero what no path reaches; copy the twin's blocks from the car's (in place)."""
+    R = reachability(cp.A)
+    Ad[~R] = 0.0
+    Bu[~(R @ (cp.b_u != 0))] = 0.0
+    G_res[:, ~(R @ (cp.b_res != 0))] = 0.0
+    L[~(R @ (cp.b_noise != 0)).any(axis=1)] = 0.0
+    car, road, twin = cp.slices["CAR"], cp.slices["ROAD"], cp.slices["TWIN"]
+    Ad[twin, twin] = Ad[car, car]
+    Ad[twin, road] = Ad[car, road]
+    L[twin] = L[car]
+
+
+def passive_output_covariance(cp: FullCarPlant, rows: np.ndarray, road_pole: float, sigma: float = 1.0) -> np.ndarray:
+    """Stationary covariance (k, k) of the outputs ``rows @ x`` of the passive car (continuous Lyapunov).
+
+    The Lyapunov equation is solved on the states the noise reaches and the rows depend on
+    (for a car signal: the road and the car, not the airfoil chains nor the twin, whose
+    eigenvalues repeat the car's), after diagonal balancing of A: the weight filters' output
+    gains are ~1e9 (a Butterworth at 20 Hz in zpk2ss form), and on the whole 100-state plant
+    the solution loses up to 1e-5 relative; so reduced, the corners of a symmetric car agree
+    to ~1e-10.
+
+    Parameters
+    ----------
+    rows : (k, n) ndarray
+        Output rows over the augmented state.
+    road_pole : float
+        alpha_r V [1/s] (the noises' intensity is 2 alpha_r V sigma^2).
+    """
+    rows = np.atleast_2d(rows)
+    R = reachability(cp.A)
+    noisy = (R @ (cp.b_noise != 0)).any(axis=1)
+    keep = np.flatnonzero(noisy & R[(rows != 0).any(axis=0)].any(axis=0))
+    A, B = cp.A[np.ix_(keep, keep)], cp.b_noise[keep]
+    Ab, T = scipy.linalg.matrix_balance(A, permute=False, separate=False)
+    t = np.diag(T)
+    Bb = B / t[:, None]
+    P = scipy.linalg.solve_continuous_lyapunov(Ab, -2.0 * road_pole * sigma**2 * Bb @ Bb.T)
+    Cr = rows[:, keep] * t
+    out = Cr @ P @ Cr.T
+    return 0.5 * (out + out.T)
+
+
+def passive_mean_squares(cp: FullCarPlant, rows: np.ndarray, road_pole: float, sigma: float = 1.0) -> np.ndarray:
+    """Stationary mean square of each output row separately (:func:`passive_output_covariance`)."""
+    return np.array([passive_output_covariance(cp, r, road_pole, sigma)[0, 0] for r in np.atleast_2d(rows)])
+
+
+def build_full_car_discrete_model(
+    car: FullCarParams,
+    road: TwoTrackRoadParams,
+    airfoil: AirfoilParams,
+    servo: ServoParams,
+    speed_mps: float,
+    alpha_r: float,
+    control_dt: float,
+    substeps: int,
+    band_hz: float = 20.0,
+) -> FullCarDiscreteModel:
+    """Discretise the full car's augmented plant exactly over one control period (module doc)."""
+    a_t = alpha_r * speed_mps
+    cp = continuous_full_car_plant(car, road, airfoil, servo, speed_mps, alpha_r, band_hz)
+    h = control_dt / substeps
+    Ad, Bu, G_res = _sub_step_responses(cp, h, substeps)
+    Qd = sum(van_loan_covariance(cp.A, cp.b_noise[:, k], 2.0 * a_t, control_dt) for k in range(cp.b_noise.shape[1]))
+    L = covariance_factor(Qd)
+    _structural_zeros(cp, Ad, Bu, G_res, L)
+    C = cp.C_out
+    rh = np.array([C[OUTPUT_NAMES.index(f"{c}_road_holding_signal")] for c in CORNERS])
+    cs = np.array([C[OUTPUT_NAMES.index(f"{c}_comfort_signal")] for c in CORNERS])
+    return FullCarDiscreteModel(
+        Ad=Ad, Bu=Bu, G_res=G_res, noise_factor=L, E_mid=_midpoint_maps(cp, h, substeps), C_out=C, D_u=cp.D_u,
+        output_names=OUTPUT_NAMES, state_names=cp.states, slices=cp.slices, kv=cp.kv,
+        rh_norm=passive_mean_squares(cp, rh, a_t), comfort_norm=passive_mean_squares(cp, cs, a_t),
+        delay_s=cp.road.delay_s, pade_order=cp.road.pade_order, delay_error=cp.road.delay_error,
+    )
+
+
+__all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "passive_output_covariance", "passive_mean_squares", "reachability"]
