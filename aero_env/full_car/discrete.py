@@ -144,15 +144,24 @@ def passive_output_covariance(cp: FullCarPlant, rows: np.ndarray, road_pole: flo
     road_pole : float
         alpha_r V [1/s] (the noises' intensity is 2 alpha_r V sigma^2).
     """
+    return reduced_lyapunov(cp.A, cp.b_noise, rows, 2.0 * road_pole * sigma**2)
+
+
+def reduced_lyapunov(A: np.ndarray, B: np.ndarray, rows: np.ndarray, intensity: float) -> np.ndarray:
+    """Covariance (k, k) of ``rows @ x`` for dx/dt = A x + B w, w white of ``intensity`` per column.
+
+    Solved on the states that the noise reaches and the rows depend on, after diagonal
+    balancing (:func:`passive_output_covariance`); any augmented plant (the quarter car's too).
+    """
     rows = np.atleast_2d(rows)
-    R = reachability(cp.A)
-    noisy = (R @ (cp.b_noise != 0)).any(axis=1)
+    R = reachability(A)
+    noisy = (R @ (B != 0)).any(axis=1)
     keep = np.flatnonzero(noisy & R[(rows != 0).any(axis=0)].any(axis=0))
-    A, B = cp.A[np.ix_(keep, keep)], cp.b_noise[keep]
-    Ab, T = scipy.linalg.matrix_balance(A, permute=False, separate=False)
+    Ak, Bk = A[np.ix_(keep, keep)], B[keep]
+    Ab, T = scipy.linalg.matrix_balance(Ak, permute=False, separate=False)
     t = np.diag(T)
-    Bb = B / t[:, None]
-    P = scipy.linalg.solve_continuous_lyapunov(Ab, -2.0 * road_pole * sigma**2 * Bb @ Bb.T)
+    Bb = Bk / t[:, None]
+    P = scipy.linalg.solve_continuous_lyapunov(Ab, -intensity * Bb @ Bb.T)
     Cr = rows[:, keep] * t
     out = Cr @ P @ Cr.T
     return 0.5 * (out + out.T)
@@ -193,4 +202,5 @@ def build_full_car_discrete_model(
     )
 
 
-__all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "passive_output_covariance", "passive_mean_squares", "reachability"]
+__all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "passive_output_covariance",
+           "passive_mean_squares", "reduced_lyapunov", "reachability"]
