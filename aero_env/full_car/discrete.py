@@ -3,7 +3,8 @@
 As :func:`aero_env.dynamics.build_discrete_model` does for the quarter car: the linear
 dynamics by zero-order hold (:func:`aero_env.dynamics.zoh`) at the physics sub-step, the
 road noise by Van Loan's method over the control period
-(:func:`aero_env.dynamics.van_loan_covariance`, one term per independent noise), the
+(:func:`aero_env.dynamics.van_loan_covariance`, one term per independent noise), both on
+the diagonally balanced plant (:func:`balancing`; exact powers-of-2 scaling), the
 alpha_eff midpoint maps of each corner's chain, and the passive normalisers by Lyapunov
 (:func:`passive_mean_squares`).
 Entries that are structurally zero (no path in the continuous plant's graph) are set to
@@ -90,16 +91,35 @@ def reachability(A: np.ndarray) -> np.ndarray:
         R = nxt
 
 
-def _sub_step_responses(cp: FullCarPlant, h: float, substeps: int):
-    """Ad, Bu (n, 4), G_res (M, n, 4) from the sub-step zoh."""
+def balancing(A: np.ndarray) -> np.ndarray:
+    """Diagonal t (powers of 2, so scaling by it is exact) with diag(t)^-1 A diag(t) balanced.
+
+    The augmented plant's 1-norm is ~2.5e8 (the weight filters' input gains and the linear
+    lift's), balanced ~2e3: the matrix exponential's error scales with the norm, so the
+    discretisation and the Lyapunov solves run on the balanced matrices.
+    """
+    return np.diag(scipy.linalg.matrix_balance(A, permute=False, separate=False)[1]).copy()
+
+
+def _sub_step_responses(cp: FullCarPlant, h: float, substeps: int, t: np.ndarray):
+    """Ad, Bu (n, 4), G_res (M, n, 4) from the sub-step zoh (on the balanced plant)."""
     n = cp.A.shape[0]
-    Phi_h, Gam_h = zoh(cp.A, np.hstack([cp.b_u, cp.b_res]), h)
+    Ab = cp.A / t[:, None] * t[None, :]
+    Phi_b, Gam_b = zoh(Ab, np.hstack([cp.b_u, cp.b_res]) / t[:, None], h)
+    Phi_h, Gam_h = Phi_b * t[:, None] / t[None, :], Gam_b * t[:, None]
     powers = [np.eye(n)]
     for _ in range(substeps):
         powers.append(Phi_h @ powers[-1])
     Bu = sum(powers[substeps - 1 - j] @ Gam_h[:, :4] for j in range(substeps))
     G_res = np.stack([powers[substeps - 1 - j] @ Gam_h[:, 4:] for j in range(substeps)])
     return powers[substeps], Bu, G_res
+
+
+def _noise_covariance(cp: FullCarPlant, road_pole: float, T: float, t: np.ndarray) -> np.ndarray:
+    """Van Loan covariance of the noise response over T for sigma = 1 (one term per noise; balanced)."""
+    Ab = cp.A / t[:, None] * t[None, :]
+    Qb = sum(van_loan_covariance(Ab, cp.b_noise[:, k] / t, 2.0 * road_pole, T) for k in range(cp.b_noise.shape[1]))
+    return Qb * np.outer(t, t)
 
 
 def _midpoint_maps(cp: FullCarPlant, h: float, substeps: int) -> np.ndarray:
@@ -158,8 +178,8 @@ def reduced_lyapunov(A: np.ndarray, B: np.ndarray, rows: np.ndarray, intensity: 
     noisy = (R @ (B != 0)).any(axis=1)
     keep = np.flatnonzero(noisy & R[(rows != 0).any(axis=0)].any(axis=0))
     Ak, Bk = A[np.ix_(keep, keep)], B[keep]
-    Ab, T = scipy.linalg.matrix_balance(Ak, permute=False, separate=False)
-    t = np.diag(T)
+    t = balancing(Ak)
+    Ab = Ak / t[:, None] * t[None, :]
     Bb = Bk / t[:, None]
     P = scipy.linalg.solve_continuous_lyapunov(Ab, -intensity * Bb @ Bb.T)
     Cr = rows[:, keep] * t
@@ -187,9 +207,9 @@ def build_full_car_discrete_model(
     a_t = alpha_r * speed_mps
     cp = continuous_full_car_plant(car, road, airfoil, servo, speed_mps, alpha_r, band_hz)
     h = control_dt / substeps
-    Ad, Bu, G_res = _sub_step_responses(cp, h, substeps)
-    Qd = sum(van_loan_covariance(cp.A, cp.b_noise[:, k], 2.0 * a_t, control_dt) for k in range(cp.b_noise.shape[1]))
-    L = covariance_factor(Qd)
+    t = balancing(cp.A)
+    Ad, Bu, G_res = _sub_step_responses(cp, h, substeps, t)
+    L = covariance_factor(_noise_covariance(cp, a_t, control_dt, t))
     _structural_zeros(cp, Ad, Bu, G_res, L)
     C = cp.C_out
     rh = np.array([C[OUTPUT_NAMES.index(f"{c}_road_holding_signal")] for c in CORNERS])
@@ -203,4 +223,5 @@ def build_full_car_discrete_model(
 
 
 __all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "passive_output_covariance",
-           "passive_mean_squares", "reduced_lyapunov", "reachability"]
+           "passive_mean_squares", "reduced_lyapunov", "reachability",
+           "balancing"]
