@@ -153,8 +153,8 @@ def passive_output_covariance(cp: FullCarPlant, rows: np.ndarray, road_pole: flo
     The Lyapunov equation is solved on the states the noise reaches and the rows depend on
     (for a car signal: the road and the car, not the airfoil chains nor the twin, whose
     eigenvalues repeat the car's), after diagonal balancing of A: the weight filters' output
-    gains are ~1e9 (a Butterworth at 20 Hz in zpk2ss form), and on the whole 100-state plant
-    the solution loses up to 1e-5 relative; so reduced, the corners of a symmetric car agree
+    gains are ~1e9 (a Butterworth at 20 Hz in zpk2ss form), and on the whole ~100-state plant
+    the solution loses up to 5e-4 relative; so reduced, the corners of a symmetric car agree
     to ~1e-10.
 
     Parameters
