@@ -127,6 +127,8 @@ class QuarterCarBatch:
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
+        # the reset's rules (at-rest states, twin copies) from the model (the same for every condition)
+        self._state_rules = self.actuator.linear_part(self._kernel_model(config.task.speed_kmh, config.airfoil.area))
         if self._per_car:
             self.models = [self._condition_model(self.speed_kmh[i], self.area[i]) for i in range(n)]
             self._assign_models(np.arange(n))
@@ -362,16 +364,16 @@ class QuarterCarBatch:
                     P_f = P_fixed if P_fixed is not None else stationary_factor(
                         cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
                     xs[:, k] = factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
-        # exact in exact arithmetic: the passive airfoil is at rest, the twin equals the car
-        xs[dyn.AERO] = 0.0
-        xs[dyn.TWIN] = xs[dyn.CAR]
+        # exact in exact arithmetic, as the model states it: the passive airfoil at rest, the twin
+        # (and its weight filters) where the car is
+        rules = self._state_rules
+        xs[list(rules.at_rest)] = 0.0
         self.noise_keys[idx] = keys[:, 0]
         self.sensor_keys[idx] = keys[:, 1]
         F[:self.S, idx] = 0.0
-        F[:dyn.N_STATES, idx] = xs
-        if self.streaming:  # the twin's weight filters start where the car's do (twin = car)
-            F[dyn.TWIN_RH_FILTER, idx] = xs[dyn.RH_FILTER]
-            F[dyn.TWIN_COMFORT_FILTER, idx] = xs[dyn.COMFORT_FILTER]
+        F[:xs.shape[0], idx] = xs
+        for twin, car in rules.twin_copies:
+            F[twin, idx] = F[car, idx]
         if self._per_car:
             self._assign_models(idx)
         F[self.action_row, idx] = self.rest_action

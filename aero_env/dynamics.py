@@ -101,6 +101,19 @@ class DiscreteModel:
     #: The states of each corner's airfoil chain [alpha, alpha_rate, x1, x2] (one corner).
     chain_states: tuple = (tuple(range(AERO.start, AERO.stop)),)
 
+    @property
+    def at_rest(self) -> tuple[int, ...]:
+        """States exactly 0 in a stationary reset: the passive airfoil's chains."""
+        return tuple(i for chain in self.chain_states for i in chain)
+
+    @property
+    def twin_copies(self) -> tuple[tuple[slice, slice], ...]:
+        """(twin block, car block) pairs equal in a stationary reset: the passive twin and, in the
+        streaming model, its weight filters start where the car's are."""
+        if self.Ad.shape[0] == N_STREAM_STATES:
+            return ((TWIN, CAR), (TWIN_RH_FILTER, RH_FILTER), (TWIN_COMFORT_FILTER, COMFORT_FILTER))
+        return ((TWIN, CAR),)
+
 
 def continuous_plant(
     car: QuarterCarParams,
@@ -276,7 +289,7 @@ def build_discrete_model(
     G_slope[:, _mask(n, AERO)] = 0.0
     if not profile_road:
         L[AERO] = 0.0
-    E_mid, E_power = _midpoint_maps(cp, substeps, h)
+    E_mid, E_power = chain_midpoint_maps(aero_chain(airfoil, servo, speed_mps), substeps, h)
     rh_norm = comfort_norm = 0.0
     if not profile_road:
         P = scipy.linalg.solve_continuous_lyapunov(A, -2.0 * a_t * np.outer(cp["b_noise"], cp["b_noise"]))
@@ -289,23 +302,32 @@ def build_discrete_model(
     )
 
 
-def _midpoint_maps(cp: dict, substeps: int, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """The chain's outputs at the sub-step midpoints (j + 1/2) h from [chain state, command]:
-    ``alpha_eff`` (E_mid, (M, 5)) and ``alpha_rate``, ``alpha_accel`` (E_power, (M, 2, 5))."""
-    ia = np.arange(AERO.start, AERO.stop)
-    Aa = cp["A"][np.ix_(ia, ia)]
-    ba = cp["b_u"][ia]
-    C = cp["C_out"][:, ia]
+def chain_midpoint_maps(chain, substeps: int, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """An airfoil chain's outputs at the sub-step midpoints (j + 1/2) h from [chain state, command].
+
+    Parameters
+    ----------
+    chain : NamedStateSpace
+        ``linear_model.aero_chain`` (states [alpha, alpha_rate, x1, x2], input the command [rad]).
+
+    Returns
+    -------
+    E_mid : (M, 5) ndarray
+        ``alpha_eff`` [rad].
+    E_power : (M, 2, 5) ndarray
+        ``alpha_rate`` [rad/s] and ``alpha_accel`` [rad/s^2] (the actuator power's inputs).
+    """
     E_mid = np.zeros((substeps, 5))
     E_power = np.zeros((substeps, 2, 5))
+    rows = [chain.output_index(name) for name in ("alpha_eff", "alpha_rate", "alpha_accel")]
     for j in range(substeps):
-        Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
-        E_mid[j, :4] = cp["c_eff"] @ Pa
-        E_mid[j, 4] = cp["c_eff"] @ Ga[:, 0]
-        for q, name in enumerate(("alpha_rate", "alpha_accel")):
-            c = C[OUT[name]]
-            E_power[j, q, :4] = c @ Pa
-            E_power[j, q, 4] = c @ Ga[:, 0] + cp["D_u"][OUT[name]]
+        Pa, Ga = zoh(chain.A, chain.B, (j + 0.5) * h)
+        for q, r in enumerate(rows):
+            row = np.append(chain.C[r] @ Pa, chain.C[r] @ Ga[:, 0] + chain.D[r, 0])
+            if q == 0:
+                E_mid[j] = row
+            else:
+                E_power[j, q - 1] = row
     return E_mid, E_power
 
 

@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from aero_env.dynamics import covariance_factor, van_loan_covariance, zoh
+from aero_env.dynamics import chain_midpoint_maps, covariance_factor, van_loan_covariance, zoh
 from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
 from aero_env.full_car.plant import OUTPUT_NAMES, FullCarPlant, continuous_full_car_plant
+from aero_env.linear_model import aero_chain
 from aero_env.params import AirfoilParams, ServoParams
 
 
@@ -41,6 +42,8 @@ class FullCarDiscreteModel:
         L with L L^T the covariance of the road-noise response over T, for sigma = 1 m.
     E_mid : (M, 4, 5) ndarray
         Corner i's alpha_eff at sub-step j's midpoint from [alpha, alpha_rate, x1, x2, command].
+    E_power : (M, 4, 2, 5) ndarray
+        Corner i's alpha_rate and alpha_accel there (the actuator power's inputs).
     C_out : (p, n) ndarray, D_u : (p, 4) ndarray
         Outputs ``output_names`` at the end of a step (``D_u`` multiplies the commands).
     output_names, state_names : tuple of str
@@ -60,6 +63,7 @@ class FullCarDiscreteModel:
     G_res: np.ndarray
     noise_factor: np.ndarray
     E_mid: np.ndarray
+    E_power: np.ndarray
     C_out: np.ndarray
     D_u: np.ndarray
     output_names: tuple
@@ -75,6 +79,22 @@ class FullCarDiscreteModel:
     @property
     def n_states(self) -> int:
         return self.Ad.shape[0]
+
+    @property
+    def at_rest(self) -> tuple[int, ...]:
+        """States exactly 0 in a stationary reset: the passive airfoils' chains."""
+        return tuple(i for chain in self.chain_states for i in chain)
+
+    @property
+    def twin_copies(self) -> tuple[tuple[slice, slice], ...]:
+        """(twin block, car block) pairs equal in a stationary reset."""
+        return ((self.slices["TWIN"], self.slices["CAR"]),)
+
+    @property
+    def chain_states(self) -> tuple[tuple[int, ...], ...]:
+        """The states of each corner's airfoil chain (FL, FR, RL, RR)."""
+        a = self.slices["AERO"].start
+        return tuple(tuple(range(a + 4 * i, a + 4 * i + 4)) for i in range(4))
 
     def out(self, name: str) -> int:
         """Row of output ``name`` in ``C_out``."""
@@ -122,16 +142,11 @@ def _noise_covariance(cp: FullCarPlant, road_pole: float, T: float, t: np.ndarra
     return Qb * np.outer(t, t)
 
 
-def _midpoint_maps(cp: FullCarPlant, h: float, substeps: int) -> np.ndarray:
-    E = np.zeros((substeps, 4, 5))
-    for i in range(4):
-        blk = cp.aero(i)
-        Aa, ba = cp.A[blk, blk], cp.b_u[blk, i]
-        for j in range(substeps):
-            Pa, Ga = zoh(Aa, ba[:, None], (j + 0.5) * h)
-            E[j, i, :4] = cp.c_eff @ Pa
-            E[j, i, 4] = cp.c_eff @ Ga[:, 0]
-    return E
+def _midpoint_maps(airfoil, servo, speed_mps: float, h: float, substeps: int):
+    """E_mid (M, 4, 5) and E_power (M, 4, 2, 5): every corner's chain is the quarter car's
+    (:func:`aero_env.dynamics.chain_midpoint_maps`)."""
+    e, p = chain_midpoint_maps(aero_chain(airfoil, servo, speed_mps), substeps, h)
+    return np.repeat(e[:, None], 4, axis=1), np.repeat(p[:, None], 4, axis=1)
 
 
 def _structural_zeros(cp: FullCarPlant, Ad, Bu, G_res, L) -> None:
@@ -214,8 +229,9 @@ def build_full_car_discrete_model(
     C = cp.C_out
     rh = np.array([C[OUTPUT_NAMES.index(f"{c}_road_holding_signal")] for c in CORNERS])
     cs = np.array([C[OUTPUT_NAMES.index(f"{c}_comfort_signal")] for c in CORNERS])
+    E_mid, E_power = _midpoint_maps(airfoil, servo, speed_mps, h, substeps)
     return FullCarDiscreteModel(
-        Ad=Ad, Bu=Bu, G_res=G_res, noise_factor=L, E_mid=_midpoint_maps(cp, h, substeps), C_out=C, D_u=cp.D_u,
+        Ad=Ad, Bu=Bu, G_res=G_res, noise_factor=L, E_mid=E_mid, E_power=E_power, C_out=C, D_u=cp.D_u,
         output_names=OUTPUT_NAMES, state_names=cp.states, slices=cp.slices, kv=cp.kv,
         rh_norm=passive_mean_squares(cp, rh, a_t), comfort_norm=passive_mean_squares(cp, cs, a_t),
         delay_s=cp.road.delay_s, pade_order=cp.road.pade_order, delay_error=cp.road.delay_error,

@@ -98,6 +98,7 @@ from aero_env.kernels.numpy_step import (  # noqa: E402
     substep_outputs,
     collapsed_advance,
     collapsed_outputs,
+    step_power_rms,
     unpack_model,
     unpack_substeps,
 )
@@ -110,6 +111,6 @@ __all__ = [
     "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "ensure_compiled", "finish_step", "layout",
     "load_actions",
     "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded",
-    "unpack_model", "collapsed_advance", "collapsed_outputs",
+    "unpack_model", "collapsed_advance", "collapsed_outputs", "step_power_rms",
     "unpack_substeps", "warm_up",
 ]
