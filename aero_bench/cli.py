@@ -81,11 +81,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     from aero_env.evaluation import evaluate_policy
     from aero_env.provenance import atomic_write_json, provenance
 
-    from aero_bench.registry import make_policy
+    from aero_bench.registry import for_env, make_policy
 
     names = args.policy or ["passive", "random"]
     # unknown names fail before any work; rate-specific controllers are built for --control-hz
-    policies = [(n, make_policy(n, control_hz=args.control_hz, trust_pickle=args.trust_pickle)) for n in names]
+    policies = [(n, for_env(make_policy(n, control_hz=args.control_hz, trust_pickle=args.trust_pickle), args.env, n))
+                for n in names]
     env_kwargs = {
         "speed_kmh": args.speed_kmh, "iri": args.iri, "airfoil_area": args.airfoil_area,
         "control_hz": args.control_hz,
@@ -101,7 +102,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         rows.append((name, _t_summary(recs)))
     wall = time.perf_counter() - t0
     cond = ", ".join(f"{k}={v}" for k, v in env_kwargs.items())
-    print(f"AeroQuarterCar-v0 evaluation: {cond}; road seeds {seeds[0]}..{seeds[-1]} "
+    env_name = args.env or "AeroQuarterCar-v0"
+    front_left = " (the front-left corner's metrics)" if env_name == "AeroFullCar-v0" else ""
+    print(f"{env_name} evaluation{front_left}: {cond}; road seeds {seeds[0]}..{seeds[-1]} "
           f"(mean over {len(seeds)} episodes; ± = {CI_METHOD}; |F|^2 reading: {args.metric_convention}; "
           f"{wall:.1f} s wall)")
     print(_format_table(rows))
@@ -188,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="evaluate policies on road seeds and print the paper's metrics",
                         formatter_class=_HelpFormatter)
     ev.add_argument("--policy", action="append", help=_policy_help())
+    ev.add_argument("--env", choices=("AeroQuarterCar-v0", "AeroFullCar-v0"), default=None,
+                    help="the environment (default: each policy's own; a quarter-car airfoil policy on "
+                         "AeroFullCar-v0 runs at every corner on that corner's sensors)")
     ev.add_argument("--speed-kmh", type=float, default=200.0, help="vehicle speed, km/h")
     ev.add_argument("--iri", type=float, default=3.5, help="road roughness, m/km")
     ev.add_argument("--airfoil-area", type=float, default=0.1, help="m^2")

@@ -19,6 +19,20 @@ from aero_env.policy import Policy
 from baselines import policies as classical
 
 
+def for_env(policy: Policy, env_id: str | None, name: str | None = None) -> Policy:
+    """``policy`` for the environment ``env_id``: a quarter-car airfoil policy on ``AeroFullCar-v0``
+    runs at every corner on that corner's sensors (:class:`aero_env.policy.PerCorner`, the paper's
+    decentralised use); ``None`` keeps the policy's own environment."""
+    from aero_env import ENV_ID, FULL_CAR_ENV_ID
+    from aero_env.policy import PerCorner
+
+    if env_id is None or env_id == policy.env_id:
+        return policy
+    if env_id == FULL_CAR_ENV_ID and policy.env_id == ENV_ID:
+        return PerCorner(policy)
+    raise ValueError(f"policy {name or policy.name!r} acts on {policy.env_id}, not on {env_id}")
+
+
 def known_policies() -> list[str]:
     """The classical policy names (agents are named by :data:`agents.zoo.SHIPPED` or a path)."""
     return classical.known_policies()

@@ -31,4 +31,16 @@ if DAMPER_ENV_ID not in registry:
         kwargs={"actuator": "damper"},
     )
 
-__all__ = ["ENV_ID", "DAMPER_ENV_ID", "__version__"]
+FULL_CAR_ENV_ID = "AeroFullCar-v0"
+
+if FULL_CAR_ENV_ID not in registry:
+    # the paper's full car, an airfoil at every corner (aero_env.full_car), on the same core and envs
+    register(
+        id=FULL_CAR_ENV_ID,
+        entry_point="aero_env.env:AeroQuarterCarEnv",
+        vector_entry_point="aero_env.vector_env:AeroQuarterCarVectorEnv",
+        max_episode_steps=2000,
+        kwargs={"vehicle": "full_car"},
+    )
+
+__all__ = ["ENV_ID", "DAMPER_ENV_ID", "FULL_CAR_ENV_ID", "__version__"]

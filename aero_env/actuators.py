@@ -45,6 +45,10 @@ class Actuator(ABC):
     backends: tuple[str, ...]
     extra_signals: tuple[str, ...] = ()
     extra_metrics: dict = {}
+    #: Corners of the vehicle (one action, airfoil chain and set of task signals each).
+    corners: tuple[str, ...] = ("",)
+    #: Episode-metric modes the model supports (``core.METRIC_MODES``).
+    metric_modes: tuple[str, ...] = ("welch", "streaming")
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
@@ -65,6 +69,23 @@ class Actuator(ABC):
     def step_info(self, action: float) -> dict[str, Any]:
         """Per-step ``info`` entries of the single env for the (clipped) ``action``."""
         return {}
+
+    def stationary_factor(self, speed_kmh: float, area: float):
+        """L (n, r) with L L^T the passive car's stationary state covariance for sigma = 1 m (the reset)."""
+        from aero_env.models import airfoil_at, stationary_factor
+
+        cfg = self.config
+        return stationary_factor(cfg.car, airfoil_at(cfg, area), cfg.servo, speed_kmh / 3.6, cfg.road.alpha_r)
+
+    def observation_names(self) -> tuple[str, ...]:
+        from aero_env.observation import observation_names
+
+        return observation_names(self.config.observation.kind)
+
+    def observation_scales(self):
+        from aero_env.observation import observation_scales
+
+        return observation_scales(self.config.observation.kind)
 
 
 class AirfoilActuator(Actuator):
@@ -107,19 +128,64 @@ class DamperActuator(Actuator):
         return {"damper_coefficient": float(self.config.damper.coefficient(np.float64(action)))}
 
 
+class FullCarAirfoil(AirfoilActuator):
+    """An airfoil at every corner of the full car (``AeroFullCar-v0``, :mod:`aero_env.full_car`): the
+    collapsed scheme with four commands, on the numpy backend (the numba kernel is the one-corner
+    model's fast path)."""
+
+    env_id = "AeroFullCar-v0"
+    backends = ("numpy",)
+    corners = ("fl", "fr", "rl", "rr")
+    metric_modes = ("welch",)
+
+    def model(self, args, band_hz, profile_road, streaming):
+        from aero_env.full_car.models import cached_full_car_model
+
+        _, airfoil, servo, speed_mps, alpha_r, control_dt, substeps = args
+        return cached_full_car_model(self.config.full_car, self.config.two_track, airfoil, servo, speed_mps,
+                                     alpha_r, control_dt, substeps, band_hz)
+
+    def stationary_factor(self, speed_kmh: float, area: float):
+        from aero_env.full_car.models import full_car_stationary_factor
+        from aero_env.models import airfoil_at
+
+        cfg = self.config
+        return full_car_stationary_factor(cfg.full_car, cfg.two_track, airfoil_at(cfg, area), cfg.servo,
+                                          speed_kmh / 3.6, cfg.road.alpha_r)
+
+    def observation_names(self) -> tuple[str, ...]:
+        from aero_env.full_car.models import observation_names
+
+        return observation_names()
+
+    def observation_scales(self):
+        from aero_env.full_car.models import observation_scales
+
+        return observation_scales()
+
+
 #: Actuators by ``EnvConfig.actuator`` name.
 ACTUATORS: dict[str, type[Actuator]] = {cls.name: cls for cls in (AirfoilActuator, DamperActuator)}
 
 
 def actuator_of(config: EnvConfig) -> Actuator:
-    """The actuator of ``config``."""
+    """The actuator of ``config`` (on its vehicle)."""
+    if config.vehicle == "full_car":
+        return FullCarAirfoil(config)
     return ACTUATORS[config.actuator](config)
+
+
+def env_kwargs_for_env_id(env_id: str) -> dict[str, str]:
+    """The ``make_config`` keywords of a registered env id (ValueError for an unknown id)."""
+    if env_id == FullCarAirfoil.env_id:
+        return {"vehicle": "full_car"}
+    return {"actuator": actuator_name_for_env_id(env_id)}
 
 
 def actuator_name_for_env_id(env_id: str) -> str:
     """The ``actuator`` keyword of a registered env id (ValueError for an unknown id)."""
-    for cls in ACTUATORS.values():
+    for cls in (*ACTUATORS.values(), FullCarAirfoil):
         if cls.env_id == env_id:
             return cls.name
-    known = sorted(cls.env_id for cls in ACTUATORS.values())
+    known = sorted(cls.env_id for cls in (*ACTUATORS.values(), FullCarAirfoil))
     raise ValueError(f"env_id must be one of {known}, got {env_id!r}")

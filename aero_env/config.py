@@ -35,6 +35,7 @@ REWARD_MODES = ("j_rh", "variance")
 METRIC_CONVENTIONS = ("H2", "psd_ratio_squared")
 RANDOMIZABLE = ("speed_kmh", "iri", "airfoil_area")
 ACTUATORS = ("airfoil", "damper")
+VEHICLES = ("quarter_car", "full_car")
 DEFAULT_EPISODE_STEPS = 2000  # the registered max_episode_steps
 
 
@@ -141,9 +142,16 @@ class EnvConfig:
     metric_convention: str = "H2"
     record_metrics: bool = True
     damper: DamperParams | None = None
+    full_car: Any = None  # aero_env.full_car.FullCarParams (AeroFullCar-v0), its corner = ``car``
+    two_track: Any = None  # aero_env.full_car.TwoTrackRoadParams (AeroFullCar-v0)
 
     def __post_init__(self) -> None:
         _require_choice(self, "metric_convention", METRIC_CONVENTIONS)
+
+    @property
+    def vehicle(self) -> str:
+        """``"quarter_car"`` (AeroQuarterCar-v0, the damper variant) or ``"full_car"`` (AeroFullCar-v0)."""
+        return "quarter_car" if self.full_car is None else "full_car"
 
     @property
     def actuator(self) -> str:
@@ -209,6 +217,9 @@ def make_config(
     servo: Any = None,
     actuator: str = "airfoil",
     damper: Any = None,
+    vehicle: str = "quarter_car",
+    full_car: Any = None,
+    two_track: Any = None,
     **unknown: Any,
 ) -> EnvConfig:
     """Validate keyword arguments into an :class:`EnvConfig`.
@@ -252,6 +263,13 @@ def make_config(
         damper (``AeroQuarterCarDamper-v0``, airfoil at rest; :mod:`aero_env.semi_active`).
     damper : DamperParams or dict, optional
         The damper's coefficient range (``actuator="damper"`` only).
+    vehicle : {"quarter_car", "full_car"}
+        The paper's quarter car or its full car with an airfoil at every corner
+        (``AeroFullCar-v0``, :mod:`aero_env.full_car`; ``car`` is then every corner's parameters).
+    full_car : FullCarParams or dict, optional
+        The full car's body (``vehicle="full_car"`` only; ``corner`` is ``car``).
+    two_track : TwoTrackRoadParams or dict, optional
+        The full car's left and right tracks and the rear wheels' delay (``vehicle="full_car"`` only).
     """
     _refuse_unknown(unknown)
     damper_p = _damper(actuator, damper, road_model, randomize)
@@ -326,7 +344,9 @@ def make_config(
     )
     if record_metrics:
         _check_metrics_possible(task, metric_convention)
+    body, tracks = _full_car(vehicle, full_car, two_track, car_p, actuator, road_model, observation)
     return EnvConfig(
+        full_car=body, two_track=tracks,
         car=car_p, airfoil=af_p, servo=sv_p, road=road, task=task,
         reward=RewardParams(mode=reward, comfort_weight=_number("comfort_weight", comfort_weight),
                             effort_weight=_number("effort_weight", effort_weight)),
@@ -334,6 +354,28 @@ def make_config(
         randomize=rand, metric_convention=metric_convention, record_metrics=bool(record_metrics),
         damper=damper_p,
     )
+
+
+def _full_car(vehicle: Any, full_car: Any, two_track: Any, car: QuarterCarParams, actuator: str,
+              road_model: str, observation: str) -> tuple[Any, Any]:
+    """The full car's body and tracks of ``vehicle="full_car"`` ((None, None) for the quarter car)."""
+    vehicle = _choice("vehicle", vehicle, VEHICLES)
+    if vehicle == "quarter_car":
+        for name, value in (("full_car", full_car), ("two_track", two_track)):
+            if value is not None:
+                raise ValueError(f"{name}={value!r} needs vehicle='full_car' (AeroFullCar-v0)")
+        return None, None
+    from aero_env.full_car.params import FullCarParams, TwoTrackRoadParams
+
+    for name, value, allowed in (("actuator", actuator, "airfoil"), ("road_model", road_model, "shaped"),
+                                 ("observation", observation, "sensors")):
+        if value != allowed:
+            raise ValueError(f"vehicle='full_car' supports {name}={allowed!r} only, got {value!r}")
+    if isinstance(full_car, Mapping) and "corner" in full_car:
+        raise ValueError("full_car={'corner': ...}: set the corners' parameters with car=, not inside full_car")
+    body = _params_override(FullCarParams(), full_car, "full_car")
+    body = replace_checked(body, {"corner": car}) if body.corner != car else body
+    return body, _params_override(TwoTrackRoadParams(), two_track, "two_track")
 
 
 def _refuse_unknown(unknown: dict[str, Any]) -> None:

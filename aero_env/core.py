@@ -39,7 +39,7 @@ from aero_env.dynamics import OUT
 from aero_env.kernels import layout as kl
 from aero_env.kernels.layout import RECORDED
 from aero_env.params import check_bounds
-from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri, stationary_factor
+from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri
 from aero_env.rng import counter_normals_rows
 
 METRIC_MODES = ("welch", "streaming")
@@ -79,6 +79,12 @@ class QuarterCarBatch:
             raise ValueError(f"metrics must be one of {list(METRIC_MODES)}, got {metrics!r}")
         self.config = config
         self.actuator = actuator_of(config)
+        if config.record_metrics and metrics not in self.actuator.metric_modes:
+            raise ValueError(f"{self.actuator.env_id} supports metrics={list(self.actuator.metric_modes)}, "
+                             f"got {metrics!r}")
+        self.corners = self.actuator.corners
+        self.C = len(self.corners)
+        self.aux = kl.AuxRows(self.C)
         self.backend = self._choose_backend(backend)
         self.threads = kn.select_threads(threads)
         self.metrics_mode = metrics
@@ -87,7 +93,8 @@ class QuarterCarBatch:
         self.profile_road = config.road.model != "shaped"
         self.max_steps = config.task.episode_steps
         self.obs_kind = config.observation.kind
-        self.obs_dim = obs_mod.observation_dim(self.obs_kind)
+        self.observation_names = self.actuator.observation_names()
+        self.obs_dim = len(self.observation_names)
         self.alpha_max = config.airfoil.stall_angle
         self.record = config.record_metrics
         self.store_outputs = bool(store_outputs)
@@ -103,22 +110,27 @@ class QuarterCarBatch:
         if conditions is not None:
             self._set_conditions(conditions)
         self.models: list[dyn.DiscreteModel] = [self._nominal] * (n if self._per_car else 1)
-        self.scales = obs_mod.observation_scales(self.obs_kind)
-        self.S = dyn.N_STREAM_STATES if self.streaming else dyn.N_STATES
-        self.P = len(dyn.STREAM_OUTPUT_NAMES) if self.streaming else _P0
+        self.scales = self.actuator.observation_scales()
+        linear = self.actuator.linear_part(self._kernel_model(config.task.speed_kmh, config.airfoil.area))
+        self.S, self.P = linear.Ad.shape[0], linear.C_out.shape[0]
+        base = self.actuator.linear_part(self._nominal)
+        self.n_x = base.Ad.shape[0]  # the states without the streaming extension (the reset's, ``x``)
+        self.n_out = base.C_out.shape[0]  # the outputs without it (``outputs``)
+        self._body_rows = tuple(getattr(base, "body_metric_rows", ()))
+        self._body_metric_names = tuple(getattr(base, "output_names", ())[r] for r in self._body_rows)
         # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
         npad = kl.padded_columns(n)
-        n_rows = kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming, len(self.extra_signals))
+        n_rows = kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming, len(self.extra_signals), self.C)
         self._Fp = aligned_zeros((n_rows, npad))
         self._Ip = aligned_zeros((4, npad), dtype=np.int64)
         self.F = self._Fp[:, :n]
         self.I = self._Ip[:, :n]
         self._ab = kl.f_aux_base(self.S, self.P, self.store_outputs)
-        self._sb = self._ab + kl.N_AUX
-        self.F[self._ab + kl.A_SIGMA] = [self._sigma(v) for v in self.iri]
-        self.F[self._ab + kl.A_RHN: self._ab + kl.A_VN + 1] = 1.0
+        self._sb = self._ab + self.aux.size
+        self.F[self._ab + self.aux.sigma] = [self._sigma(v) for v in self.iri]
+        self.F[self._ab + self.aux.rhn: self._ab + self.aux.vn + self.C] = 1.0
         T = self.max_steps
-        n_rec = len(RECORDED) + len(self.extra_signals)
+        n_rec = self.C * len(RECORDED) + len(self._body_rows) + len(self.extra_signals)
         if self.record and not self.streaming:
             self._check_record_size(n_rec * T * npad * 8)
             self._rec = aligned_zeros((n_rec, T, npad))
@@ -128,7 +140,7 @@ class QuarterCarBatch:
         self._slopes_arg = np.zeros((1, 1, 1))
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
         # the reset's rules (at-rest states, twin copies) from the model (the same for every condition)
-        self._state_rules = self.actuator.linear_part(self._kernel_model(config.task.speed_kmh, config.airfoil.area))
+        self._state_rules = linear
         if self._per_car:
             self.models = [self._condition_model(self.speed_kmh[i], self.area[i]) for i in range(n)]
             self._assign_models(np.arange(n))
@@ -172,8 +184,8 @@ class QuarterCarBatch:
     # ------------------------------------------------------------------ views
     @property
     def x(self) -> np.ndarray:
-        """States (N, 21) (a view)."""
-        return self.F[:dyn.N_STATES].T
+        """States (N, n_x) (a view; the quarter car's 21)."""
+        return self.F[:self.n_x].T
 
     @property
     def t(self) -> np.ndarray:
@@ -193,21 +205,27 @@ class QuarterCarBatch:
         """Clipped action of the last step (0 after reset) (a copy)."""
         return np.clip(self.F[self.action_row], -1.0, 1.0)
 
+    def _corner_rows(self, start: int) -> np.ndarray:
+        """Per-corner rows of F at ``start``: (N,) for one corner, (C, N) for more (views)."""
+        if self.C == 1:
+            return self.F[self._ab + start]
+        return self.F[self._ab + start:self._ab + start + self.C]
+
     @property
     def sigma(self) -> np.ndarray:
-        return self.F[self._ab + kl.A_SIGMA]
+        return self.F[self._ab + self.aux.sigma]
 
     @property
     def rh_norm(self) -> np.ndarray:
-        return self.F[self._ab + kl.A_RHN]
+        return self._corner_rows(self.aux.rhn)
 
     @property
     def comfort_norm(self) -> np.ndarray:
-        return self.F[self._ab + kl.A_CN]
+        return self._corner_rows(self.aux.cn)
 
     @property
     def var_norm(self) -> np.ndarray:
-        return self.F[self._ab + kl.A_VN]
+        return self._corner_rows(self.aux.vn)
 
     @property
     def buf(self) -> np.ndarray:
@@ -311,15 +329,16 @@ class QuarterCarBatch:
     def _set_norms(self, idx: np.ndarray) -> None:
         if self.profile_road:
             return  # set from the passive pass over the profile at reset
+        F, ab, aux, C = self.F, self._ab, self.aux, self.C
+        td = [c * _P0 + OUT["tire_deflection"] for c in range(C)]  # each corner's tyre deflection
         for i in idx:
             m = self.models[i] if self._per_car else self._nominal
             s2 = self.sigma[i] ** 2
-            self.rh_norm[i] = max(m.rh_norm * s2, 1e-300)
-            self.comfort_norm[i] = max(m.comfort_norm * s2, 1e-300)
-            P_f = stationary_factor(self.config.car, self._airfoil(self.area[i]), self.config.servo,
-                                     self.speed_kmh[i] / 3.6, self.config.road.alpha_r)
-            row = m.C_out[OUT["tire_deflection"]] @ P_f
-            self.var_norm[i] = max(float(row @ row) * s2, 1e-300)
+            F[ab + aux.rhn:ab + aux.rhn + C, i] = np.maximum(np.asarray(m.rh_norm) * s2, 1e-300)
+            F[ab + aux.cn:ab + aux.cn + C, i] = np.maximum(np.asarray(m.comfort_norm) * s2, 1e-300)
+            rows = self.actuator.linear_part(m).C_out[td] @ self.actuator.stationary_factor(self.speed_kmh[i],
+                                                                                            self.area[i])
+            F[ab + aux.vn:ab + aux.vn + C, i] = np.maximum(np.einsum("cr,cr->c", rows, rows) * s2, 1e-300)
 
     # ------------------------------------------------------------------ reset
     def reset_cars(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
@@ -328,8 +347,8 @@ class QuarterCarBatch:
         rnd = cfg.randomize
         idx = np.asarray(idx)
         F = self.F
-        P_fixed = None if (self._per_car or self.profile_road) else stationary_factor(
-            cfg.car, cfg.airfoil, cfg.servo, cfg.task.speed_kmh / 3.6, cfg.road.alpha_r)
+        P_fixed = None if (self._per_car or self.profile_road) else self.actuator.stationary_factor(
+            cfg.task.speed_kmh, cfg.airfoil.area)
         sigma = self.sigma
         # per car: its road-noise and sensor-noise keys, two full-range uint64 draws, i.e. two
         # raw words of the bit generator (= rng.integers(0, 2**64 - 1, endpoint=True,
@@ -347,7 +366,7 @@ class QuarterCarBatch:
             xs = factor_times(P_fixed, Z.T)
             xs *= sigma[idx]
         else:
-            xs = np.zeros((dyn.N_STATES, idx.size))
+            xs = np.zeros((self.n_x, idx.size))
             for k, i in enumerate(idx):
                 rng = rngs[k]
                 keys[k] = rng.bit_generator.random_raw(2)
@@ -361,8 +380,8 @@ class QuarterCarBatch:
                 if self._per_car:
                     self.models[i] = self._condition_model(self.speed_kmh[i], self.area[i])
                 if not self.profile_road:
-                    P_f = P_fixed if P_fixed is not None else stationary_factor(
-                        cfg.car, self._airfoil(self.area[i]), cfg.servo, self.speed_kmh[i] / 3.6, cfg.road.alpha_r)
+                    P_f = P_fixed if P_fixed is not None else self.actuator.stationary_factor(
+                        self.speed_kmh[i], self.area[i])
                     xs[:, k] = factor_times(P_f, rng.standard_normal(P_f.shape[1])[:, None])[:, 0] * sigma[i]
         # exact in exact arithmetic, as the model states it: the passive airfoil at rest, the twin
         # (and its weight filters) where the car is
@@ -376,7 +395,7 @@ class QuarterCarBatch:
             F[twin, idx] = F[car, idx]
         if self._per_car:
             self._assign_models(idx)
-        F[self.action_row, idx] = self.rest_action
+        F[self._ab + self.aux.act:self._ab + self.aux.act + self.C, idx] = self.rest_action
         self.t[idx] = 0
         F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals), idx] = 0.0
         if self.profile_road:
@@ -417,16 +436,25 @@ class QuarterCarBatch:
 
     @property
     def action_row(self) -> int:
-        """Row of ``F`` that holds the actions (the kernel's input)."""
-        return self._ab + kl.A_ACT
+        """Row of ``F`` that holds the (first corner's) actions (the kernel's input)."""
+        return self._ab + self.aux.act
+
+    @property
+    def action_rows(self) -> slice:
+        """Rows of ``F`` that hold every corner's actions."""
+        return slice(self.action_row, self.action_row + self.C)
 
     @property
     def reward_row(self) -> int:
         """Row of ``F`` that holds the last step's rewards."""
-        return self._ab + kl.A_REW
+        return self._ab + self.aux.rew
 
     def set_actions(self, action) -> None:
-        self.F[self.action_row] = action
+        """Actions (N,) for one corner, (N, C) for more."""
+        if self.C == 1:
+            self.F[self.action_row] = action
+        else:
+            self.F[self.action_rows] = np.asarray(action).reshape(self.n, self.C).T
 
     @property
     def reward(self) -> np.ndarray:
@@ -435,15 +463,20 @@ class QuarterCarBatch:
 
     @property
     def command(self) -> np.ndarray:
-        """Angle command of the last step [rad] (N,)."""
+        """Angle command of the last step [rad] (N,); (N, C) for C corners."""
+        if self.C > 1:
+            a = np.clip(self.F[self.action_rows], -1.0, 1.0).T
+            return self.F[self._ab + self.aux.cmd:self._ab + self.aux.cmd + self.C].T if self.store_outputs \
+                else a * self.alpha_max
         if self.store_outputs:
-            return self.F[self._ab + kl.A_CMD]
+            return self.F[self._ab + self.aux.cmd]
         return self.prev_action * self.alpha_max
 
     def outputs(self) -> np.ndarray:
-        """Outputs ``dynamics.OUTPUT_NAMES`` of the last step (N, 17) (a copy)."""
+        """Outputs of the last step (N, p) (a copy): ``dynamics.OUTPUT_NAMES`` (17), the full car's
+        ``full_car.plant.OUTPUT_NAMES``."""
         if self.store_outputs:
-            return self.F[self.S:self.S + _P0].T.copy()
+            return self.F[self.S:self.S + self.n_out].T.copy()
         return self._outputs(self.x, self.command)
 
     def terms(self) -> dict[str, np.ndarray]:
@@ -451,7 +484,8 @@ class QuarterCarBatch:
         ab = self._ab
         names = self.reward_term_names()
         only_road = not self.store_outputs and names == ["road_holding"]
-        rows = {"road_holding": kl.A_REW if only_road else kl.A_TROAD, "comfort": kl.A_TCOMF, "effort": kl.A_TEFF}
+        aux = self.aux
+        rows = {"road_holding": aux.rew if only_road else aux.troad, "comfort": aux.tcomf, "effort": aux.teff}
         return {name: self.F[ab + rows[name]].copy() for name in names}
 
     def step(self, action: np.ndarray) -> dict[str, Any]:
@@ -483,13 +517,18 @@ class QuarterCarBatch:
         """Outputs (numpy) of states ``x`` (N, 21) under ``command`` (the damper: under the last action)."""
         if self.actuator.scheme == "sequential":
             return self._sequential_outputs(x, sub)
+        cmd = np.asarray(command).reshape(x.shape[0], self.C)
         if not self._per_car:
             m = self._nominal
             # einsum, not matmul: at large N a matmul is a multithreaded BLAS call, whose worker
             # threads then spin for ~0.1 s and take the core the kernel's second thread needs
-            return np.einsum("ns,ps->np", x, m.C_out) + command[:, None] * m.D_u
+            D = np.asarray(m.D_u).reshape(m.C_out.shape[0], self.C)
+            if self.C == 1:
+                return np.einsum("ns,ps->np", x, m.C_out) + cmd * D[:, 0]
+            return np.einsum("ns,ps->np", x, m.C_out) + np.einsum("nc,pc->np", cmd, D)
         s = range(self.n) if sub is None else sub
-        return np.stack([x[j] @ self.models[i].C_out.T + command[j] * self.models[i].D_u for j, i in enumerate(s)])
+        return np.stack([x[j] @ self.models[i].C_out.T + np.asarray(self.models[i].D_u).reshape(-1, self.C) @ cmd[j]
+                         for j, i in enumerate(s)])
 
     def _sequential_outputs(self, x, sub=None) -> np.ndarray:
         s = np.arange(self.n) if sub is None else np.asarray(sub)
@@ -520,6 +559,8 @@ class QuarterCarBatch:
     def observe_reset(self, idx: np.ndarray | None = None) -> np.ndarray:
         """Observation right after reset (zero command, zero previous action) of cars ``idx`` (all)."""
         sub = np.arange(self.n) if idx is None else np.asarray(idx)
+        if self.C > 1:
+            return self._observe_reset_corners(sub)
         zeros = np.zeros(sub.size)
         x = self.x[sub]
         y = self._outputs(x, zeros, sub)
@@ -529,6 +570,20 @@ class QuarterCarBatch:
             noise = noise * self.config.observation.noise_std
         rest = np.full(sub.size, self.rest_action)
         return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), rest, self.scales, noise)
+
+    def _observe_reset_corners(self, sub: np.ndarray) -> np.ndarray:
+        """:meth:`observe_reset` of a model with C corners (the numpy backend's observation)."""
+        x = self.x[sub]
+        y = self._outputs(x, np.zeros((sub.size, self.C)), sub)
+        rest = np.full((sub.size, self.C), self.rest_action)
+        rows = self.I[kl.I_MODEL, sub]
+        out = np.empty((sub.size, self.obs_dim), dtype=np.float32)
+        t = self.table
+        for r in np.unique(rows):
+            sel = rows == r
+            out[sel] = kn.observe_numpy(t.layout, t.unpacked[int(r)], t.meta, self.I, y[sel], x[sel], rest[sel],
+                                        int(t.meta[kl.M_LIFT]), sub[sel])
+        return out
 
     def episode_metrics(self, idx: np.ndarray, length: int | None = None) -> list[dict[str, Any]]:
         """The paper's metrics of the finished episodes of cars ``idx`` (one dict per car).
@@ -551,7 +606,8 @@ class QuarterCarBatch:
         if self.streaming:
             sums = self.F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals)][:, idx]
             return episode.streaming_metrics(sums, T, self.config.metric_convention, self.extra_signals)
-        return episode.welch_metrics(self._rec[:, :T], idx, self.config, self.extra_signals)
+        return episode.welch_metrics(self._rec[:, :T], idx, self.config, self.extra_signals, self.corners,
+                                     self._body_metric_names)
 
     def episode_metric_arrays(self, idx: np.ndarray, length: int | None = None) -> dict[str, np.ndarray]:
         """The numeric entries of :meth:`episode_metrics` as arrays over the cars ``idx``

@@ -15,7 +15,6 @@ from aero_env.actuators import Actuator
 from aero_env.config import DEFAULT_EPISODE_STEPS, EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.dynamics import OUT
-from aero_env.observation import observation_names
 
 
 #: Observation bound: the largest finite float32.  The observation is unbounded in
@@ -123,6 +122,11 @@ class AeroQuarterCarEnv(gym.Env):
         # one frame per control step: a recorded video plays in real time at the control rate
         self.metadata = {**type(self).metadata, "render_fps": int(round(config.task.control_hz))}
         self.core = QuarterCarBatch(config, 1, backend=backend, metrics=metrics)
+        self._corners = self.core.C
+        if self._corners > 1:  # (the renderer draws the quarter car)
+            self.metadata["render_modes"] = []
+            if render_mode is not None:
+                raise ValueError(f"{self.core.actuator.env_id} does not render yet; got render_mode={render_mode!r}")
         if self.core.max_steps > DEFAULT_EPISODE_STEPS:
             gym.logger.warn(
                 f"this episode is {self.core.max_steps} steps (duration_s={config.task.duration_s:g} at "
@@ -130,10 +134,10 @@ class AeroQuarterCarEnv(gym.Env):
                 f"{DEFAULT_EPISODE_STEPS}: pass max_episode_steps={self.core.max_steps} to gym.make so that "
                 "the episode ends by the environment and info['metrics'] is reported"
             )
-        self.observation_names = observation_names(config.observation.kind)
+        self.observation_names = self.core.observation_names
         d = len(self.observation_names)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (self._corners,), np.float32)
         self._renderer = None
         self._last_command = 0.0
         # hot-path constants
@@ -167,6 +171,8 @@ class AeroQuarterCarEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise ResetNeeded("AeroQuarterCarEnv: call reset() before step() (first, and after an episode ends)")
+        if self._corners > 1:
+            return self._step_corners(action)
         # fast path: a one-element array (what gym.make's wrappers and SB3 pass)
         if type(action) is np.ndarray and action.size == 1:
             a = action.item()
@@ -193,6 +199,28 @@ class AeroQuarterCarEnv(gym.Env):
             info["metrics"] = self.core.episode_metrics(np.array([0]), steps)[0]
         if self.render_mode == "human":
             self.render()
+        return obs[0], reward, False, truncated, info
+
+    def _step_corners(self, action):
+        """:meth:`step` of a vehicle with several corners (``info``: per-corner arrays)."""
+        core = self.core
+        a = check_action(action, self._corners)
+        core.F[core.action_rows, 0] = a
+        obs = np.empty((1, self._obs_dim), dtype=np.float32)
+        reward, road, comfort, effort, _, _, steps = core.kfn(*core.kargs, obs)
+        terms = {"road_holding": road}
+        if self._term_flags[0]:
+            terms["comfort"] = comfort
+        if self._term_flags[1]:
+            terms["effort"] = effort
+        y = core.outputs()[0]
+        td = [c * len(OUT) + OUT["tire_deflection"] for c in range(self._corners)]
+        info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": y[td],
+                                "alpha_command_rad": core.command[0].copy()}
+        truncated = steps >= self._max_steps
+        self._needs_reset = truncated
+        if truncated:
+            info["metrics"] = core.episode_metrics(np.array([0]), steps)[0]
         return obs[0], reward, False, truncated, info
 
     # ------------------------------------------------------------------ rendering

@@ -27,16 +27,33 @@ def _extra_metrics(means: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {metric: means[name] for metric, name in EXTRA_METRICS.items()}
 
 
-def welch_metrics(rec: np.ndarray, idx: np.ndarray, config: EnvConfig,
-                  extra_signals: tuple[str, ...]) -> dict[str, Any]:
-    """Metrics of cars ``idx`` from the time-major records ``rec`` (signals, T, cars)."""
-    names = kl.RECORDED + tuple(extra_signals)
-    sig = {name: np.ascontiguousarray(rec[k][:, idx].T) for k, name in enumerate(names)}
-    out = metrics.episode_metrics(
-        sig, config.task.control_hz, config.car.static_tire_compression, config.airfoil.stall_angle,
-        convention=config.metric_convention,
-    )
-    out.update(_extra_metrics({name: sig[name].mean(axis=-1) for name in extra_signals}))
+def welch_metrics(rec: np.ndarray, idx: np.ndarray, config: EnvConfig, extra_signals: tuple[str, ...],
+                  corners: tuple[str, ...] = ("",), body: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Metrics of cars ``idx`` from the time-major records ``rec`` (signals, T, cars).
+
+    ``rec`` holds ``kernels.layout.RECORDED`` per corner, then the ``body`` signals, then the
+    actuator's extra ones.  A vehicle with several ``corners`` reports each corner's metrics with
+    its prefix (``fr_J_RH``) and the first corner's also unprefixed (the paper's tables are the
+    front-left corner's), and the RMS of each body signal (``heave_accel_rms``)."""
+    nr = len(kl.RECORDED)
+    out: dict[str, Any] = {}
+    for c, corner in enumerate(corners):
+        sig = {name: np.ascontiguousarray(rec[c * nr + k][:, idx].T) for k, name in enumerate(kl.RECORDED)}
+        m = metrics.episode_metrics(
+            sig, config.task.control_hz, config.car.static_tire_compression, config.airfoil.stall_angle,
+            convention=config.metric_convention,
+        )
+        if c == 0:
+            out.update(m)
+        if corner:
+            out.update({f"{corner}_{k}": v for k, v in m.items() if isinstance(v, np.ndarray)})
+    base = len(corners) * nr
+    for j, name in enumerate(body):
+        v = rec[base + j][:, idx]
+        out[f"{name}_rms"] = np.sqrt(np.mean(v * v, axis=0))
+    base += len(body)
+    extra = {name: np.ascontiguousarray(rec[base + k][:, idx].T).mean(axis=-1) for k, name in enumerate(extra_signals)}
+    out.update(_extra_metrics(extra))
     return out
 
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from aero_env.actuators import actuator_name_for_env_id
+from aero_env.actuators import env_kwargs_for_env_id
 from aero_env.config import make_config
 from aero_env.policy import Policy, as_policy
 from aero_env.stats import t_halfwidth
@@ -75,10 +75,10 @@ def evaluate_policy(
 def _make_vector_env(policy: Policy, env_kwargs: dict[str, Any], n: int) -> tuple[Any, Any]:
     """(vector env, its config) of ``policy.env_id`` for ``n`` cars (the policy's own keywords first)."""
     try:
-        actuator = actuator_name_for_env_id(policy.env_id)
+        vehicle = env_kwargs_for_env_id(policy.env_id)
     except ValueError as exc:
         raise ValueError(f"policy {policy.name!r}: {exc}") from None
-    config = make_config(**{**policy.env_kwargs(), "actuator": actuator, **env_kwargs})
+    config = make_config(**{**policy.env_kwargs(), **vehicle, **env_kwargs})
     # the paper's Welch indexes (the vector env's own default is the streaming estimate)
     return AeroQuarterCarVectorEnv(num_envs=n, config=config, metrics="welch"), config
 

@@ -132,3 +132,13 @@ def build_observation(
     if noise is not None:
         obs = obs + noise
     return obs.astype(np.float32)
+
+
+def body_observation(values: np.ndarray, scales: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+    """The body's sensor entries (N, k) float32 (a full car's IMU: ``full_car.plant.BODY_SENSORS``)
+    from their physical ``values`` (N, k), scaled like :func:`build_observation`'s."""
+    obs = scaled_value(np.asarray(values, dtype=float), 1.0 / np.asarray(scales, dtype=float))
+    if noise is not None:
+        obs = obs + noise
+    return obs.astype(np.float32)
+

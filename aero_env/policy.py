@@ -133,6 +133,63 @@ class PredictOnlyPolicy(Policy):
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
+class PerCorner(Policy):
+    """A one-corner policy at every corner of ``AeroFullCar-v0``, each on its own corner's sensors
+    (the paper's decentralised use of the quarter-car controller, Sec. IV).
+
+    Corner c's controller reads observation entries ``c d .. (c + 1) d - 1`` (d the quarter car's
+    sensor count: ``fl_*`` first, then ``fr_*``, ``rl_*``, ``rr_*``) and sets action c; the body's
+    entries are not read.  Each corner keeps its own recurrent state.
+
+    Parameters
+    ----------
+    policy : Policy
+        A quarter-car policy on the sensors (one action).
+    corners : int
+        Number of corners (4).
+    """
+
+    env_id = "AeroFullCar-v0"
+
+    def __init__(self, policy: Any, corners: int = 4) -> None:
+        from aero_env.observation import SENSOR_NAMES
+
+        self.policy = as_policy(policy)
+        if self.policy.observation_set != "sensors":
+            raise ValueError(f"PerCorner needs a policy on the 'sensors' observation, got "
+                             f"{self.policy.observation_set!r}")
+        self.corners = int(corners)
+        self.d = len(SENSOR_NAMES)
+        self.name = f"{self.policy.name} (per corner)"
+        self.control_hz = self.policy.control_hz
+        self.rate_specific = self.policy.rate_specific
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        import numpy as np
+
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        batch = obs[None, :] if single else obs
+        states = state if isinstance(state, tuple) and len(state) == self.corners else (None,) * self.corners
+        actions, new = [], []
+        for c in range(self.corners):
+            a, s = self.policy.predict(batch[:, c * self.d:(c + 1) * self.d], states[c], episode_start,
+                                       deterministic)
+            actions.append(np.asarray(a, dtype=np.float32).reshape(batch.shape[0]))
+            new.append(s)
+        out = np.stack(actions, axis=1)
+        return (out[0] if single else out), tuple(new)
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def reseed(self, seed: int | None) -> None:
+        self.policy.reseed(seed)
+
+    def check_config(self, config: Any) -> None:
+        self.policy.check_config(config)
+
+
 def as_policy(obj: Any) -> Policy:
     """``obj`` itself if it is a :class:`Policy`, else a :class:`PredictOnlyPolicy` around it.
 

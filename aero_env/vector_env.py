@@ -14,7 +14,6 @@ from aero_env import kernels as kn
 from aero_env.config import EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.env import OBS_BOUND, check_action
-from aero_env.observation import observation_names
 
 
 
@@ -44,6 +43,8 @@ def car_generators(rngs: list[np.random.Generator] | None, seed: int | list[int 
 def default_vector_metrics(config: EnvConfig) -> str:
     """The vector env's default episode metrics: ``"streaming"`` (no records, no FFTs; what
     many-car training needs), ``"welch"`` where only Welch defines them (``psd_ratio_squared``)."""
+    if config.vehicle == "full_car":  # (its streaming estimate is not built yet)
+        return "welch"
     return "welch" if config.metric_convention == "psd_ratio_squared" else "streaming"
 
 
@@ -128,11 +129,12 @@ class AeroQuarterCarVectorEnv(VectorEnv):
                                               or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
         self.limit = max_steps if max_episode_steps is None else min(int(max_episode_steps), max_steps)
-        self.observation_names = observation_names(config.observation.kind)
+        self.observation_names = self.core.observation_names
         d = len(self.observation_names)
         self._obs_dim = d
+        self._corners = self.core.C
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self._corners,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] | None = None
@@ -168,6 +170,9 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         arrays of the right size; anything else goes through ``check_action``'s messages)."""
         core = self.core
         a = np.asarray(actions)
+        if self._corners > 1:
+            core.set_actions(check_action(actions, self.num_envs * self._corners))
+            return
         if a.dtype in (np.float32, np.float64) and a.size == self.num_envs and \
                 kn.load_actions(a.reshape(-1), self._action_view, core.backend):
             return
@@ -182,7 +187,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
             core.reset_cars(np.arange(n), self._rngs)
             self._needs_reset[:] = False
             self._any_reset = False
-            check_action(actions, n)  # (ignored, but still checked)
+            check_action(actions, n * self._corners)  # (ignored, but still checked)
             zeros = np.zeros(n)
             terms = {k: zeros.copy() for k in core.reward_term_names()}
             return (core.observe_reset(), zeros, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),

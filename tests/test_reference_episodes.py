@@ -9,7 +9,9 @@ state is the core's stationary draw (the airfoil chain exactly at rest, where th
 core's factor product left ~1e-17 rad), its normalisers the core's, so it is held to the
 round-off of those (1e-9 relative, 1e-12 absolute; the metrics, percentages near zero among
 them, 1e-7).  The ``power_rms_w`` column was re-recorded when the power RMS moved to the
-physics rate (a named change, ``reference_episodes.record_power``).
+physics rate (a named change, ``reference_episodes.record_power``).  The numpy backend's products
+are einsums since the full car (a car's bits independent of the batch size): its metrics get an
+absolute bound of 1e-12 besides the relative one (100 (1 - J) is near zero).
 """
 
 import numpy as np
@@ -30,6 +32,8 @@ def test_reference_episode(name):
             np.testing.assert_allclose(val, want, rtol=1e-9 if key != "metrics" else 1e-7, atol=1e-12,
                                        err_msg=f"{name}/{key}")
         elif numpy_backend and key != "obs":
-            np.testing.assert_allclose(val, want, rtol=1e-12, atol=0, err_msg=f"{name}/{key}")
+            # (percentages near zero, 100 (1 - J), and rewards near zero get an absolute round-off bound too)
+            np.testing.assert_allclose(val, want, rtol=1e-12, atol=1e-12 if key == "metrics" else 1e-15,
+                                       err_msg=f"{name}/{key}")
         else:
             np.testing.assert_array_equal(val, want, err_msg=f"{name}/{key}")

@@ -30,7 +30,7 @@ BODY_COORDS = ("z", "theta", "phi")
 COORDS = BODY_COORDS + tuple(f"{c}_z_t" for c in CORNERS)
 STATES = COORDS + tuple(f"{name}_dot" for name in COORDS)
 INPUTS = tuple(f"{c}_road_height" for c in CORNERS) + tuple(f"{c}_lift_force" for c in CORNERS)
-BODY_OUTPUTS = ("heave", "pitch", "roll", "heave_accel", "pitch_accel", "roll_accel")
+BODY_OUTPUTS = ("heave", "pitch", "roll", "heave_accel", "pitch_accel", "roll_accel", "pitch_rate", "roll_rate")
 OUTPUTS = tuple(f"{c}_{name}" for c in CORNERS for name in QUARTER_CAR_OUTPUTS) + BODY_OUTPUTS
 
 
@@ -92,6 +92,9 @@ def _output_rows(car: FullCarParams, A: np.ndarray, B: np.ndarray) -> tuple[np.n
     for j in range(3):
         rows.append(acc[j])
         drows.append(acc_d[j])
+    for j in (1, 2):  # pitch and roll rates (the gyros of an IMU)
+        rows.append(vel[j])
+        drows.append(np.zeros(8))
     return np.array(rows), np.array(drows)
 
 

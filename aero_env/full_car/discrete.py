@@ -26,6 +26,10 @@ from aero_env.linear_model import aero_chain
 from aero_env.params import AirfoilParams, ServoParams
 
 
+#: The body signals recorded for the episode metrics (their RMS: ``<name>_rms``).
+BODY_METRICS = ("heave_accel", "pitch_accel", "roll_accel")
+
+
 @dataclass(frozen=True)
 class FullCarDiscreteModel:
     """The full car's discrete model, :class:`aero_env.dynamics.DiscreteModel` with per-corner inputs.
@@ -79,6 +83,18 @@ class FullCarDiscreteModel:
     @property
     def n_states(self) -> int:
         return self.Ad.shape[0]
+
+    @property
+    def body_sensor_rows(self) -> tuple[int, ...]:
+        """Output rows of the body's sensors (``plant.BODY_SENSORS``), observed after the corners'."""
+        from aero_env.full_car.plant import BODY_SENSORS
+
+        return tuple(self.out(name) for name in BODY_SENSORS)
+
+    @property
+    def body_metric_rows(self) -> tuple[int, ...]:
+        """Output rows of the body accelerations whose RMS the episode metrics report (``BODY_METRICS``)."""
+        return tuple(self.out(name) for name in BODY_METRICS)
 
     @property
     def at_rest(self) -> tuple[int, ...]:

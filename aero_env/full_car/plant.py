@@ -27,7 +27,9 @@ from aero_env.full_car.road import RoadBlock, two_track_road
 from aero_env.linear_model import NamedStateSpace, aero_chain, band_weight_filter
 from aero_env.params import AirfoilParams, ServoParams
 
-BODY_SIGNALS = ("heave", "pitch", "roll", "heave_accel", "pitch_accel", "roll_accel")
+BODY_SIGNALS = ("heave", "pitch", "roll", "heave_accel", "pitch_accel", "roll_accel", "pitch_rate", "roll_rate")
+#: What the car measures of its body (an IMU at the CG: vertical accelerometer, pitch and roll gyros).
+BODY_SENSORS = ("heave_accel", "pitch_rate", "roll_rate")
 #: Outputs: the quarter car's ``dynamics.OUTPUT_NAMES`` per corner (prefixed), then the body's.
 OUTPUT_NAMES = (tuple(f"{c}_{name}" for c in CORNERS for name in CORNER_OUTPUTS) + BODY_SIGNALS
                 + tuple(f"passive_{name}" for name in BODY_SIGNALS))
@@ -215,4 +217,4 @@ def continuous_full_car_plant(
                         road=rb, slices=lay, states=_state_names(fc, rb.system, ae, filt[0].shape[0]))
 
 
-__all__ = ["OUTPUT_NAMES", "BODY_SIGNALS", "FullCarPlant", "continuous_full_car_plant"]
+__all__ = ["OUTPUT_NAMES", "BODY_SIGNALS", "BODY_SENSORS", "FullCarPlant", "continuous_full_car_plant"]

@@ -99,6 +99,7 @@ from aero_env.kernels.numpy_step import (  # noqa: E402
     collapsed_advance,
     collapsed_outputs,
     step_power_rms,
+    observe_numpy,
     unpack_model,
     unpack_substeps,
 )
@@ -112,5 +113,6 @@ __all__ = [
     "load_actions",
     "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded",
     "unpack_model", "collapsed_advance", "collapsed_outputs", "step_power_rms",
+    "observe_numpy",
     "unpack_substeps", "warm_up",
 ]

@@ -54,9 +54,34 @@ O_VAR = O_ISC + DMAX
 
 RECORD_NONE, RECORD_WELCH, RECORD_STREAMING = 0, 1, 2
 
-# per-car rows of F after the outputs (offsets from meta[M_ABASE])
+# per-car rows of F after the outputs (offsets from meta[M_ABASE]; one corner, :class:`AuxRows`)
 A_ACT, A_PREV, A_CMD, A_SIGMA, A_RHN, A_CN, A_VN, A_REW, A_TROAD, A_TCOMF, A_TEFF = range(11)
 N_AUX = 11
+
+
+class AuxRows:
+    """Offsets (from ``meta[M_ABASE]``) of the per-car rows of a model with ``corners`` corners:
+    per corner the action, command and the three reward normalisers; per car the previous action,
+    road sigma, reward and its terms.  One corner gives the kernel's ``A_*`` (the numba kernel
+    serves one-corner models)."""
+
+    def __init__(self, corners: int = 1) -> None:
+        C = self.C = int(corners)
+        self.act = 0
+        self.prev = C
+        self.cmd = C + 1
+        self.sigma = 2 * C + 1
+        self.rhn = 2 * C + 2
+        self.cn = 3 * C + 2
+        self.vn = 4 * C + 2
+        self.rew = 5 * C + 2
+        self.troad, self.tcomf, self.teff = self.rew + 1, self.rew + 2, self.rew + 3
+        self.size = self.teff + 1
+
+    def rows(self, start: int) -> slice:
+        """The C rows of a per-corner quantity starting at offset ``start``."""
+        return slice(start, start + self.C)
+
 # streaming sums (offsets from meta[M_STBASE])
 (ST_RH, ST_RHP, ST_C, ST_CP, ST_TD, ST_PTD, ST_CA, ST_PCA, ST_ZR, ST_PW, ST_SAT, ST_LIFT,
  ST_PLIFT) = range(13)
@@ -168,8 +193,9 @@ def check_structure(m) -> None:
 class Layout:
     """Sizes and offsets shared by every packed model of one batch."""
 
-    def __init__(self, S: int, M: int, R: int, P: int, D: int, n_lift: int) -> None:
-        self.S, self.M, self.R, self.P, self.D, self.n_lift = S, M, R, P, D, n_lift
+    def __init__(self, S: int, M: int, R: int, P: int, D: int, n_lift: int, C: int = 1) -> None:
+        self.S, self.M, self.R, self.P, self.D, self.n_lift, self.C = S, M, R, P, D, n_lift, C
+        self.aux = AuxRows(C)
         self.o_gres = O_VAR
         self.o_gs = self.o_gres + M * NS
         self.o_e = self.o_gs + M * NS
@@ -183,7 +209,7 @@ def make_layout(models, D: int, R: int, n_lift: int) -> Layout:
     """The layout of ``models`` (DiscreteModels of one batch) with ``D`` observation entries,
     noise rank ``R`` and ``n_lift`` packed lift-curve parameters (``airfoil.lift_params``)."""
     m0 = models[0]
-    return Layout(m0.Ad.shape[0], m0.G_res.shape[0], R, m0.C_out.shape[0], D, n_lift)
+    return Layout(m0.Ad.shape[0], m0.G_res.shape[0], R, m0.C_out.shape[0], D, n_lift, len(m0.chain_states))
 
 
 def pack_model(lay: Layout, m, scales: np.ndarray, k: dict, lift: np.ndarray) -> np.ndarray:
@@ -240,7 +266,7 @@ def make_meta(lay: Layout, *, obs_full: bool, lift_kind: int, reward_variance: b
     meta[M_PROFILE] = profile
     meta[M_YBASE] = lay.S
     meta[M_ABASE] = f_aux_base(lay.S, lay.P, store_outputs)
-    meta[M_STBASE] = meta[M_ABASE] + N_AUX
+    meta[M_STBASE] = meta[M_ABASE] + AuxRows(lay.C).size
     meta[M_N] = n_cars
     meta[[M_O_GRES, M_O_GS, M_O_E, M_O_L]] = lay.o_gres, lay.o_gs, lay.o_e, lay.o_l
     meta[M_K] = lay.K
@@ -256,10 +282,11 @@ def f_aux_base(S: int, P: int, store_outputs: bool) -> int:
     return S + (P if store_outputs else 0)
 
 
-def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True, n_extra: int = 0) -> int:
+def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True, n_extra: int = 0,
+             corners: int = 1) -> int:
     """Rows of ``F``: state, outputs (if stored), per-car rows, streaming sums (and the sums of a
     model's ``n_extra`` extra task signals)."""
-    return f_aux_base(S, P, store_outputs) + N_AUX + (N_STREAM + n_extra if streaming else 0)
+    return f_aux_base(S, P, store_outputs) + AuxRows(corners).size + (N_STREAM + n_extra if streaming else 0)
 
 
 def padded_columns(n: int) -> int:

@@ -13,20 +13,11 @@ import numpy as np
 
 from aero_env import observation as obs_mod
 from aero_env.airfoil import LIFT_LINEAR, actuator_power_of, lift_residual_force_of
-from aero_env.dynamics import STREAM_OUTPUT_NAMES
+from aero_env.dynamics import OUTPUT_NAMES, STREAM_OUTPUT_NAMES
 from aero_env.kernels.layout import (
     CONSTANTS,
     N_STREAM,
-    A_ACT,
-    A_CMD,
-    A_CN,
-    A_REW,
-    A_RHN,
     A_SIGMA,
-    A_TCOMF,
-    A_TEFF,
-    A_TROAD,
-    A_VN,
     I_MODEL,
     I_NKEY,
     I_SKEY,
@@ -68,6 +59,8 @@ from aero_env.kernels.layout import (
 from aero_env.reward import reward_terms, total_reward
 from aero_env.rng import counter_normals_block, counter_normals_rows
 
+N_CORNER_OUT = len(OUTPUT_NAMES)
+
 
 def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
     """The numpy step data of a sequential-scheme model (e.g. :class:`aero_env.semi_active.DamperModel`)."""
@@ -80,7 +73,7 @@ def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dic
         "Gam": sub.Bu.copy(), "L_T": np.ascontiguousarray(sub.noise_factor.T),
         "C_T": np.ascontiguousarray(sub.C_out.T), "M": model.substeps, "rank": sub.noise_factor.shape[1],
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
-        "lift": lift,
+        "lift": lift, "body_rows": [],
     }
 
 
@@ -112,6 +105,7 @@ def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
     }
     power = getattr(m, "E_power", None)
     out["E_power"] = None if power is None else _per_corner(power, 1, C)  # (C, M, 2, 5)
+    out["body_rows"] = list(getattr(m, "body_sensor_rows", ()))  # the body's sensors (outputs)
     return out
 
 
@@ -120,29 +114,36 @@ def _chain_inputs(u, x: np.ndarray, command: np.ndarray, c: int) -> np.ndarray:
     return np.concatenate([x[:, u["chain"][c]], command[:, c:c + 1]], axis=1)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b with each row's sums in a fixed order whatever the number of rows."""
+    return np.einsum("ns,st->nt", a, b)
+
+
 def collapsed_advance(u, x: np.ndarray, command: np.ndarray, kind: int, noise=None, slope=None) -> np.ndarray:
     """The collapsed scheme's new states (N, S) of states ``x`` (N, S) under the held commands
     ``command`` (N, C) [rad]: transition, commands, each corner's lift residual held over each
     sub-step at its midpoint value (``airfoil.lift_residual_force_of``), the road noise
     ``noise`` (N, R) (times sigma) and the slope rates ``slope`` (N, M) of profile roads."""
     k = u["k"]
-    x_next = x @ u["Ad_T"]
+    # (einsum, not matmul: a car's bits do not depend on the batch size, so the vector env
+    # reproduces the single env; BLAS picks its summation order by the matrix shapes)
+    x_next = _dot(x, u["Ad_T"])
     for c in range(u["C"]):
         x_next += command[:, c:c + 1] * u["Bu_T"][c]
     if kind != LIFT_LINEAR:
         for c in range(u["C"]):
-            a_mid = _chain_inputs(u, x, command, c) @ u["E_mid_T"][c]
-            x_next += lift_residual_force_of(a_mid, k[K_KV], kind, u["lift"]) @ u["G_res"][c]
+            a_mid = _dot(_chain_inputs(u, x, command, c), u["E_mid_T"][c])
+            x_next += _dot(lift_residual_force_of(a_mid, k[K_KV], kind, u["lift"]), u["G_res"][c])
     if noise is not None:
-        x_next += noise @ u["L_T"]
+        x_next += _dot(noise, u["L_T"])
     if slope is not None:
-        x_next += slope @ u["G_slope"]
+        x_next += _dot(slope, u["G_slope"])
     return x_next
 
 
 def collapsed_outputs(u, x: np.ndarray, command: np.ndarray) -> np.ndarray:
     """The linear outputs (N, P) of states ``x`` under the commands ``command`` (N, C)."""
-    y = x @ u["C_T"]
+    y = _dot(x, u["C_T"])
     for c in range(u["C"]):
         y += command[:, c:c + 1] * u["D_u"][c]
     return y
@@ -158,23 +159,24 @@ def step_numpy(lay: Layout, unpacked: list, meta, F, ix, rec, slopes, obs):
         _step_group(lay, u, meta, F, ix, obs, rec, slopes, g)
     ab = int(meta[M_ABASE])
     yb = int(meta[M_YBASE])
+    aux = lay.aux
     if not meta[M_STORE_Y]:
-        return (float(F[ab + A_REW, 0]), float(F[ab + A_REW, 0]), 0.0, 0.0, 0.0, 0.0, int(ix[I_T, 0]))
-    return (float(F[ab + A_REW, 0]), float(F[ab + A_TROAD, 0]), float(F[ab + A_TCOMF, 0]),
-            float(F[ab + A_TEFF, 0]), float(F[yb + Y_TD, 0]), float(F[ab + A_CMD, 0]), int(ix[I_T, 0]))
+        return (float(F[ab + aux.rew, 0]), float(F[ab + aux.rew, 0]), 0.0, 0.0, 0.0, 0.0, int(ix[I_T, 0]))
+    return (float(F[ab + aux.rew, 0]), float(F[ab + aux.troad, 0]), float(F[ab + aux.tcomf, 0]),
+            float(F[ab + aux.teff, 0]), float(F[yb + Y_TD, 0]), float(F[ab + aux.cmd, 0]), int(ix[I_T, 0]))
 
 
 def _advance(lay, u, meta, F, ix, slopes, g, x, command, kind):
-    """The new states of the cars ``g`` (one corner): :func:`collapsed_advance` with their road noise
-    (counter normals times sigma) or slope rates."""
+    """The new states of the cars ``g`` under the commands (n, C): :func:`collapsed_advance` with
+    their road noise (counter normals times sigma) or slope rates."""
     t = ix[I_T, g]
     noise = slope = None
     if lay.R > 0:
         noise = counter_normals_rows(ix[I_NKEY, g].view(np.uint64), t, lay.R)
-        noise *= F[int(meta[M_ABASE]) + A_SIGMA, g][:, None]
+        noise *= F[int(meta[M_ABASE]) + lay.aux.sigma, g][:, None]
     if meta[M_PROFILE]:
         slope = slopes[g, np.minimum(t, int(meta[M_T]) - 1)]
-    return collapsed_advance(u, x, command[:, None], kind, noise, slope)
+    return collapsed_advance(u, x, command, kind, noise, slope)
 
 
 def _substep_normals(keys: np.ndarray, t: np.ndarray, r: int, m: int) -> np.ndarray:
@@ -218,26 +220,56 @@ def substep_outputs(u, x: np.ndarray, ctrl) -> np.ndarray:
     return y
 
 
-def _observe(lay, u, meta, ix, y, x_next, a, kind, g):
-    """The observation (``observation.build_observation``) of the cars ``g``."""
+def corner_block(y: np.ndarray, c: int, C: int) -> np.ndarray:
+    """Corner c's outputs: the quarter car's ``dynamics.OUTPUT_NAMES`` in that order (a model with C
+    corners lists them corner by corner, ``aero_env.full_car.plant.OUTPUT_NAMES``)."""
+    return y if C == 1 else y[:, c * N_CORNER_OUT:(c + 1) * N_CORNER_OUT]
+
+
+def observe_numpy(lay, u, meta, ix, y, x_next, a, kind, g):
+    """The observation (``observation.build_observation`` per corner, then the body's sensors) of
+    the cars ``g``; ``a`` the clipped actions (n, C)."""
     k = u["k"]
-    wa = obs_mod.wheel_accel_of(y[:, Y_WAL], lift_residual_force_of(y[:, Y_AEFF], k[K_KV], kind, u["lift"]), k[K_INVMU])
+    C = lay.C
     noise = None
     if meta[M_SENSOR_NOISE]:
         noise = counter_normals_rows(ix[I_SKEY, g].view(np.uint64), ix[I_T, g], lay.D) * k[K_NSTD]
-    kind_obs = "full_state" if meta[M_OBS_FULL] else "sensors"
-    return obs_mod.build_observation(kind_obs, y, x_next, wa, a, u["scales"], noise)
+    if meta[M_OBS_FULL]:  # (one corner)
+        wa = obs_mod.wheel_accel_of(y[:, Y_WAL], lift_residual_force_of(y[:, Y_AEFF], k[K_KV], kind, u["lift"]),
+                                    k[K_INVMU])
+        return obs_mod.build_observation("full_state", y, x_next, wa, a[:, 0], u["scales"], noise)
+    d = len(obs_mod.SENSOR_NAMES)
+    parts = []
+    for c in range(C):
+        yc = corner_block(y, c, C)
+        wa = obs_mod.wheel_accel_of(yc[:, Y_WAL], lift_residual_force_of(yc[:, Y_AEFF], k[K_KV], kind, u["lift"]),
+                                    k[K_INVMU])
+        cols = slice(c * d, (c + 1) * d)
+        parts.append(obs_mod.build_observation("sensors", yc, None, wa, a[:, c], u["scales"][cols],
+                                               None if noise is None else noise[:, cols]))
+    rows = u["body_rows"]
+    if rows:
+        cols = slice(C * d, C * d + len(rows))
+        parts.append(obs_mod.body_observation(y[:, rows], u["scales"][cols], None if noise is None else noise[:, cols]))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
 
-def _reward(u, meta, F, y, a, g):
-    """The reward and its terms (``reward.reward_terms``) into ``F``."""
-    ab = int(meta[M_ABASE])
+def _reward(lay, u, meta, F, y, a, g):
+    """The reward and its terms (``reward.reward_terms`` of each corner, their mean) into ``F``."""
+    ab, aux, C = int(meta[M_ABASE]), lay.aux, lay.C
     params = u["reward"]
-    terms = reward_terms(y, a, F[ab + A_RHN, g], F[ab + A_CN, g], F[ab + A_VN, g], params)
-    for name, row in (("road_holding", A_TROAD), ("comfort", A_TCOMF), ("effort", A_TEFF)):
+    terms: dict = {}
+    for c in range(C):
+        tc = reward_terms(corner_block(y, c, C), a[:, c], F[ab + aux.rhn + c, g], F[ab + aux.cn + c, g],
+                          F[ab + aux.vn + c, g], params)
+        for name, v in tc.items():
+            terms[name] = v if name not in terms else terms[name] + v
+    if C > 1:
+        terms = {name: v / C for name, v in terms.items()}
+    for name, row in (("road_holding", aux.troad), ("comfort", aux.tcomf), ("effort", aux.teff)):
         if name in terms:
             F[ab + row, g] = terms[name]
-    F[ab + A_REW, g] = total_reward(terms, params)
+    F[ab + aux.rew, g] = total_reward(terms, params)
 
 
 def step_power_rms(u, x, command, kind):
@@ -263,22 +295,34 @@ def _map(e, chain):
     return e[0] * chain[0] + e[1] * chain[1] + e[2] * chain[2] + e[3] * chain[3] + e[4] * chain[4]
 
 
-def _record(u, meta, F, ix, rec, y, command, pw, g, extra):
-    k = u["k"]
-    signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
-               "alpha_command": command, "power": pw}
+def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
+    """The recorded signals (``RECORDED`` per corner, the body's, the actuator's extra ones) or the
+    streaming sums (one corner) of the cars ``g``."""
+    k, C = u["k"], lay.C
     if int(meta[M_RECORD]) == RECORD_WELCH:
         ti = np.minimum(ix[I_T, g], int(meta[M_T]) - 1)
-        for j, name in enumerate(RECORDED):
-            rec[j, ti, g] = signals[name]
-        for j, sig in enumerate(extra.values(), start=len(RECORDED)):
+        j = 0
+        for c in range(C):
+            yc = corner_block(y, c, C)
+            signals = {**{n: yc[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:yc.shape[1]])},
+                       "alpha_command": command[:, c], "power": pw[:, c]}
+            for name in RECORDED:
+                rec[j, ti, g] = signals[name]
+                j += 1
+        for r in u["body_rows"]:
+            rec[j, ti, g] = y[:, r]
+            j += 1
+        for sig in extra.values():
             rec[j, ti, g] = sig
+            j += 1
         return
+    signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
+               "alpha_command": command[:, 0], "power": pw[:, 0]}
     sb = int(meta[M_STBASE])
     for row, name in enumerate(STREAMED):
         sig = signals[name]
         F[sb + row, g] += sig * sig
-    F[sb + ST_SAT, g] += np.abs(command) >= k[K_SAT]
+    F[sb + ST_SAT, g] += np.abs(command[:, 0]) >= k[K_SAT]
     F[sb + ST_LIFT, g] += y[:, Y_TD] >= k[K_STATIC]
     F[sb + ST_PLIFT, g] += y[:, Y_PTD] >= k[K_STATIC]
     for j, sig in enumerate(extra.values(), start=N_STREAM):  # the extra signals' sums (their means)
@@ -286,28 +330,28 @@ def _record(u, meta, F, ix, rec, y, command, pw, g, extra):
 
 
 def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
-    """One step of the cars ``g`` (one model)."""
-    S, P = lay.S, lay.P
+    """One step of the cars ``g`` (one model, C corners)."""
+    S, P, C, aux = lay.S, lay.P, lay.C, lay.aux
     ab, yb = int(meta[M_ABASE]), int(meta[M_YBASE])
     kind = int(meta[M_LIFT])
-    a = np.clip(F[ab + A_ACT, g], -1.0, 1.0)
-    if u["scheme"] == "substeps":
-        x_next, extra, ctrl = _advance_substeps(u, meta, F, ix, g, np.ascontiguousarray(F[:S, g].T), a)
-        command = np.zeros(g.size)
+    a = np.clip(F[ab + aux.act:ab + aux.act + C, g], -1.0, 1.0).T  # (n, C)
+    if u["scheme"] == "substeps":  # (one corner)
+        x_next, extra, ctrl = _advance_substeps(u, meta, F, ix, g, np.ascontiguousarray(F[:S, g].T), a[:, 0])
+        command = np.zeros((g.size, 1))
         y = substep_outputs(u, x_next, ctrl)
     else:
         command = a * u["k"][K_AMAX]
         x_next = _advance(lay, u, meta, F, ix, slopes, g, F[:S, g].T, command, kind)
         extra = {}
-        y = collapsed_outputs(u, x_next, command[:, None])
+        y = collapsed_outputs(u, x_next, command)
     record = int(meta[M_RECORD]) != RECORD_NONE
-    pw = step_power_rms(u, F[:S, g].T, command[:, None], kind)[:, 0] if record and not extra else np.zeros(g.size)
+    pw = step_power_rms(u, F[:S, g].T, command, kind) if record and not extra else np.zeros((g.size, C))
     F[:S, g] = x_next.T
     if meta[M_STORE_Y]:
         F[yb:yb + P, g] = y.T
-        F[ab + A_CMD, g] = command
-    obs[g] = _observe(lay, u, meta, ix, y, x_next, a, kind, g)
-    _reward(u, meta, F, y, a, g)
+        F[ab + aux.cmd:ab + aux.cmd + C, g] = command.T
+    obs[g] = observe_numpy(lay, u, meta, ix, y, x_next, a, kind, g)
+    _reward(lay, u, meta, F, y, a, g)
     if record:
-        _record(u, meta, F, ix, rec, y, command, pw, g, extra)
+        _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra)
     ix[I_T, g] += 1

@@ -1,0 +1,58 @@
+"""What the batch core asks of the full car: its cached discrete model, the reset's stationary
+factor, and the observation's names and scales.
+
+The observation is the quarter car's sensor set (``observation.SENSOR_NAMES``, the quarter car's
+scales) at every corner, FL, FR, RL, RR, then the body's IMU (``plant.BODY_SENSORS``: vertical
+acceleration at the centre of gravity, pitch and roll rates) scaled by the passive full car's
+stationary RMS at the nominal condition (200 km/h, IRI 3.5 m/km, S = 0.1 m^2).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from aero_env.dynamics import covariance_factor
+from aero_env.full_car.discrete import build_full_car_discrete_model, reduced_lyapunov
+from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
+from aero_env.full_car.plant import BODY_SENSORS, OUTPUT_NAMES, continuous_full_car_plant
+from aero_env.observation import SENSOR_NAMES
+from aero_env.observation import observation_scales as quarter_car_scales
+from aero_env.params import AirfoilParams, ServoParams
+
+
+@functools.lru_cache(maxsize=128)
+def cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, band_hz):
+    """:func:`aero_env.full_car.discrete.build_full_car_discrete_model`, cached per condition."""
+    return build_full_car_discrete_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps,
+                                         band_hz)
+
+
+@functools.lru_cache(maxsize=128)
+def full_car_stationary_factor(car, road, airfoil, servo, speed_mps, alpha_r) -> np.ndarray:
+    """L (n, r), L L^T the passive full car's stationary state covariance for sigma = 1 m (Lyapunov on
+    the states the road noise reaches; the airfoil chains at rest)."""
+    cp = continuous_full_car_plant(car, road, airfoil, servo, speed_mps, alpha_r)
+    n = cp.A.shape[0]
+    P = reduced_lyapunov(cp.A, cp.b_noise, np.eye(n), 2.0 * alpha_r * speed_mps)
+    return covariance_factor(P, rel_tol=1e-12)
+
+
+def observation_names() -> tuple[str, ...]:
+    """Each corner's sensors (``fl_tire_deflection`` ...), then the body's."""
+    return tuple(f"{c}_{name}" for c in CORNERS for name in SENSOR_NAMES) + BODY_SENSORS
+
+
+@functools.cache
+def observation_scales() -> np.ndarray:
+    """The quarter car's sensor scales at every corner, the body sensors' passive RMS at nominal."""
+    from aero_env.models import sigma_for_iri
+
+    speed, alpha_r = 200.0 / 3.6, 0.15
+    cp = continuous_full_car_plant(FullCarParams(), TwoTrackRoadParams(), AirfoilParams(), ServoParams(), speed,
+                                   alpha_r)
+    rows = np.array([cp.C_out[OUTPUT_NAMES.index(name)] for name in BODY_SENSORS])
+    var = np.diag(reduced_lyapunov(cp.A, cp.b_noise, rows, 2.0 * alpha_r * speed))
+    body = np.sqrt(var) * sigma_for_iri(3.5, alpha_r)
+    return np.concatenate([np.tile(quarter_car_scales("sensors"), len(CORNERS)), body])
