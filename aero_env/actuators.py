@@ -136,14 +136,14 @@ class FullCarAirfoil(AirfoilActuator):
     env_id = "AeroFullCar-v0"
     backends = ("numpy",)
     corners = ("fl", "fr", "rl", "rr")
-    metric_modes = ("welch",)
 
     def model(self, args, band_hz, profile_road, streaming):
-        from aero_env.full_car.models import cached_full_car_model
+        from aero_env.full_car.models import cached_full_car_model, cached_full_car_streaming_model
 
         _, airfoil, servo, speed_mps, alpha_r, control_dt, substeps = args
-        return cached_full_car_model(self.config.full_car, self.config.two_track, airfoil, servo, speed_mps,
-                                     alpha_r, control_dt, substeps, band_hz)
+        build = cached_full_car_streaming_model if streaming else cached_full_car_model
+        return build(self.config.full_car, self.config.two_track, airfoil, servo, speed_mps, alpha_r, control_dt,
+                     substeps, band_hz)
 
     def stationary_factor(self, speed_kmh: float, area: float):
         from aero_env.full_car.models import full_car_stationary_factor

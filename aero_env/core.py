@@ -120,7 +120,9 @@ class QuarterCarBatch:
         self._body_metric_names = tuple(getattr(base, "output_names", ())[r] for r in self._body_rows)
         # per-car arrays: rows padded (kernels.padded_columns), the views F, I cover the n cars
         npad = kl.padded_columns(n)
-        n_rows = kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming, len(self.extra_signals), self.C)
+        self._n_sums = kl.N_STREAM * self.C + len(self._body_rows) + len(self.extra_signals)
+        n_rows = kl.n_rows_F(self.S, self.P, self.store_outputs, self.streaming,
+                             len(self._body_rows) + len(self.extra_signals), self.C)
         self._Fp = aligned_zeros((n_rows, npad))
         self._Ip = aligned_zeros((4, npad), dtype=np.int64)
         self.F = self._Fp[:, :n]
@@ -397,7 +399,7 @@ class QuarterCarBatch:
             self._assign_models(idx)
         F[self._ab + self.aux.act:self._ab + self.aux.act + self.C, idx] = self.rest_action
         self.t[idx] = 0
-        F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals), idx] = 0.0
+        F[self._sb:self._sb + self._n_sums, idx] = 0.0
         if self.profile_road:
             self._reset_profiles(idx, rngs)
         if self._per_car or rnd.iri is not None or not self._norms_set:
@@ -604,8 +606,9 @@ class QuarterCarBatch:
     def _metric_arrays(self, idx: np.ndarray, length: int | None) -> dict[str, Any]:
         T = self.max_steps if length is None else int(length)
         if self.streaming:
-            sums = self.F[self._sb:self._sb + kl.N_STREAM + len(self.extra_signals)][:, idx]
-            return episode.streaming_metrics(sums, T, self.config.metric_convention, self.extra_signals)
+            sums = self.F[self._sb:self._sb + self._n_sums][:, idx]
+            return episode.streaming_metrics(sums, T, self.config.metric_convention, self.extra_signals, self.corners,
+                                             self._body_metric_names)
         return episode.welch_metrics(self._rec[:, :T], idx, self.config, self.extra_signals, self.corners,
                                      self._body_metric_names)
 

@@ -57,11 +57,30 @@ def welch_metrics(rec: np.ndarray, idx: np.ndarray, config: EnvConfig, extra_sig
     return out
 
 
-def streaming_metrics(sums: np.ndarray, T: int, convention: str, extra_signals: tuple[str, ...]) -> dict[str, Any]:
-    """Metrics from the running sums (``kernels.layout.ST_*`` rows, then the extra signals') over
-    ``T`` steps; J_RH, J_C are NaN for the ``psd_ratio_squared`` reading (the weighted-signal
-    ratio estimates the |H|^2 reading only)."""
-    s = sums
+def streaming_metrics(sums: np.ndarray, T: int, convention: str, extra_signals: tuple[str, ...],
+                      corners: tuple[str, ...] = ("",), body: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Metrics from the running sums over ``T`` steps: each corner's ``kernels.layout.ST_*`` rows, then
+    the ``body`` signals' and the extra signals'; J_RH, J_C are NaN for the ``psd_ratio_squared``
+    reading (the weighted-signal ratio estimates the |H|^2 reading only).  Several corners: as
+    :func:`welch_metrics` (the first corner's keys unprefixed, every corner's prefixed)."""
+    out: dict[str, Any] = {}
+    for c, corner in enumerate(corners):
+        m = _corner_streaming(sums[c * kl.N_STREAM:(c + 1) * kl.N_STREAM], T, convention)
+        if c == 0:
+            out.update(m)
+        if corner:
+            out.update({f"{corner}_{k}": v for k, v in m.items() if isinstance(v, np.ndarray)})
+    base = len(corners) * kl.N_STREAM
+    for j, name in enumerate(body):
+        out[f"{name}_rms"] = np.sqrt(sums[base + j] / T)
+    base += len(body)
+    extra = sums[base:base + len(extra_signals)] / T
+    out.update(_extra_metrics(dict(zip(extra_signals, extra, strict=True))))
+    return out
+
+
+def _corner_streaming(s: np.ndarray, T: int, convention: str) -> dict[str, Any]:
+    """One corner's metrics from its ``ST_*`` sums."""
     with np.errstate(divide="ignore", invalid="ignore"):
         j_rh = np.where(s[kl.ST_RHP] > 0, s[kl.ST_RH] / s[kl.ST_RHP], np.nan)
         j_c = np.where(s[kl.ST_CP] > 0, s[kl.ST_C] / s[kl.ST_CP], np.nan)
@@ -72,7 +91,7 @@ def streaming_metrics(sums: np.ndarray, T: int, convention: str, extra_signals: 
     def rms(row):
         return np.sqrt(s[row] / T)
 
-    out = {
+    return {
         "J_RH": j_rh, "J_C": j_c,
         "road_holding_improvement_pct": 100.0 * (1.0 - j_rh), "comfort_improvement_pct": 100.0 * (1.0 - j_c),
         "power_rms_w": rms(kl.ST_PW), "tire_deflection_rms_m": rms(kl.ST_TD),
@@ -83,6 +102,3 @@ def streaming_metrics(sums: np.ndarray, T: int, convention: str, extra_signals: 
         "metric_convention": convention,
         "metrics_mode": "streaming",
     }
-    extra = s[kl.N_STREAM:kl.N_STREAM + len(extra_signals)] / T
-    out.update(_extra_metrics(dict(zip(extra_signals, extra, strict=True))))
-    return out

@@ -43,8 +43,6 @@ def car_generators(rngs: list[np.random.Generator] | None, seed: int | list[int 
 def default_vector_metrics(config: EnvConfig) -> str:
     """The vector env's default episode metrics: ``"streaming"`` (no records, no FFTs; what
     many-car training needs), ``"welch"`` where only Welch defines them (``psd_ratio_squared``)."""
-    if config.vehicle == "full_car":  # (its streaming estimate is not built yet)
-        return "welch"
     return "welch" if config.metric_convention == "psd_ratio_squared" else "streaming"
 
 

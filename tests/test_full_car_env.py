@@ -91,7 +91,7 @@ def test_vector_env_equals_single_envs_bit_for_bit():
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1.5, 1.5, (steps, n, 4)).astype(np.float32)
     venv = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                        duration_s=0.5)
+                        duration_s=0.5, metrics="welch")  # (the single env's metrics)
     vobs0, _ = venv.reset(seed=5)
     vobs, vrew, infos = [vobs0], [], []
     for t in range(steps):
@@ -117,9 +117,6 @@ def test_bad_configurations_are_refused_naming_the_keyword():
         gym.make(aero_env.FULL_CAR_ENV_ID, observation="full_state")
     with pytest.raises(ValueError, match="road_model='shaped' only"):
         gym.make(aero_env.FULL_CAR_ENV_ID, road_model="iso8608")
-    with pytest.raises(ValueError, match="metrics=\\['welch'\\]"):
-        gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
-                     metrics="streaming")
     with pytest.raises(ValueError, match="needs vehicle='full_car'"):
         gym.make(aero_env.ENV_ID, full_car={"wheelbase": 3.0})
     with pytest.raises(ValueError, match="wheelbase"):
@@ -139,3 +136,37 @@ def test_decentralised_hinf_front_left_matches_the_quarter_car():
     fc = summarize(evaluate_policy(PerCorner(make_policy("hinf-wheelhop")), seeds, {"duration_s": 30.0}))
     assert fc["road_holding_improvement_pct"] > 5.0  # it works on the full car
     assert abs(fc["road_holding_improvement_pct"] - qc["road_holding_improvement_pct"]) < 1.0
+
+
+def _hinf_episode(metrics: str, n: int = 6):
+    from baselines.policies import make_policy
+
+    env = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
+                       duration_s=10.0, metrics=metrics)
+    obs, _ = env.reset(seed=100)
+    pol, st = PerCorner(make_policy("hinf-wheelhop")), None
+    for k in range(2000):
+        a, st = pol.predict(obs, st, np.full(n, k == 0))
+        obs, _, _, _, info = env.step(a)
+    return info["metrics"]
+
+
+def test_streaming_metrics_of_the_full_car():
+    # the twin's weight filters per corner (full_car_streaming_model): passive exactly 1, and under a
+    # controller within the streaming estimate's known bias of Welch (measured +1.2 % on J_RH here)
+    env = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                       duration_s=1.0)
+    env.reset(seed=1)
+    for _ in range(200):
+        _, _, _, _, info = env.step(np.zeros((2, 4), dtype=np.float32))
+    for c in CORNERS:
+        np.testing.assert_allclose(info["metrics"][f"{c}_J_RH"], 1.0, rtol=1e-12)
+        np.testing.assert_allclose(info["metrics"][f"{c}_J_C"], 1.0, rtol=1e-12)
+    stream, welch = _hinf_episode("streaming"), _hinf_episode("welch")
+    for c in CORNERS:
+        ratio = stream[f"{c}_J_RH"].mean() / welch[f"{c}_J_RH"].mean()
+        assert 1.0 < ratio < 1.025, (c, ratio)
+        assert stream[f"{c}_J_RH"].mean() < 0.96  # the controller works in both estimates
+        np.testing.assert_allclose(stream[f"{c}_power_rms_w"], welch[f"{c}_power_rms_w"], rtol=1e-9)
+    for k in ("heave_accel_rms", "pitch_accel_rms", "roll_accel_rms"):
+        np.testing.assert_allclose(stream[k], welch[k], rtol=1e-9)

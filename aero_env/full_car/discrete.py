@@ -103,8 +103,22 @@ class FullCarDiscreteModel:
 
     @property
     def twin_copies(self) -> tuple[tuple[slice, slice], ...]:
-        """(twin block, car block) pairs equal in a stationary reset."""
-        return ((self.slices["TWIN"], self.slices["CAR"]),)
+        """(twin block, car block) pairs equal in a stationary reset (the streaming model: the twin's
+        weight filters too)."""
+        pairs = [(self.slices["TWIN"], self.slices["CAR"])]
+        if "TWIN_RH" in self.slices:
+            sl = self.slices
+            pairs += [(sl["TWIN_RH"], sl["RH"]), (sl["TWIN_COMFORT"], sl["COMFORT"])]
+        return tuple(pairs)
+
+    @property
+    def passive_signal_rows(self) -> tuple[tuple[int, int], ...]:
+        """Each corner's output rows of the twin's road-holding and comfort signals (streaming model;
+        None without the extension)."""
+        if "TWIN_RH" not in self.slices:
+            return None
+        return tuple((self.out(f"{c}_passive_road_holding_signal"), self.out(f"{c}_passive_comfort_signal"))
+                     for c in CORNERS)
 
     @property
     def chain_states(self) -> tuple[tuple[int, ...], ...]:
@@ -254,6 +268,50 @@ def build_full_car_discrete_model(
     )
 
 
-__all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "passive_output_covariance",
+def full_car_streaming_model(m: FullCarDiscreteModel) -> FullCarDiscreteModel:
+    """``m`` extended by the passive twin's weight filters (road holding and comfort, every corner), as
+    :func:`aero_env.dynamics.streaming_model` does for the quarter car.
+
+    The twin is the car without the airfoils on the same road, and the filters are the same, so
+    the exact discrete rows of its filters are the car filters' rows with the twin's state columns
+    in place of the car's, the same road columns and noise, no airfoil terms: they are copied so,
+    exactly (a passive policy gives the twin's signals by the same arithmetic as the car's).
+    Outputs ``{corner}_passive_road_holding_signal`` / ``_comfort_signal`` are appended.
+    """
+    sl = m.slices
+    n0 = m.Ad.shape[0]
+    nf = sl["RH"].stop - sl["RH"].start
+    twin_rh, twin_cs = slice(n0, n0 + nf), slice(n0 + nf, n0 + 2 * nf)
+    n = n0 + 2 * nf
+    Ad = np.zeros((n, n))
+    Ad[:n0, :n0] = m.Ad
+    L = np.zeros((n, m.noise_factor.shape[1]))
+    L[:n0] = m.noise_factor
+    for src, dst in ((sl["RH"], twin_rh), (sl["COMFORT"], twin_cs)):
+        Ad[dst, sl["TWIN"]] = m.Ad[src, sl["CAR"]]
+        Ad[dst, sl["ROAD"]] = m.Ad[src, sl["ROAD"]]
+        Ad[dst, dst] = m.Ad[src, src]
+        L[dst] = m.noise_factor[src]
+    Bu = np.concatenate([m.Bu, np.zeros((n - n0, m.Bu.shape[1]))])
+    G_res = np.concatenate([m.G_res, np.zeros((m.G_res.shape[0], n - n0, m.G_res.shape[2]))], axis=1)
+    names, p0 = list(m.output_names), m.C_out.shape[0]
+    C = np.zeros((p0 + 2 * len(CORNERS), n))
+    C[:p0, :n0] = m.C_out
+    k = nf // len(CORNERS)  # one corner's filter order
+    for i, c in enumerate(CORNERS):
+        for j, (kind, blk, dst) in enumerate((("road_holding", "RH", twin_rh), ("comfort", "COMFORT", twin_cs))):
+            src_row = m.C_out[m.out(f"{c}_{kind}_signal")]
+            C[p0 + 2 * i + j, dst.start + k * i:dst.start + k * (i + 1)] = src_row[sl[blk].start + k * i:
+                                                                                 sl[blk].start + k * (i + 1)]
+            names.append(f"{c}_passive_{kind}_signal")
+    D_u = np.concatenate([m.D_u, np.zeros((2 * len(CORNERS), m.D_u.shape[1]))])
+    import dataclasses
+
+    return dataclasses.replace(m, Ad=Ad, Bu=Bu, G_res=G_res, noise_factor=L, C_out=C, D_u=D_u,
+                               output_names=tuple(names), slices={**sl, "TWIN_RH": twin_rh, "TWIN_COMFORT": twin_cs})
+
+
+__all__ = ["FullCarDiscreteModel", "build_full_car_discrete_model", "full_car_streaming_model",
+           "passive_output_covariance",
            "passive_mean_squares", "reduced_lyapunov", "reachability",
            "balancing"]

@@ -30,6 +30,15 @@ def cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r, control
 
 
 @functools.lru_cache(maxsize=128)
+def cached_full_car_streaming_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, band_hz):
+    """:func:`cached_full_car_model` with the twin's weight filters (the streaming metrics)."""
+    from aero_env.full_car.discrete import full_car_streaming_model
+
+    return full_car_streaming_model(cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r,
+                                                          control_dt, substeps, band_hz))
+
+
+@functools.lru_cache(maxsize=128)
 def full_car_stationary_factor(car, road, airfoil, servo, speed_mps, alpha_r) -> np.ndarray:
     """L (n, r), L L^T the passive full car's stationary state covariance for sigma = 1 m (Lyapunov on
     the states the road noise reaches; the airfoil chains at rest)."""

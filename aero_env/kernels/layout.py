@@ -284,9 +284,9 @@ def f_aux_base(S: int, P: int, store_outputs: bool) -> int:
 
 def n_rows_F(S: int, P: int, store_outputs: bool = True, streaming: bool = True, n_extra: int = 0,
              corners: int = 1) -> int:
-    """Rows of ``F``: state, outputs (if stored), per-car rows, streaming sums (and the sums of a
-    model's ``n_extra`` extra task signals)."""
-    return f_aux_base(S, P, store_outputs) + AuxRows(corners).size + (N_STREAM + n_extra if streaming else 0)
+    """Rows of ``F``: state, outputs (if stored), per-car rows, streaming sums (``N_STREAM`` per corner,
+    then the sums of a model's ``n_extra`` body and extra task signals)."""
+    return f_aux_base(S, P, store_outputs) + AuxRows(corners).size + (N_STREAM * corners + n_extra if streaming else 0)
 
 
 def padded_columns(n: int) -> int:

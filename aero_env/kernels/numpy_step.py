@@ -73,7 +73,7 @@ def unpack_substeps(model, scales: np.ndarray, k: dict, lift: np.ndarray) -> dic
         "Gam": sub.Bu.copy(), "L_T": np.ascontiguousarray(sub.noise_factor.T),
         "C_T": np.ascontiguousarray(sub.C_out.T), "M": model.substeps, "rank": sub.noise_factor.shape[1],
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
-        "lift": lift, "body_rows": [],
+        "lift": lift, "body_rows": [], "body_metric_rows": [], "passive_rows": None,
     }
 
 
@@ -106,6 +106,9 @@ def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
     power = getattr(m, "E_power", None)
     out["E_power"] = None if power is None else _per_corner(power, 1, C)  # (C, M, 2, 5)
     out["body_rows"] = list(getattr(m, "body_sensor_rows", ()))  # the body's sensors (outputs)
+    out["body_metric_rows"] = list(getattr(m, "body_metric_rows", ()))  # the body's recorded signals
+    # each corner's twin weighted signals (the streaming sums); one corner: STREAM_OUTPUT_NAMES
+    out["passive_rows"] = getattr(m, "passive_signal_rows", None)
     return out
 
 
@@ -296,9 +299,9 @@ def _map(e, chain):
 
 
 def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
-    """The recorded signals (``RECORDED`` per corner, the body's, the actuator's extra ones) or the
-    streaming sums (one corner) of the cars ``g``."""
-    k, C = u["k"], lay.C
+    """The recorded signals (``RECORDED`` per corner, the body's, the actuator's extra ones) or their
+    streaming sums (per corner ``N_STREAM`` rows, then the body's and the extra ones) of the cars ``g``."""
+    C = lay.C
     if int(meta[M_RECORD]) == RECORD_WELCH:
         ti = np.minimum(ix[I_T, g], int(meta[M_T]) - 1)
         j = 0
@@ -309,24 +312,40 @@ def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
             for name in RECORDED:
                 rec[j, ti, g] = signals[name]
                 j += 1
-        for r in u["body_rows"]:
+        for r in u["body_metric_rows"]:
             rec[j, ti, g] = y[:, r]
             j += 1
         for sig in extra.values():
             rec[j, ti, g] = sig
             j += 1
         return
-    signals = {**{n: y[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:y.shape[1]])},
-               "alpha_command": command[:, 0], "power": pw[:, 0]}
     sb = int(meta[M_STBASE])
+    for c in range(C):
+        _stream_corner(u, F, y, command, pw, g, c, C, sb + c * N_STREAM)
+    j = sb + C * N_STREAM
+    for r in u["body_metric_rows"]:
+        F[j, g] += y[:, r] * y[:, r]
+        j += 1
+    for sig in extra.values():  # the extra signals' sums (their means)
+        F[j, g] += sig
+        j += 1
+
+
+def _stream_corner(u, F, y, command, pw, g, c, C, base):
+    """Corner c's streaming sums (``STREAMED`` squared, saturation and lift-off counts) at ``F[base:]``."""
+    k = u["k"]
+    yc = corner_block(y, c, C)
+    signals = {**{n: yc[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:yc.shape[1]])},
+               "alpha_command": command[:, c], "power": pw[:, c]}
+    if C > 1:
+        rh, cs = u["passive_rows"][c]
+        signals["passive_road_holding_signal"], signals["passive_comfort_signal"] = y[:, rh], y[:, cs]
     for row, name in enumerate(STREAMED):
         sig = signals[name]
-        F[sb + row, g] += sig * sig
-    F[sb + ST_SAT, g] += np.abs(command[:, 0]) >= k[K_SAT]
-    F[sb + ST_LIFT, g] += y[:, Y_TD] >= k[K_STATIC]
-    F[sb + ST_PLIFT, g] += y[:, Y_PTD] >= k[K_STATIC]
-    for j, sig in enumerate(extra.values(), start=N_STREAM):  # the extra signals' sums (their means)
-        F[sb + j, g] += sig
+        F[base + row, g] += sig * sig
+    F[base + ST_SAT, g] += np.abs(command[:, c]) >= k[K_SAT]
+    F[base + ST_LIFT, g] += yc[:, Y_TD] >= k[K_STATIC]
+    F[base + ST_PLIFT, g] += yc[:, Y_PTD] >= k[K_STATIC]
 
 
 def _step_group(lay, u, meta, F, ix, obs, rec, slopes, g):
