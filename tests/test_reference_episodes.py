@@ -10,7 +10,7 @@ core's factor product left ~1e-17 rad), its normalisers the core's, so it is hel
 round-off of those (1e-9 relative, 1e-12 absolute; the metrics, percentages near zero among
 them, 1e-7).  The ``power_rms_w`` column was re-recorded when the power RMS moved to the
 physics rate (a named change, ``reference_episodes.record_power``).  The numpy backend's products
-are einsums since the full car (a car's bits independent of the batch size): its metrics get an
+are fixed-order sparse products since the full car (a car's bits independent of the batch size): its metrics get an
 absolute bound of 1e-12 besides the relative one (100 (1 - J) is near zero).
 """
 

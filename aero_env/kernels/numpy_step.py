@@ -94,12 +94,13 @@ def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
     C = len(m.chain_states)
     out = {
         "scheme": "collapsed", "C": C, "chain": np.asarray(m.chain_states, dtype=np.intp),
-        "Ad_T": np.ascontiguousarray(m.Ad.T), "Bu_T": _per_corner(m.Bu, 1, C),
-        "G_res": _per_corner(m.G_res, 2, C),  # (C, M, S)
-        "G_slope": np.ascontiguousarray(getattr(m, "G_slope", np.zeros((m.G_res.shape[0], m.Ad.shape[0])))),
-        "L_T": np.ascontiguousarray(m.noise_factor.T),
+        # the products' right factors M (x @ M), held as the CSR matrix of M^T (:func:`_dot`)
+        "Ad_T": _Right(m.Ad.T), "Bu_T": _per_corner(m.Bu, 1, C),
+        "G_res": [_Right(g) for g in _per_corner(m.G_res, 2, C)],  # corner c: (M, S)
+        "G_slope": _Right(getattr(m, "G_slope", np.zeros((m.G_res.shape[0], m.Ad.shape[0])))),
+        "L_T": _Right(m.noise_factor.T),
         "E_mid_T": np.ascontiguousarray(np.swapaxes(_per_corner(m.E_mid, 1, C), 1, 2)),  # (C, 5, M)
-        "C_T": np.ascontiguousarray(m.C_out.T), "D_u": _per_corner(m.D_u, 1, C),  # (C, P)
+        "C_T": _Right(m.C_out.T), "D_u": _per_corner(m.D_u, 1, C),  # (C, P)
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
         "lift": np.asarray(lift, dtype=float),
     }
@@ -117,8 +118,27 @@ def _chain_inputs(u, x: np.ndarray, command: np.ndarray, c: int) -> np.ndarray:
     return np.concatenate([x[:, u["chain"][c]], command[:, c:c + 1]], axis=1)
 
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a @ b with each row's sums in a fixed order whatever the number of rows."""
+class _Right:
+    """The right factor M of the products x @ M (x: one row per car), as the CSR matrix of M^T.
+
+    ``M^T @ x^T`` sums each entry over the row's non-zeros in their stored order, whatever the number
+    of cars (scipy's ``csr_matvecs``), so a car's bits do not depend on the batch size (the vector env
+    reproduces the single env; BLAS picks its order by the shapes), and the models' block sparsity
+    (the full car's transition is 26 % full) is used.
+    """
+
+    def __init__(self, M: np.ndarray) -> None:
+        import scipy.sparse
+
+        self.shape = M.shape
+        self.csr = scipy.sparse.csr_matrix(np.asarray(M, dtype=float).T)
+        self.dense = np.ascontiguousarray(M, dtype=float)  # (tests and the sequential scheme read it)
+
+
+def _dot(a: np.ndarray, b) -> np.ndarray:
+    """a @ b with each row's sums in a fixed order whatever the number of rows (``b`` dense or :class:`_Right`)."""
+    if isinstance(b, _Right):
+        return (b.csr @ np.ascontiguousarray(a.T)).T
     return np.einsum("ns,st->nt", a, b)
 
 
