@@ -20,15 +20,22 @@ from baselines import policies as classical
 
 
 def for_env(policy: Policy, env_id: str | None, name: str | None = None) -> Policy:
-    """``policy`` for the environment ``env_id``: a quarter-car airfoil policy on ``AeroFullCar-v0``
-    runs at every corner on that corner's sensors (:class:`aero_env.policy.PerCorner`, the paper's
-    decentralised use); ``None`` keeps the policy's own environment."""
+    """``policy`` for the environment ``env_id``; ``None`` keeps the policy's own environment.
+
+    On ``AeroFullCar-v0`` a classical name with a design on the full car
+    (:data:`baselines.policies.FULL_CAR_DESIGNS`: ``lqg`` -> ``lqg-fullcar``) is that design, built for
+    the policy's control rate; any other quarter-car airfoil policy runs at every corner on that
+    corner's sensors (:class:`aero_env.policy.PerCorner`, the paper's decentralised use; the quarter
+    car's ``lqg`` so is ``lqg-per-corner``)."""
     from aero_env import ENV_ID, FULL_CAR_ENV_ID
     from aero_env.policy import PerCorner
 
     if env_id is None or env_id == policy.env_id:
         return policy
     if env_id == FULL_CAR_ENV_ID and policy.env_id == ENV_ID:
+        full = classical.FULL_CAR_DESIGNS.get(name) if name in classical.POLICIES else None
+        if full is not None:
+            return classical.make_policy(full, **classical.policy_kwargs_for(full, policy.control_hz))
         return PerCorner(policy)
     raise ValueError(f"policy {name or policy.name!r} acts on {policy.env_id}, not on {env_id}")
 

@@ -117,11 +117,18 @@ for _name, _module, _attr in (
     ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
     ("lqr", "baselines.lqg", "LQRPolicy"),
     ("lqg", "baselines.lqg", "LQGPolicy"),
+    ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),
+    ("lqg-per-corner", "baselines.lqg_full_car", "LQGPerCornerPolicy"),
     ("damper-passive", "baselines.semi_active", "PassiveDamperPolicy"),
     ("sky-hook", "baselines.semi_active", "SkyHookPolicy"),
     ("ground-hook", "baselines.semi_active", "GroundHookPolicy"),
 ):
     POLICIES.setdefault(_name, _LazyPolicyClass(_module, _attr))
+
+
+#: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
+#: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
+FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar"}
 
 
 def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, Any]:

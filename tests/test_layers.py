@@ -61,7 +61,7 @@ def test_every_policy_implements_the_interface():
         pol = make_policy(name)
         assert isinstance(pol, Policy), name
         assert pol.name == name and pol.observation_set in ("sensors", "full_state")
-        assert pol.env_id in ("AeroQuarterCar-v0", "AeroQuarterCarDamper-v0")
+        assert pol.env_id in ("AeroQuarterCar-v0", "AeroQuarterCarDamper-v0", "AeroFullCar-v0")
         assert (pol.control_hz is not None) == pol.rate_specific, name
 
 
