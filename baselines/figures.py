@@ -14,6 +14,8 @@ with the numbers beside them:
 - ``fig_control_rate.png``: road-holding improvement of ``hinf-wheelhop`` (re-discretised),
   ``lqg`` and ``lqr`` (re-designed) at 100, 200, 500 and 1000 Hz.
 - the effort-weight sweep of ``lqr`` / ``lqg`` (table only).
+- the full car (``AeroFullCar-v0``): ``lqg`` designed on the coupled model against the quarter
+  car's ``lqg`` and ``hinf-wheelhop`` per corner (table only; road seeds 1000..1009).
 
 Every time-domain number is :func:`aero_env.evaluation.evaluate_policy` on road seeds
 ``first_seed .. first_seed + seeds - 1`` (default 1000..1004, 60 s: the defaults of
@@ -40,6 +42,8 @@ DAMPER_SWEEP = (500.0, 750.0, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0, 4000.0, 50
 HOOK_GAINS = (2000.0, 4000.0, 8000.0, 16000.0, 32000.0)
 RATES = (100.0, 200.0, 500.0, 1000.0)
 LQ_SWEEP = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1, 0.3)
+FULL_CAR_SEEDS = 10  # the full car's table: road seeds first_seed .. first_seed + 9 (as docs/full_car.md)
+CORNERS = ("fl", "fr", "rl", "rr")
 NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "lqr", "lqg",
                     "damper-passive", "sky-hook", "ground-hook")
 
@@ -149,6 +153,105 @@ def evaluate(name: str, seeds: list[int], env_kwargs: dict[str, Any], **policy_k
     return summarize(evaluate_policy(pol, seeds, env_kwargs, policy_name=name))
 
 
+def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict[str, Any]]]:
+    """Episode records of the full car's table: ``lqg`` there (the full-car design), the quarter car's
+    ``lqg`` and ``hinf-wheelhop`` per corner, and the full-car design with the body IMU."""
+    from aero_env import FULL_CAR_ENV_ID
+    from aero_env.evaluation import evaluate_policy
+
+    from aero_bench.registry import for_env, make_policy
+    from baselines.lqg_full_car import FullCarLQGPolicy
+
+    kw = {"duration_s": duration_s}
+    pols = {"lqg": for_env(make_policy("lqg"), FULL_CAR_ENV_ID, "lqg"),
+            "lqg-per-corner": make_policy("lqg-per-corner"),
+            "hinf-wheelhop": for_env(make_policy("hinf-wheelhop"), FULL_CAR_ENV_ID, "hinf-wheelhop"),
+            "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True)}
+    return {n: evaluate_policy(p, seeds, kw, policy_name=n) for n, p in pols.items()}
+
+
+def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """Per-corner means and 95 % Student-t half-widths of :func:`full_car_records`, and the paired
+    difference of each corner's road holding between the first two policies."""
+    from aero_env.stats import t_halfwidth
+
+    def mci(x) -> tuple[float, float]:
+        x = np.asarray(x, dtype=float)
+        return float(x.mean()), t_halfwidth(x)
+
+    out: dict[str, Any] = {"policies": {}, "seeds": [r["seed"] for r in next(iter(records.values()))]}
+    for n, recs in records.items():
+        row = {f"{c}_{k}": mci([r[f"{c}_{k}_improvement_pct"] for r in recs])
+               for c in CORNERS for k in ("road_holding", "comfort")}
+        row["mean_reward"] = mci([r["mean_reward"] for r in recs])
+        row["sat"] = mci([r["alpha_saturation_fraction"] for r in recs])
+        out["policies"][n] = row
+    a, b = list(records)[:2]
+    out["paired"] = (a, b, {c: mci([x[f"{c}_road_holding_improvement_pct"] - y[f"{c}_road_holding_improvement_pct"]
+                                    for x, y in zip(records[a], records[b], strict=True)]) for c in CORNERS})
+    return out
+
+
+def full_car_section(fc: dict[str, Any], duration_s: float) -> list[str]:
+    """The full car's section of ``docs/baselines.md``."""
+    from baselines import lqg
+
+    sd = fc["seeds"]
+    L = ["## Full car (`AeroFullCar-v0`): `lqg` designed on the coupled model", ""]
+    L.append(
+        "On `AeroFullCar-v0` the name `lqg` is the LQG designed on the full car (`lqg-fullcar`, "
+        "`baselines/lqg_full_car.py`; `aero_bench.registry.for_env` routes it, "
+        "`baselines.policies.FULL_CAR_DESIGNS`); the quarter car's `lqg` at every corner on its own tyre "
+        "deflection is `lqg-per-corner`; every other quarter-car name (`hinf-wheelhop` ...) runs per corner "
+        "(`aero_env.policy.PerCorner`). Design: the environment's own exact discrete model "
+        "(`build_full_car_discrete_model`) on 66 states at 200 km/h (car 14; road 20: both tracks' coherent mix "
+        "and the rear wheels' Pade delay chains of order 8; four airfoil chains 16; four road-holding weight "
+        "filters 16; the comfort filters and the passive twin do not feed back), cost the quarter car's summed "
+        f"over the corners, sum_c y_rh,c^2 / E_passive[y_rh,c^2] + rho a_c^2 with rho = "
+        f"{lqg.EFFORT_WEIGHT:g} (the best front-left"
+        " road holding of rho = 0.01 / 0.02 / 0.03 / 0.05, measured once on 4 x 20 s: +9.69 / +9.85 / +9.80 / "
+        "+9.42 %), Kalman filter in filter form on the same model with its exact road noise (both tracks, delay "
+        f"states), fed the four tyre deflections (measurement noise "
+        f"{lqg.MEAS_NOISE_REL:g} x each one's passive RMS; 1e-3 and 1e-1 "
+        "change it by < 0.01 points) and the applied, clipped commands, as the quarter car's `lqg`. The front "
+        "tyre deflections tell the filter the front road and the delay chain carries it to the rear wheels L / V "
+        "= 47 ms later: the rear corners get a preview through the model, without a preview sensor (the rear tyre"
+        " deflection's one-step prediction error variance is 6 % of its passive variance, the front's 32 %). The "
+        "gains depend on the condition: `check_config` (called by `evaluate_policy`) re-designs for the "
+        "environment's configuration (speed, area, IRI, car, tracks: the model the simulator steps), cached per "
+        "configuration (~1 s each; measured once on 4 x 20 s at 250 km/h, S = 0.2 m^2: FL +22.6 %, RL +37.6 % "
+        "re-designed against +2.4 %, +15.4 % with the nominal design, saturated 94 % of the time; at 150 km/h the"
+        " rear corners +13.9 % against +8.7 %, the delay being another); used directly the policy has its "
+        "constructor's condition (nominal). Randomised conditions use the configuration's nominal one. "
+        "Rate-specific: designed for `control_hz`, refusing another rate.")
+    L.append("")
+    L.append("```")
+    L.append("aero-bench evaluate --env AeroFullCar-v0 --policy lqg --policy lqg-per-corner --policy hinf-wheelhop "
+             f"--seeds {len(sd)} --first-seed {sd[0]} --duration-s {duration_s:g}")
+    L.append("```")
+    L.append("")
+    L.append("| policy | " + " | ".join(f"{c.upper()} road holding %" for c in CORNERS) + " | "
+             + " | ".join(f"{c.upper()} comfort %" for c in CORNERS) + " | mean reward | sat |")
+    L.append("|---|" + "---|" * 10)
+    for n, row in fc["policies"].items():
+        cells = [f"{row[f'{c}_{k}'][0]:+.2f} ± {row[f'{c}_{k}'][1]:.2f}" for k in ("road_holding", "comfort")
+                 for c in CORNERS]
+        L.append(f"| {n} | " + " | ".join(cells) + f" | {row['mean_reward'][0]:.4f} ± {row['mean_reward'][1]:.4f} "
+                 f"| {row['sat'][0]:.3f} |")
+    a, b, d = fc["paired"]
+    L.append("")
+    L.append(f"Road seeds {sd[0]}..{sd[-1]}, {duration_s:g} s, nominal condition, ± = 95 % Student-t over seeds. "
+             f"Paired difference `{a}` - `{b}` (same roads): "
+             + ", ".join(f"{c.upper()} {d[c][0]:+.2f} ± {d[c][1]:.2f}" for c in CORNERS) + " points. "
+             "Designing on the coupled model recovers at the front what the body's coupling costs the quarter car's "
+             "design (the quarter car's `lqg` gives +9.82 % on the quarter car, seeds 1000..1004) and doubles "
+             "the rear corners' road "
+             "holding by the preview; the rear corners spend less on comfort. Adding the body IMU (`heave_accel`, "
+             "`pitch_rate`, `roll_rate`, `body_imu=True`, same noise rule) does not help.")
+    L.append("")
+    return L
+
+
 def fig_plane(path: Path, plane: dict[str, Any]) -> None:
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
@@ -251,6 +354,12 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "objective: an upper reference, not realisable |")
     a("| `lqg` | airfoil | sensors[0] `tire_deflection` (+ its own applied, saturated command) | idem | the same gain "
       "on a Kalman filter (filter form, current measurement) |")
+    a("| `lqg-fullcar` (= `lqg` on `AeroFullCar-v0`) | four airfoils (`AeroFullCar-v0`) | the four "
+      "`{corner}_tire_deflection` (entries 0, 8, 16, 24; + its applied, saturated commands) | exact ZOH design at "
+      "`control_hz`, for the environment's condition | one LQG designed on the full car's coupled model (see "
+      "\"Full car\") |")
+    a("| `lqg-per-corner` | four airfoils (`AeroFullCar-v0`) | each corner's `tire_deflection` | idem | the quarter "
+      "car's `lqg` at every corner (`PerCorner`) |")
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
@@ -396,6 +505,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("")
     a("![control rate](figures/fig_control_rate.png)")
     a("")
+    if "full_car" in ctx:
+        L.extend(full_car_section(ctx["full_car"], dur))
     a("## Fig. 2")
     a("")
     a("![Fig. 2](figures/fig2_bode_G1_G2.png)")
@@ -451,6 +562,9 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
                 for rho in LQ_SWEEP}
     log("LQ sweep")
 
+    full_car = full_car_summary(full_car_records(list(range(first_seed, first_seed + FULL_CAR_SEEDS)), duration_s))
+    log("full car")
+
     lin_iri, lin_iri_paper = 0.03, 0.003
     linear_check = {}
     for n in ("hinf-paper", "hinf-wheelhop", "lqr", "lqg"):
@@ -460,6 +574,7 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
 
     ctx = {"seeds": sd, "duration_s": duration_s, "controllers": controllers, "hinf_lin": hinf_lin,
            "nominal": nominal, "plane": plane, "rates": rates, "lq_sweep": lq_sweep, "linear_check": linear_check,
+           "full_car": full_car,
            "lin_iri": lin_iri, "lin_iri_paper": lin_iri_paper,
            "stamp": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "wall_s": time.perf_counter() - t0}
     write_doc(doc_path, ctx)
