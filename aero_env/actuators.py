@@ -70,6 +70,10 @@ class Actuator(ABC):
         """Per-step ``info`` entries of the single env for the (clipped) ``action``."""
         return {}
 
+    def batch_speeds(self, lowest_kmh: float) -> None:
+        """Told the slowest speed [km/h] a batch may drive before any model is built (default: ignored)."""
+        return None
+
     def stationary_factor(self, speed_kmh: float, area: float):
         """L (n, r) with L L^T the passive car's stationary state covariance for sigma = 1 m (the reset)."""
         from aero_env.models import airfoil_at, stationary_factor
@@ -137,12 +141,30 @@ class FullCarAirfoil(AirfoilActuator):
     backends = ("numpy",)
     corners = ("fl", "fr", "rl", "rr")
 
+    def __init__(self, config: EnvConfig) -> None:
+        super().__init__(config)
+        self.two_track = config.two_track
+
+    def batch_speeds(self, lowest_kmh: float) -> None:
+        """Fix the rear-wheel delay's Pade order for a batch whose slowest car drives at ``lowest_kmh``
+        (the longest delay needs the highest order; one order keeps one state layout)."""
+        import dataclasses
+
+        from aero_env.full_car.road import pade_order
+
+        road, car = self.config.two_track, self.config.full_car
+        if road.pade_order is not None:
+            return
+        order, _ = pade_order(car.wheelbase / (lowest_kmh / 3.6), road.delay_band_hz, road.delay_tolerance,
+                              road.max_pade_order)
+        self.two_track = dataclasses.replace(road, pade_order=order)
+
     def model(self, args, band_hz, profile_road, streaming):
         from aero_env.full_car.models import cached_full_car_model, cached_full_car_streaming_model
 
         _, airfoil, servo, speed_mps, alpha_r, control_dt, substeps = args
         build = cached_full_car_streaming_model if streaming else cached_full_car_model
-        return build(self.config.full_car, self.config.two_track, airfoil, servo, speed_mps, alpha_r, control_dt,
+        return build(self.config.full_car, self.two_track, airfoil, servo, speed_mps, alpha_r, control_dt,
                      substeps, band_hz)
 
     def stationary_factor(self, speed_kmh: float, area: float):
@@ -150,7 +172,7 @@ class FullCarAirfoil(AirfoilActuator):
         from aero_env.models import airfoil_at
 
         cfg = self.config
-        return full_car_stationary_factor(cfg.full_car, cfg.two_track, airfoil_at(cfg, area), cfg.servo,
+        return full_car_stationary_factor(cfg.full_car, self.two_track, airfoil_at(cfg, area), cfg.servo,
                                           speed_kmh / 3.6, cfg.road.alpha_r)
 
     def observation_names(self) -> tuple[str, ...]:

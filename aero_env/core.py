@@ -102,6 +102,7 @@ class QuarterCarBatch:
         self.extra_signals = self.actuator.extra_signals
         self.rest_action = self.actuator.rest_action()
         self._per_car = config.randomize.changes_model
+        self.actuator.batch_speeds(self._lowest_speed(conditions))
         self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
         n = num_cars
         self.speed_kmh = np.full(n, config.task.speed_kmh)
@@ -149,6 +150,14 @@ class QuarterCarBatch:
         self._norms_set = False
         self._set_norms(np.arange(n))
         self._norms_set = True
+
+    def _lowest_speed(self, conditions) -> float:
+        """The slowest speed [km/h] a car of this batch may drive (randomised speeds round to 1 km/h)."""
+        cfg = self.config
+        speeds = [cfg.task.speed_kmh] + [float(c["speed_kmh"]) for c in conditions or () if "speed_kmh" in c]
+        if cfg.randomize.speed_kmh is not None:
+            speeds.append(float(np.floor(cfg.randomize.speed_kmh[0])))
+        return min(speeds)
 
     def _check_record_size(self, nbytes: int) -> None:
         """Refuse, before allocating, Welch records that cannot fit in half the machine's memory."""

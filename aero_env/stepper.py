@@ -48,10 +48,10 @@ def build_table(config: EnvConfig, keys: list, models: list, consts: list, scale
         unpacked = [kn.unpack_substeps(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
     elif "numba" not in actuator.backends:  # a model the kernel's structure does not fit: numpy only
         mtab = np.zeros((len(models), 1))
-        unpacked = [kn.unpack_model(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
+        unpacked = [kn.unpack_model(m, scales, c, lift, R) for m, c in zip(models, consts, strict=True)]
     else:
         mtab = np.stack([kl.pack_model(lay, m, scales, c, lift) for m, c in zip(models, consts, strict=True)])
-        unpacked = ([kn.unpack_model(m, scales, c, lift) for m, c in zip(models, consts, strict=True)]
+        unpacked = ([kn.unpack_model(m, scales, c, lift, R) for m, c in zip(models, consts, strict=True)]
                     if numpy_backend else None)
     for u in unpacked or ():
         u["reward"] = config.reward  # (the numpy backend's reward: reward.reward_terms)

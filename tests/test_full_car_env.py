@@ -170,3 +170,32 @@ def test_streaming_metrics_of_the_full_car():
         np.testing.assert_allclose(stream[f"{c}_power_rms_w"], welch[f"{c}_power_rms_w"], rtol=1e-9)
     for k in ("heave_accel_rms", "pitch_accel_rms", "roll_accel_rms"):
         np.testing.assert_allclose(stream[k], welch[k], rtol=1e-9)
+
+
+def test_randomised_and_per_car_conditions_share_one_state_layout():
+    # the Pade order of the rear-wheel delay depends on the speed: a batch fixes it to its slowest car's
+    rand = {"speed_kmh": (150, 250), "iri": (2, 5), "airfoil_area": (0.05, 0.15)}
+    venv = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                        duration_s=0.25, randomize=rand, metrics="welch")
+    venv.reset(seed=3)
+    acts = np.random.default_rng(1).uniform(-1, 1, (50, 3, 4)).astype(np.float32)
+    for t in range(50):
+        _, vr, _, _, vinfo = venv.step(acts[t])
+    speeds = vinfo["metrics"]["speed_kmh"]
+    assert len(set(speeds)) == 3 and speeds.min() >= 150 and speeds.max() <= 250
+    for i in range(3):  # the single env of the same keywords and seed draws the same car
+        env = gym.make(aero_env.FULL_CAR_ENV_ID, duration_s=0.25, randomize=rand)
+        env.reset(seed=3 + i)
+        for t in range(50):
+            _, r, _, _, info = env.step(acts[t, i])
+        assert info["metrics"]["speed_kmh"] == speeds[i] and r == vr[i]
+        assert info["metrics"]["rr_J_RH"] == vinfo["metrics"]["rr_J_RH"][i]
+    conds = [{"speed_kmh": 150.0}, {"iri": 5.0}, {"airfoil_area": 0.15}]
+    venv = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                        duration_s=0.5, conditions=conds)
+    venv.reset(seed=0)
+    for _ in range(100):
+        _, _, _, _, info = venv.step(np.zeros((3, 4), dtype=np.float32))
+    np.testing.assert_array_equal(info["metrics"]["speed_kmh"], [150.0, 200.0, 200.0])
+    for c in CORNERS:  # passive cars: exactly their twins at every condition
+        np.testing.assert_allclose(info["metrics"][f"{c}_J_RH"], 1.0, rtol=1e-12)

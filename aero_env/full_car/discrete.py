@@ -179,6 +179,24 @@ def _midpoint_maps(airfoil, servo, speed_mps: float, h: float, substeps: int):
     return np.repeat(e[:, None], 4, axis=1), np.repeat(p[:, None], 4, axis=1)
 
 
+#: Columns of the noise factor per road white noise (the factor's numerical rank, 6-7 per noise over the
+#: speed grid, varies with the condition; a fixed width keeps the counter normals a car draws the same
+#: in any batch, so the vector env reproduces single envs at every condition).
+NOISE_RANK_PER_INPUT = 8
+
+
+def noise_factor_of_rank(L: np.ndarray, k: int) -> np.ndarray:
+    """``L`` (n, r) with exactly ``k`` columns: zero columns added, or the smallest directions dropped when
+    they hold < 1e-12 of the variance (else all kept: a rank above ``k`` is refused)."""
+    n, r = L.shape
+    if r <= k:
+        return np.concatenate([L, np.zeros((n, k - r))], axis=1)
+    w = (L * L).sum(axis=0)
+    if w[k:].sum() > 1e-12 * w.sum():
+        raise ValueError(f"the road noise's response has rank {r} > {k} columns (NOISE_RANK_PER_INPUT)")
+    return L[:, :k].copy()
+
+
 def _structural_zeros(cp: FullCarPlant, Ad, Bu, G_res, L) -> None:
     """Zero what no path reaches; copy the twin's blocks from the car's (in place)."""
     R = reachability(cp.A)
@@ -254,7 +272,8 @@ def build_full_car_discrete_model(
     h = control_dt / substeps
     t = balancing(cp.A)
     Ad, Bu, G_res = _sub_step_responses(cp, h, substeps, t)
-    L = covariance_factor(_noise_covariance(cp, a_t, control_dt, t))
+    L = noise_factor_of_rank(covariance_factor(_noise_covariance(cp, a_t, control_dt, t)),
+                             NOISE_RANK_PER_INPUT * cp.b_noise.shape[1])
     _structural_zeros(cp, Ad, Bu, G_res, L)
     C = cp.C_out
     rh = np.array([C[OUTPUT_NAMES.index(f"{c}_road_holding_signal")] for c in CORNERS])

@@ -178,6 +178,10 @@ class TwoTrackRoadParams:
         20 Hz band, above the 13 Hz wheel hop).
     delay_tolerance : float
         Largest |P(j w) - exp(-j w tau)| allowed in the band [-] (1e-3).
+    pade_order : int or None
+        The delay's Pade order [-]; None (default): the smallest that meets ``delay_tolerance`` at the
+        speed.  A batch of cars at several speeds (randomisation, ``conditions=``) fixes it to the
+        lowest speed's (the longest delay), so that every car has the same states.
     max_pade_order : int
         Largest Pade order tried [-]; a delay that needs more raises ValueError (lower the speed's
         delay, the band or the tolerance).
@@ -188,6 +192,7 @@ class TwoTrackRoadParams:
     delay_band_hz: float = 30.0  # Hz
     delay_tolerance: float = 1e-3  # -
     max_pade_order: int = 32  # -
+    pade_order: int | None = None  # -
 
     def __post_init__(self) -> None:
         if self.track_relation not in TRACK_RELATIONS:
@@ -199,6 +204,11 @@ class TwoTrackRoadParams:
         if not isinstance(self.max_pade_order, int) or isinstance(self.max_pade_order, bool):
             raise ValueError(f"TwoTrackRoadParams.max_pade_order must be an int, got {self.max_pade_order!r}")
         _check_bounded(self, "max_pade_order")
+        if self.pade_order is not None:
+            if not isinstance(self.pade_order, int) or isinstance(self.pade_order, bool) or not (
+                    1 <= self.pade_order <= self.max_pade_order):
+                raise ValueError(f"TwoTrackRoadParams.pade_order must be None or an int in [1, max_pade_order = "
+                                 f"{self.max_pade_order}], got {self.pade_order!r}")
 
 
 __all__ = ["CORNERS", "FULL_CAR_BOUNDS", "TRACK_RELATIONS", "FullCarParams", "TwoTrackRoadParams"]

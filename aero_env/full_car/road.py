@@ -179,7 +179,15 @@ def two_track_road(road: TwoTrackRoadParams, alpha_r: float, speed_mps: float, w
     a, wc = alpha_r * speed_mps, 2.0 * math.pi * road.coherence_wavenumber * speed_mps
     front = front_tracks(road.track_relation, a, wc)
     tau = wheelbase / speed_mps
-    order, err = pade_order(tau, road.delay_band_hz, road.delay_tolerance, road.max_pade_order)
+    if road.pade_order is None:
+        order, err = pade_order(tau, road.delay_band_hz, road.delay_tolerance, road.max_pade_order)
+    else:  # a fixed order (a batch's lowest speed): its error here is at most the tolerance
+        order = road.pade_order
+        x = np.linspace(0.0, 2.0 * math.pi * road.delay_band_hz * tau, 4001)
+        err = float(np.abs(pade_response(order, x) - np.exp(-1j * x)).max())
+        if err > road.delay_tolerance:
+            raise ValueError(f"TwoTrackRoadParams.pade_order = {order} misses delay_tolerance = "
+                             f"{road.delay_tolerance:g} at tau = {tau:g} s (error {err:.3g})")
     sides = ("left",) if road.track_relation == "identical" else ("left", "right")
     chains = [pade_delay(order, tau, side) for side in sides]
     nf, nd = front.A.shape[0], order

@@ -83,14 +83,18 @@ def _per_corner(a: np.ndarray, corner_axis: int, C: int) -> np.ndarray:
     return np.ascontiguousarray(np.moveaxis(a, corner_axis, 0) if C > 1 else a[None])
 
 
-def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
+def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray, rank: int | None = None) -> dict:
     """The numpy step data of a collapsed-scheme model ``m`` of any size and any number of corners.
 
     ``m`` has the fields of :class:`aero_env.dynamics.DiscreteModel`; a model with C > 1 corners
     (e.g. :mod:`aero_env.full_car`) has the per-corner inputs ``Bu`` (S, C), ``G_res`` (M, S, C),
     ``E_mid`` (M, C, 5), ``E_power`` (M, C, 2, 5) (optional), ``D_u`` (P, C) and ``chain_states``
-    (C, 4), the states of each corner's airfoil chain.  Corner c's arrays are ``u[...][c]``.
+    (C, 4), the states of each corner's airfoil chain.  Corner c's arrays are ``u[...][c]``.  ``rank``
+    pads the noise factor to the batch's noise rank (the normals drawn for every car).
     """
+    L = m.noise_factor
+    if rank is not None and L.shape[1] < rank:
+        L = np.concatenate([L, np.zeros((L.shape[0], rank - L.shape[1]))], axis=1)
     C = len(m.chain_states)
     out = {
         "scheme": "collapsed", "C": C, "chain": np.asarray(m.chain_states, dtype=np.intp),
@@ -98,7 +102,7 @@ def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray) -> dict:
         "Ad_T": _Right(m.Ad.T), "Bu_T": _per_corner(m.Bu, 1, C),
         "G_res": [_Right(g) for g in _per_corner(m.G_res, 2, C)],  # corner c: (M, S)
         "G_slope": _Right(getattr(m, "G_slope", np.zeros((m.G_res.shape[0], m.Ad.shape[0])))),
-        "L_T": _Right(m.noise_factor.T),
+        "L_T": _Right(L.T),
         "E_mid_T": np.ascontiguousarray(np.swapaxes(_per_corner(m.E_mid, 1, C), 1, 2)),  # (C, 5, M)
         "C_T": _Right(m.C_out.T), "D_u": _per_corner(m.D_u, 1, C),  # (C, P)
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
