@@ -99,12 +99,12 @@ def unpack_model(m, scales: np.ndarray, k: dict, lift: np.ndarray, rank: int | N
     out = {
         "scheme": "collapsed", "C": C, "chain": np.asarray(m.chain_states, dtype=np.intp),
         # the products' right factors M (x @ M), held as the CSR matrix of M^T (:func:`_dot`)
-        "Ad_T": _Right(m.Ad.T), "Bu_T": _per_corner(m.Bu, 1, C),
+        "Ad_T": _Right(m.Ad.T), "Bu_T": _Right(_per_corner(m.Bu, 1, C)),  # (C, S)
         "G_res": [_Right(g) for g in _per_corner(m.G_res, 2, C)],  # corner c: (M, S)
         "G_slope": _Right(getattr(m, "G_slope", np.zeros((m.G_res.shape[0], m.Ad.shape[0])))),
         "L_T": _Right(L.T),
         "E_mid_T": np.ascontiguousarray(np.swapaxes(_per_corner(m.E_mid, 1, C), 1, 2)),  # (C, 5, M)
-        "C_T": _Right(m.C_out.T), "D_u": _per_corner(m.D_u, 1, C),  # (C, P)
+        "C_T": _Right(m.C_out.T), "D_u": _Right(_per_corner(m.D_u, 1, C)),  # (C, P)
         "scales": np.asarray(scales, dtype=float), "k": np.array([k[name] for name in CONSTANTS], dtype=float),
         "lift": np.asarray(lift, dtype=float),
     }
@@ -155,8 +155,7 @@ def collapsed_advance(u, x: np.ndarray, command: np.ndarray, kind: int, noise=No
     # (einsum, not matmul: a car's bits do not depend on the batch size, so the vector env
     # reproduces the single env; BLAS picks its summation order by the matrix shapes)
     x_next = _dot(x, u["Ad_T"])
-    for c in range(u["C"]):
-        x_next += command[:, c:c + 1] * u["Bu_T"][c]
+    x_next += _dot(command, u["Bu_T"])
     if kind != LIFT_LINEAR:
         for c in range(u["C"]):
             a_mid = _dot(_chain_inputs(u, x, command, c), u["E_mid_T"][c])
@@ -171,8 +170,7 @@ def collapsed_advance(u, x: np.ndarray, command: np.ndarray, kind: int, noise=No
 def collapsed_outputs(u, x: np.ndarray, command: np.ndarray) -> np.ndarray:
     """The linear outputs (N, P) of states ``x`` under the commands ``command`` (N, C)."""
     y = _dot(x, u["C_T"])
-    for c in range(u["C"]):
-        y += command[:, c:c + 1] * u["D_u"][c]
+    y += _dot(command, u["D_u"])
     return y
 
 
@@ -302,24 +300,18 @@ def _reward(lay, u, meta, F, y, a, g):
 def step_power_rms(u, x, command, kind):
     """RMS of each corner's actuator power (``airfoil.actuator_power_of``) over the step's physics
     samples, the sub-step midpoints of the start-of-step chain states and the held commands
-    ``command`` (N, C) [W] (N, C)."""
+    ``command`` (N, C) [rad] (N, C)."""
     k = u["k"]
-    out = np.zeros(command.shape)
+    out = np.empty(command.shape)
     for c in range(u["C"]):
-        v = _chain_inputs(u, x, command, c)
-        chain = [v[:, i] for i in range(5)]
-        E_mid, E_pw = u["E_mid_T"][c].T, u["E_power"][c]
-        for j in range(E_mid.shape[0]):
-            p = actuator_power_of(_map(E_mid[j], chain), _map(E_pw[j, 0], chain), _map(E_pw[j, 1], chain), kind,
-                                  u["lift"], k[K_INERTIA], k[K_HK], k[K_CD0], k[K_INVCDDEN])
-            out[:, c] += p * p
-        out[:, c] = np.sqrt(out[:, c] * (1.0 / E_mid.shape[0]))
+        v = _chain_inputs(u, x, command, c)  # (N, 5)
+        a_eff = _dot(v, u["E_mid_T"][c])  # (N, M) at the sub-step midpoints
+        E_pw = u["E_power"][c]  # (M, 2, 5)
+        rate = _dot(v, np.ascontiguousarray(E_pw[:, 0].T))
+        accel = _dot(v, np.ascontiguousarray(E_pw[:, 1].T))
+        p = actuator_power_of(a_eff, rate, accel, kind, u["lift"], k[K_INERTIA], k[K_HK], k[K_CD0], k[K_INVCDDEN])
+        out[:, c] = np.sqrt(np.einsum("nm,nm->n", p, p) * (1.0 / p.shape[1]))
     return out
-
-
-def _map(e, chain):
-    """e . chain, summed left to right as the kernel does."""
-    return e[0] * chain[0] + e[1] * chain[1] + e[2] * chain[2] + e[3] * chain[3] + e[4] * chain[4]
 
 
 def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
