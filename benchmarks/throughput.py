@@ -80,6 +80,9 @@ def main(argv=None) -> int:
                    help="vector rows: 'streaming' = the default (no metrics keyword), 'welch' = metrics='welch'")
     p.add_argument("--repeats", type=int, default=3, help="alternating runs per vector row (best kept)")
     p.add_argument("--threads", default=None, help="kernel threads ('auto' default, 1, 2, ...)")
+    p.add_argument("--env", default="AeroQuarterCar-v0", choices=["AeroQuarterCar-v0", "AeroFullCar-v0"],
+                   help="the environment measured beside CartPole (AeroFullCar-v0: four corners per car, "
+                        "numpy backend; try --steps 2000 --num-envs 1 64 1024)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     kernels.warm_up(parallel=True)
@@ -88,8 +91,8 @@ def main(argv=None) -> int:
           f"backend {kernels.select_backend()}, threads {kernels.select_threads(args.threads)}")
     episode = 2000
     rows = []
-    aero = single_env_sps("AeroQuarterCar-v0", args.steps, episode)
-    cart = single_env_sps("CartPole-v1", args.steps, episode)
+    aero = single_env_sps(args.env, args.steps, min(episode, args.steps))
+    cart = single_env_sps("CartPole-v1", args.steps, min(episode, args.steps))
     rows.append(("single env (gym.make)", "-", 1, aero, cart))
     vkw = {} if args.threads is None else {"threads": args.threads if args.threads == "auto" else int(args.threads)}
     for n in args.num_envs:
@@ -99,9 +102,9 @@ def main(argv=None) -> int:
             c = a = 0.0
             for _ in range(max(1, args.repeats)):
                 c = max(c, vector_env_sps("CartPole-v1", n, steps, min(steps, 200)))
-                a = max(a, vector_env_sps("AeroQuarterCar-v0", n, steps, episode, **mkw, **vkw))
+                a = max(a, vector_env_sps(args.env, n, steps, episode, **mkw, **vkw))
             rows.append(("vector env (vector_entry_point)", m + (" (default)" if m == "streaming" else ""), n, a, c))
-    print("| mode | metrics | N | AeroQuarterCar env-steps/s | CartPole env-steps/s | ratio |")
+    print(f"| mode | metrics | N | {args.env} env-steps/s | CartPole env-steps/s | ratio |")
     print("|---|---|---|---|---|---|")
     for mode, m, n, a, c in rows:
         print(f"| {mode} | {m} | {n} | {a:,.0f} | {c:,.0f} | {a / c:.2f} |")
