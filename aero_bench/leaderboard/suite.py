@@ -1,15 +1,22 @@
 """The suite: its schema, validation, content hash and registry.
 
 :func:`load_suite` reads a suite YAML file (default: the built-in ``suite_v1.yml``, package data
-of :mod:`aero_bench`) and :func:`validate_suite` checks it: an unknown key, a wrong type or an
-impossible condition is a :class:`SuiteError` naming the field (``conditions[2].iri``).  The
-content hash (sha256 of the canonical JSON of the parsed file, ``description`` excluded) must
-equal :data:`SUITE_HASHES` ``[version]`` when the version is registered: a changed suite must
-change its version.  Unregistered versions run and are labelled so.
+of :mod:`aero_bench`; ``"v2"`` names the built-in ``suite_v2.yml``) and :func:`validate_suite`
+checks it: an unknown key, a wrong type or an impossible condition is a :class:`SuiteError`
+naming the field (``conditions[2].iri``, ``vehicles[1].tables[0].paper_table``).  The content
+hash (sha256 of the canonical JSON of the parsed file, ``description`` excluded) must equal
+:data:`SUITE_HASHES` ``[version]`` when the version is registered: a changed suite must change
+its version.  Unregistered versions run and are labelled so.
+
+A suite is either one vehicle's (top-level ``conditions`` and ``tables``: the quarter car,
+``AeroQuarterCar-v0``, as suite v1) or several (``vehicles``: a list of ``{id, env_id,
+reference_policy?, conditions, tables}``, suite v2).  Each vehicle is run, scored and reported
+on its own: :meth:`Suite.views` gives one single-vehicle :class:`Suite` per vehicle.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -25,18 +32,29 @@ from typing import Any
 
 from agents.seeds import LEADERBOARD_FIRST_SEED
 
+from aero_env import ENV_ID, FULL_CAR_ENV_ID
+
 from aero_bench.leaderboard.paper import PAPER_TABLES, VARY_FIELDS
 
-#: The built-in suite (package data of :mod:`aero_bench`).
-DEFAULT_SUITE: Traversable = resources.files("aero_bench") / "suites" / "suite_v1.yml"
+#: The built-in suites (package data of :mod:`aero_bench`): ``suites/suite_v<N>.yml``.
+SUITES_DIR: Traversable = resources.files("aero_bench") / "suites"
+#: The default suite, run by ``aero-bench leaderboard`` without ``--suite``.
+DEFAULT_SUITE: Traversable = SUITES_DIR / "suite_v1.yml"
 
 #: Registered suites: version -> sha256 of the canonical content (see :func:`suite_hash`).
 SUITE_HASHES: dict[int, str] = {
     1: "2fd8baaf8d9df80690c4df8d4b92c4b595f242f9b9e14d14077569e3936aa408",
+    2: "a8115e0a33b5565366394b48e5226c9b9413a24b9f18c7bf7b856ba8f7b97084",
 }
 
-SUITE_KEYS = ("version", "name", "description", "env", "seeds", "quick", "reference_policy", "conditions", "tables")
-SUITE_REQUIRED = ("version", "name", "env", "seeds", "reference_policy", "conditions")
+SUITE_KEYS = ("version", "name", "description", "env", "seeds", "quick", "reference_policy", "conditions", "tables",
+              "vehicles")
+SUITE_REQUIRED = ("version", "name", "env", "seeds", "reference_policy")
+VEHICLE_KEYS = {"id": "str", "env_id": "str", "reference_policy": "str", "conditions": "list", "tables": "list"}
+VEHICLE_REQUIRED = ("id", "env_id", "conditions")
+#: The environments a vehicle section may name -> the environment keywords that select it (the
+#: quarter car's are the defaults: none, so a one-vehicle suite's keywords are suite v1's).
+VEHICLE_ENV_KWARGS: dict[str, dict[str, str]] = {ENV_ID: {}, FULL_CAR_ENV_ID: {"vehicle": "full_car"}}
 ENV_KEYS = {"control_hz": "number", "physics_hz": "number", "duration_s": "number", "metric_convention": "str",
             "alpha_r": "number"}
 CONDITION_KEYS = {"id": "str", "speed_kmh": "number", "iri": "number", "airfoil_area": "number"}
@@ -75,8 +93,29 @@ class SuiteTable:
 
 
 @dataclass(frozen=True)
+class Vehicle:
+    """One vehicle of a suite: its environment, its reference policy, conditions and tables."""
+
+    id: str
+    env_id: str
+    reference_policy: str
+    conditions: tuple[Condition, ...]
+    tables: tuple[SuiteTable, ...]
+
+    @property
+    def env_kwargs(self) -> dict[str, str]:
+        """The environment keywords that select this vehicle (none for the quarter car)."""
+        return dict(VEHICLE_ENV_KWARGS[self.env_id])
+
+
+@dataclass(frozen=True)
 class Suite:
-    """A validated suite.  ``env`` holds the environment keywords shared by all conditions."""
+    """A validated suite.  ``env`` holds the environment keywords shared by all conditions.
+
+    ``conditions``, ``tables`` and ``reference_policy`` are those of the suite's only vehicle
+    (a one-vehicle suite, or a view: :meth:`views`); a suite of several vehicles has none of its
+    own (``conditions == ()``) and lists them in ``vehicles``.
+    """
 
     version: int
     name: str
@@ -91,6 +130,21 @@ class Suite:
     content_hash: str
     registered: bool
     path: str | None = None
+    vehicles: tuple[Vehicle, ...] = ()
+    multi_vehicle: bool = False  # declared with ``vehicles`` (reported per vehicle)
+
+    @property
+    def env_id(self) -> str:
+        """The environment of a one-vehicle suite (or view)."""
+        return self.vehicles[0].env_id if len(self.vehicles) == 1 else ENV_ID
+
+    def views(self) -> list[tuple[Vehicle, Suite]]:
+        """(vehicle, that vehicle's one-vehicle suite) for every vehicle, in the file's order."""
+        if not self.multi_vehicle:
+            return [(self.vehicles[0], self)]
+        return [(v, dataclasses.replace(self, conditions=v.conditions, tables=v.tables,
+                                        reference_policy=v.reference_policy, vehicles=(v,), multi_vehicle=False))
+                for v in self.vehicles]
 
     def seeds(self, quick: bool = False) -> list[int]:
         """The road seeds (with ``quick``, the first ``quick.seed_count`` of them)."""
@@ -103,7 +157,8 @@ class Suite:
 
     def env_kwargs(self, cond: Condition, quick: bool = False, observation: str = "sensors") -> dict[str, Any]:
         """The complete environment keywords of ``cond`` (``observation`` only when not the default)."""
-        kw = {**self.env, **cond.as_dict(), "duration_s": self.duration_s(quick)}
+        vehicle = self.vehicles[0].env_kwargs if len(self.vehicles) == 1 else {}
+        kw = {**self.env, **vehicle, **cond.as_dict(), "duration_s": self.duration_s(quick)}
         if observation != "sensors":
             kw["observation"] = observation
         return kw
@@ -201,7 +256,8 @@ def _validate_seeds(seeds: Any, quick: Any, source: str) -> None:
                          f"got {quick['seed_count']}")
 
 
-def _validate_condition(c: Any, where: str, env: dict[str, Any], quick: dict[str, Any]) -> Condition:
+def _validate_condition(c: Any, where: str, env: dict[str, Any], quick: dict[str, Any],
+                        vehicle: dict[str, str] | None = None) -> Condition:
     """One condition: its fields, its id, and that it builds an environment (also with ``quick``)."""
     from aero_env.config import make_config
 
@@ -211,31 +267,32 @@ def _validate_condition(c: Any, where: str, env: dict[str, Any], quick: dict[str
     cond = Condition(c["id"], float(c["speed_kmh"]), float(c["iri"]), float(c["airfoil_area"]))
     for label, dur in (("", env["duration_s"]), (" (quick settings)", quick.get("duration_s", env["duration_s"]))):
         try:
-            make_config(**{**env, **cond.as_dict(), "duration_s": dur})
+            make_config(**{**env, **(vehicle or {}), **cond.as_dict(), "duration_s": dur})
         except (ValueError, TypeError) as exc:
             raise SuiteError(f"{where}: not a valid environment{label}: {exc}") from None
     return cond
 
 
-def _validate_conditions(raw: Any, source: str, env: dict[str, Any], quick: dict[str, Any]) -> list[Condition]:
-    """The condition list: at least one, ids and (speed, IRI, area) triples unique."""
-    _check_type(f"{source}: conditions", raw, "list")
+def _validate_conditions(raw: Any, where: str, env: dict[str, Any], quick: dict[str, Any],
+                         vehicle: dict[str, str] | None = None) -> list[Condition]:
+    """The condition list at ``where``: at least one, ids and (speed, IRI, area) triples unique."""
+    _check_type(where, raw, "list")
     if not raw:
-        raise SuiteError(f"{source}: conditions: must list at least one condition")
+        raise SuiteError(f"{where}: must list at least one condition")
     conditions: list[Condition] = []
     for i, c in enumerate(raw):
-        where = f"{source}: conditions[{i}]"
-        cond = _validate_condition(c, where, env, quick)
+        at = f"{where}[{i}]"
+        cond = _validate_condition(c, at, env, quick, vehicle)
         if any(cond.id == o.id for o in conditions):
-            raise SuiteError(f"{where}.id: duplicate condition id {cond.id!r}")
+            raise SuiteError(f"{at}.id: duplicate condition id {cond.id!r}")
         if any(cond.as_dict() == o.as_dict() for o in conditions):
-            raise SuiteError(f"{where}: the same condition as an earlier one ({cond.as_dict()})")
+            raise SuiteError(f"{at}: the same condition as an earlier one ({cond.as_dict()})")
         conditions.append(cond)
     return conditions
 
 
-def _validate_table(t: Any, where: str, conditions: list[Condition]) -> SuiteTable:
-    """One table: its fields, its paper table, known condition ids, only ``vary`` varying."""
+def _validate_table(t: Any, where: str, conditions: list[Condition], env_id: str = ENV_ID) -> SuiteTable:
+    """One table: its fields, its paper table (of this vehicle), known condition ids, only ``vary`` varying."""
     _check_keys(where, t, TABLE_KEYS, ("id", "vary", "conditions"))
     for k, v in t.items():
         _check_type(f"{where}.{k}", v, TABLE_KEYS[k])
@@ -244,6 +301,10 @@ def _validate_table(t: Any, where: str, conditions: list[Condition]) -> SuiteTab
     pt = t.get("paper_table")
     if pt is not None and pt not in PAPER_TABLES:
         raise SuiteError(f"{where}.paper_table: must be one of {list(PAPER_TABLES)} or null, got {pt!r}")
+    if pt is not None and PAPER_TABLES[pt]["env_id"] != env_id:
+        mine = [k for k, v in PAPER_TABLES.items() if v["env_id"] == env_id]
+        raise SuiteError(f"{where}.paper_table: Table {pt} is the paper's {PAPER_TABLES[pt]['env_id']} table, this "
+                         f"vehicle is {env_id} (its tables: {mine})")
     if pt is not None and PAPER_TABLES[pt]["vary"] != t["vary"]:
         raise SuiteError(f"{where}.paper_table: Table {pt} varies {PAPER_TABLES[pt]['vary']}, not {t['vary']}")
     if not t["conditions"]:
@@ -257,6 +318,59 @@ def _validate_table(t: Any, where: str, conditions: list[Condition]) -> SuiteTab
         if fld != t["vary"] and len({getattr(c, fld) for c in members}) > 1:
             raise SuiteError(f"{where}.conditions: {fld} must be fixed within a table that varies {t['vary']}")
     return SuiteTable(t["id"], pt, t["vary"], tuple(t["conditions"]))
+
+
+def _validate_tables(raw: Any, where: str, conditions: list[Condition], env_id: str) -> list[SuiteTable]:
+    """The table list at ``where`` (may be absent or empty); table ids unique."""
+    raw = raw or []
+    _check_type(where, raw, "list")
+    tables = [_validate_table(t, f"{where}[{i}]", conditions, env_id) for i, t in enumerate(raw)]
+    for i, t in enumerate(tables):
+        if any(t.id == o.id for o in tables[:i]):
+            raise SuiteError(f"{where}[{i}].id: duplicate table id {t.id!r}")
+    return tables
+
+
+def _validate_vehicle(v: Any, where: str, env: dict[str, Any], quick: dict[str, Any], reference: str) -> Vehicle:
+    """One vehicle section: its keys, id, environment, reference policy, conditions and tables."""
+    _check_keys(where, v, VEHICLE_KEYS, VEHICLE_REQUIRED)
+    for k in ("id", "env_id", "reference_policy"):
+        if k in v:
+            _check_type(f"{where}.{k}", v[k], VEHICLE_KEYS[k])
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", v["id"]):
+        raise SuiteError(f"{where}.id: {v['id']!r} must be letters, digits, '_', '.' or '-'")
+    if v["env_id"] not in VEHICLE_ENV_KWARGS:
+        raise SuiteError(f"{where}.env_id: must be one of {list(VEHICLE_ENV_KWARGS)}, got {v['env_id']!r}")
+    kw = VEHICLE_ENV_KWARGS[v["env_id"]]
+    conditions = _validate_conditions(v["conditions"], f"{where}.conditions", env, quick, kw)
+    tables = _validate_tables(v.get("tables"), f"{where}.tables", conditions, v["env_id"])
+    return Vehicle(v["id"], v["env_id"], v.get("reference_policy", reference), tuple(conditions), tuple(tables))
+
+
+def _validate_vehicles(data: dict[str, Any], source: str, env: dict[str, Any],
+                       quick: dict[str, Any]) -> tuple[list[Vehicle], bool]:
+    """(the vehicles, whether declared as ``vehicles``): top-level ``conditions`` / ``tables`` are one quarter car."""
+    if "vehicles" in data:
+        for k in ("conditions", "tables"):
+            if k in data:
+                raise SuiteError(f"{source}: {k}: a suite with `vehicles` lists its conditions and tables per "
+                                 f"vehicle (vehicles[i].{k}), not at the top level")
+        raw = data["vehicles"]
+        _check_type(f"{source}: vehicles", raw, "list")
+        if not raw:
+            raise SuiteError(f"{source}: vehicles: must list at least one vehicle")
+        vehicles: list[Vehicle] = []
+        for i, v in enumerate(raw):
+            veh = _validate_vehicle(v, f"{source}: vehicles[{i}]", env, quick, data["reference_policy"])
+            if any(veh.id == o.id for o in vehicles):
+                raise SuiteError(f"{source}: vehicles[{i}].id: duplicate vehicle id {veh.id!r}")
+            vehicles.append(veh)
+        return vehicles, True
+    if "conditions" not in data:
+        raise SuiteError(f"{source}: conditions: missing required key (or `vehicles`: a list of vehicle sections)")
+    conditions = _validate_conditions(data["conditions"], f"{source}: conditions", env, quick)
+    tables = _validate_tables(data.get("tables"), f"{source}: tables", conditions, ENV_ID)
+    return [Vehicle("quarter_car", ENV_ID, data["reference_policy"], tuple(conditions), tuple(tables))], False
 
 
 def _check_registered(data: dict[str, Any], source: str) -> tuple[str, bool]:
@@ -279,10 +393,8 @@ def validate_suite(data: Any, source: str = "<suite>", check_registry: bool = Tr
     _check_section(f"{source}: env", env, ENV_KEYS, ("duration_s",))
     quick = data.get("quick", {}) or {}
     _validate_seeds(data["seeds"], quick, source)
-    conditions = _validate_conditions(data["conditions"], source, env, quick)
-    tables_raw = data.get("tables", []) or []
-    _check_type(f"{source}: tables", tables_raw, "list")
-    tables = [_validate_table(t, f"{source}: tables[{i}]", conditions) for i, t in enumerate(tables_raw)]
+    vehicles, multi = _validate_vehicles(data, source, env, quick)
+    one = vehicles[0] if not multi else None
     if check_registry:
         h, registered = _check_registered(data, source)
     else:
@@ -290,13 +402,34 @@ def validate_suite(data: Any, source: str = "<suite>", check_registry: bool = Tr
     return Suite(
         version=data["version"], name=data["name"], description=description.strip(), env=dict(env),
         first_seed=data["seeds"]["first"], seed_count=data["seeds"]["count"], quick=dict(quick),
-        reference_policy=data["reference_policy"], conditions=tuple(conditions), tables=tuple(tables),
-        content_hash=h, registered=registered, path=source,
+        reference_policy=data["reference_policy"], conditions=one.conditions if one else (),
+        tables=one.tables if one else (), content_hash=h, registered=registered, path=source,
+        vehicles=tuple(vehicles), multi_vehicle=multi,
     )
 
 
+def builtin_suites() -> list[str]:
+    """The names of the built-in suites (``v1``, ``v2``, ...), for ``--suite``."""
+    names = [f.name for f in SUITES_DIR.iterdir() if re.fullmatch(r"suite_v\d+\.yml", f.name)]
+    return sorted((n[len("suite_"):-len(".yml")] for n in names), key=lambda n: int(n[1:]))
+
+
+def resolve_suite_path(path: str | os.PathLike | Traversable) -> Path | Traversable:
+    """``path`` as a file; a built-in name (``"v2"``, ``"2"``) that is not an existing file is that built-in suite."""
+    if not isinstance(path, (str, os.PathLike)):
+        return path
+    text = os.fspath(path)
+    m = re.fullmatch(r"v?(\d+)", str(text))
+    if m and not Path(text).exists():
+        builtin = SUITES_DIR / f"suite_v{int(m.group(1))}.yml"
+        if not builtin.is_file():
+            raise SuiteError(f"no built-in suite {text!r}; built-in suites: {builtin_suites()} (or give a YAML file)")
+        return builtin
+    return Path(text)
+
+
 def load_suite(path: str | os.PathLike | Traversable | None = None, check_registry: bool = True) -> Suite:
-    """Read and validate a suite YAML file (default: the built-in :data:`DEFAULT_SUITE`).
+    """Read and validate a suite YAML file (default: the built-in :data:`DEFAULT_SUITE`; ``"v2"``: a built-in one).
 
     Raises
     ------
@@ -310,7 +443,7 @@ def load_suite(path: str | os.PathLike | Traversable | None = None, check_regist
     except ImportError:
         raise ImportError("reading a suite needs pyyaml: pip install 'aero-env[rl]' (or pyyaml)") from None
 
-    p = DEFAULT_SUITE if path is None else (Path(path) if isinstance(path, (str, os.PathLike)) else path)
+    p = DEFAULT_SUITE if path is None else resolve_suite_path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
