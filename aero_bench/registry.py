@@ -33,6 +33,19 @@ def for_env(policy: Policy, env_id: str | None, name: str | None = None) -> Poli
     raise ValueError(f"policy {name or policy.name!r} acts on {policy.env_id}, not on {env_id}")
 
 
+def adaptation(policy_env_id: str, observation: str, env_id: str) -> str | None:
+    """How a policy acting on ``policy_env_id`` with ``observation`` runs on ``env_id`` without building
+    it: ``"native"`` (its own environment), ``"per corner"`` (:func:`for_env` wraps it in
+    :class:`aero_env.policy.PerCorner`), or None (:func:`for_env` would refuse it)."""
+    from aero_env import ENV_ID, FULL_CAR_ENV_ID
+
+    if policy_env_id == env_id:
+        return "native"
+    if env_id == FULL_CAR_ENV_ID and policy_env_id == ENV_ID and observation == "sensors":
+        return "per corner"
+    return None
+
+
 def known_policies() -> list[str]:
     """The classical policy names (agents are named by :data:`agents.zoo.SHIPPED` or a path)."""
     return classical.known_policies()

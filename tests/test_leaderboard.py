@@ -80,7 +80,7 @@ def test_changed_registered_suite_is_refused_unregistered_runs(tmp_path):
     data["seeds"]["count"] = 7
     with pytest.raises(lb.SuiteError, match="version"):
         lb.load_suite(write_suite(tmp_path, data))
-    data["version"] = 2
+    data["version"] = max(lb.SUITE_HASHES) + 1  # a version nobody registered
     s = lb.load_suite(write_suite(tmp_path, data))
     assert not s.registered and s.content_hash != lb.SUITE_HASHES[1]
     assert any("not registered" in n for n in s.grade_notes())

@@ -1,13 +1,13 @@
 """The leaderboard: every policy on one fixed, versioned suite, with honest statistics.
 
-``aero-bench leaderboard [--suite FILE] [--policy NAME_OR_PATH ...] [--out DIR] [--quick]
+``aero-bench leaderboard [--suite FILE|v1|v2] [--policy NAME_OR_PATH ...] [--out DIR] [--quick]
 [--trust-pickle] [--only] [--no-cache] [--no-shipped]`` (see ``docs/leaderboard.md``).
 
 One module per step:
 
 ===================  ==========================================================================
 :mod:`.suite`        the suite's schema, validation, content hash and registry (:func:`load_suite`)
-:mod:`.paper`        the paper's Tables V-VII and the layouts' labels
+:mod:`.paper`        the paper's Tables II-VII and the layouts' labels
 :mod:`.entries`      which policies run and how they are identified (:func:`resolve_policies`)
 :mod:`.fingerprint`  the code fingerprint of the number-producing files (:func:`code_fingerprint`)
 :mod:`.cache`        per-(policy, condition) records on disk
@@ -28,7 +28,8 @@ produce the numbers (:func:`code_fingerprint`: sha256 of the simulator and basel
 data, ``agents/weights_only.py`` and the versions of aero-env, numpy, scipy, gymnasium, torch,
 ...) + for file agents the sha256 of the agent files.  The *condition key* is the condition id +
 a hash of the complete environment keywords (condition, rate, duration, metric convention,
-observation set).  A record is reused only when all three match; changing any source file of
+observation set, and the vehicle: ``vehicle="full_car"`` for ``AeroFullCar-v0``); every record
+also claims its ``env_id``.  A record is reused only when all three match; changing any source file of
 the environment or the baselines, a package version, an agent file or a condition recomputes
 it; editing reporting code (this package, ``aero_env/stats.py``, ``render.py``,
 ``provenance.py``) or the suite's version / description does not.  Seeds missing from a cache
@@ -43,10 +44,19 @@ from aero_bench.leaderboard.entries import Entry, resolve_policies
 from aero_bench.leaderboard.fingerprint import code_fingerprint
 from aero_bench.leaderboard.pipeline import DEFAULT_OUT, DEFAULT_OUT_QUICK, run_leaderboard
 from aero_bench.leaderboard.runner import RunStats, run_suite
-from aero_bench.leaderboard.suite import DEFAULT_SUITE, SUITE_HASHES, Suite, SuiteError, load_suite, validate_suite
+from aero_bench.leaderboard.suite import (
+    DEFAULT_SUITE,
+    SUITE_HASHES,
+    Suite,
+    SuiteError,
+    Vehicle,
+    builtin_suites,
+    load_suite,
+    validate_suite,
+)
 
 __all__ = [
     "DEFAULT_OUT", "DEFAULT_OUT_QUICK", "DEFAULT_SUITE", "SUITE_HASHES", "Entry", "RunStats", "Suite", "SuiteError",
-    "aggregate", "code_fingerprint", "load_suite", "resolve_policies", "run_leaderboard", "run_suite",
-    "validate_suite",
+    "Vehicle", "aggregate", "builtin_suites", "code_fingerprint", "load_suite", "resolve_policies", "run_leaderboard",
+    "run_suite", "validate_suite",
 ]

@@ -15,7 +15,10 @@ from aero_bench.leaderboard.suite import Suite
 
 N_BOOT = 2000
 
-METRICS = ("road_holding_improvement_pct", "comfort_improvement_pct", "power_rms_w", "alpha_saturation_fraction")
+METRICS = ("road_holding_improvement_pct", "comfort_improvement_pct", "power_rms_w", "alpha_saturation_fraction",
+           "corner_mean_road_holding_improvement_pct")
+#: Estimated when every episode has it (the full car's mean over corners; :func:`runner.with_derived`).
+OPTIONAL_METRICS = ("corner_mean_road_holding_improvement_pct",)
 
 
 def _matrix(records: list[dict[str, Any]], policy: str, key: str, cond_ids: Sequence[str],
@@ -89,6 +92,8 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
     ref_m = _reference(records, suite, policies, seeds, notes)
     out: dict[str, Any] = {"score_kind": "normalised" if ref_m is not None else "raw_rh_pct",
                            "reference_policy": suite.reference_policy, "policies": {}}
+    if suite.env_id != ENV_ID:
+        out["env_id"] = suite.env_id  # the vehicle's environment: its policies are ranked (ranked())
     for p in policies:
         mats = {k: _matrix(records, p, k, cids, seeds) for k in METRICS}
         rh = mats["road_holding_improvement_pct"]
@@ -107,13 +112,16 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
 
 def ranked(summary: dict[str, Any]) -> list[str]:
     """The ranked policies of an :func:`aggregate` summary, best score first: those acting through the
-    airfoil (``AeroQuarterCar-v0``).  References that act through another actuator (the damper's) are
-    not comparable in a ranking: :func:`other_actuators`."""
-    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == ENV_ID]
+    vehicle's airfoils (its ``env_id``: ``AeroQuarterCar-v0`` unless the summary says another).
+    References that act through another actuator (the damper's) are not comparable in a ranking:
+    :func:`other_actuators`."""
+    env = summary.get("env_id", ENV_ID)
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == env]
     return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])
 
 
 def other_actuators(summary: dict[str, Any]) -> list[str]:
     """The policies that act through another actuator than the airfoil, best score first (not ranked)."""
-    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) != ENV_ID]
+    env = summary.get("env_id", ENV_ID)
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) != env]
     return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])

@@ -78,7 +78,7 @@ def _claim_problem(record: dict[str, Any], seed: str, entry: Entry, cond: Condit
                    env_kwargs: dict[str, Any]) -> str | None:
     """The first thing ``record`` claims (seed, condition, policy, environment) that is not the request, or None."""
     claims = {"seed": int(seed), "condition_id": cond.id, "policy_id": entry.policy_id,
-              "observation": entry.observation}
+              "observation": entry.observation, "env_id": entry.env_id}
     for k in ENV_FIELDS:
         if k in env_kwargs and not (k == "iri" and record.get("road_model", "shaped") != "shaped"):
             claims[k] = env_kwargs[k]

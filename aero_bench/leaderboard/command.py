@@ -15,11 +15,13 @@ def _known_names() -> str:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``leaderboard`` subcommand's options."""
-    p.add_argument("--suite", help="suite YAML (default: the built-in suite_v1.yml)")
+    p.add_argument("--suite", help="suite YAML, or a built-in suite's name: v1 (the default: the quarter car, "
+                                   "Tables V-VII), v2 (the quarter car and the full car, Tables V-VII and II-IV)")
     p.add_argument("--policy", action="extend", nargs="+", default=[], metavar="NAME_OR_PATH",
                    help=f"extra policy (repeatable): a known name ({_known_names()}) or a weights-only agent "
                         "NAME.json / a directory with policy.json")
-    p.add_argument("--out", help=f"output directory (default ./{DEFAULT_OUT}/, with --quick ./{DEFAULT_OUT_QUICK}/)")
+    p.add_argument("--out", help=f"output directory (default ./{DEFAULT_OUT}/, with --quick ./{DEFAULT_OUT_QUICK}/; "
+                                 "suite v2: ./results/leaderboard-v2[-quick]/)")
     p.add_argument("--quick", action="store_true", help="the suite's quick seeds/duration (same grid)")
     p.add_argument("--trust-pickle", action="store_true",
                    help="also load SB3 .zip agents (UNPICKLES them: they can run code; only for files you trust)")

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from aero_env import ENV_ID
+from aero_env.actuators import ACTUATORS
 from aero_env.policy import Policy
 
 from aero_bench import registry
@@ -41,6 +42,8 @@ class Entry:
         Environment keywords -> the :class:`aero_env.policy.Policy` to evaluate.
     file_sha256, path : str or None
         Of an agent file.
+    env_id : str
+        The environment it acts on (the records' ``env_id``; :func:`on_vehicle` adapts it to another).
     """
 
     name: str
@@ -50,6 +53,7 @@ class Entry:
     build: Callable[[dict[str, Any]], Policy]
     file_sha256: str | None = None
     path: str | None = None
+    env_id: str = ENV_ID
 
 
 def safe_id(text: str) -> str:
@@ -69,7 +73,7 @@ def builtin_entry(name: str) -> Entry:
     cls = POLICIES[name]
     kind = "builtin" if cls.env_id == ENV_ID else f"builtin ({cls.env_id})"
     return Entry(name=name, policy_id=f"{safe_id(name)}@{code_fingerprint()[:12]}", kind=kind,
-                 observation=cls.observation_set, build=functools.partial(_build_builtin, name))
+                 observation=cls.observation_set, build=functools.partial(_build_builtin, name), env_id=cls.env_id)
 
 
 def file_entry(path: str | os.PathLike, trust_pickle: bool = False, kind: str = "file",
@@ -81,7 +85,7 @@ def file_entry(path: str | os.PathLike, trust_pickle: bool = False, kind: str = 
     fid = pol.files_sha256 or "nohash"
     return Entry(name=pol.name, policy_id=f"{safe_id(pol.name)}@{fid[:12]}.{code_fingerprint()[:12]}", kind=kind,
                  observation=pol.observation_set, build=lambda env_kwargs: pol, file_sha256=pol.files_sha256,
-                 path=pol.path)
+                 path=pol.path, env_id=getattr(pol, "env_id", ENV_ID))
 
 
 def _shipped_entry(name: str, trust_pickle: bool, notes: list[str]) -> Entry | None:
@@ -179,3 +183,47 @@ def resolve_policies(extra: Sequence[str] = (), trust_pickle: bool = False, only
     for item in extra:
         entries += _extra_entries(item, known, trust_pickle, notes)
     return _deduplicate(entries)
+
+
+#: The quarter car's environments (one per actuator: the airfoil's, the damper's): a quarter-car vehicle
+#: runs the references of every actuator (the damper's are reported apart, not ranked: suite v1).
+QUARTER_CAR_ENV_IDS = tuple(cls.env_id for cls in ACTUATORS.values())
+
+
+def _build_adapted(build: Callable[[dict[str, Any]], Policy], env_id: str, name: str,
+                   env_kwargs: dict[str, Any]) -> Policy:
+    return registry.for_env(build(env_kwargs), env_id, name)
+
+
+def on_vehicle(entry: Entry, env_id: str) -> Entry | str:
+    """``entry`` as it runs on a vehicle of environment ``env_id``, or why it does not run there.
+
+    Its own environment: unchanged; the quarter car also runs its other actuators' references
+    (the damper's); a quarter-car airfoil policy on the sensors runs on the full car at every
+    corner (:func:`aero_bench.registry.for_env`, :class:`aero_env.policy.PerCorner`; kind
+    ``"..., per corner"``).  The cache keeps the vehicles apart through the environment keywords
+    (``vehicle``) and the records' ``env_id``.
+    """
+    if entry.env_id == env_id or (env_id == ENV_ID and entry.env_id in QUARTER_CAR_ENV_IDS):
+        return entry
+    how = registry.adaptation(entry.env_id, entry.observation, env_id)
+    if how == "per corner":
+        return dataclasses.replace(entry, kind=f"{entry.kind}, per corner", env_id=env_id,
+                                   build=functools.partial(_build_adapted, entry.build, env_id, entry.name))
+    if how is None and entry.env_id == ENV_ID and entry.observation != "sensors":
+        return f"observation {entry.observation!r} (a corner controller reads the sensors)"
+    return f"acts on {entry.env_id}"
+
+
+def vehicle_entries(entries: Sequence[Entry], env_id: str, notes: list[str]) -> list[Entry]:
+    """The entries that run on a vehicle of ``env_id`` (:func:`on_vehicle`); the others are one note."""
+    out, left = [], []
+    for e in entries:
+        got = on_vehicle(e, env_id)
+        if isinstance(got, str):
+            left.append(f"{e.name} ({got})")
+        else:
+            out.append(got)
+    if left:
+        notes.append(f"not run on {env_id}: {', '.join(left)}")
+    return out

@@ -14,10 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from aero_env import ENV_ID
 from aero_env.provenance import atomic_write_bytes
 
 from aero_bench.leaderboard.aggregate import ranked
-from aero_bench.leaderboard.paper import PAPER_TABLES, VARY_LABEL, paper_row
+from aero_bench.leaderboard.paper import PAPER_TABLES, VARY_LABEL, paper_row, tables_label
 from aero_bench.leaderboard.suite import Suite, SuiteTable
 
 
@@ -83,7 +84,8 @@ def _tradeoff_panel(ax, summary: dict[str, Any], suite: Suite, t: SuiteTable, po
                 ax.annotate(f"{v:g}", (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=6,
                             color=f"C{k % 10}")
     if rows:
-        ax.plot([r[0] for r, _ in rows], [r[1] for r, _ in rows], "k*--", ms=9, lw=1, label="paper H∞ (Tables V-VII)")
+        paper_label = f"paper H∞ ({tables_label([x.paper_table for x in suite.tables]) or 'Tables V-VII'})"
+        ax.plot([r[0] for r, _ in rows], [r[1] for r, _ in rows], "k*--", ms=9, lw=1, label=paper_label)
         for r, v in rows:
             ax.annotate(f"{v:g}", (r[0], r[1]), textcoords="offset points", xytext=(4, -9), fontsize=7)
     ax.set_xlim(*xlim)
@@ -92,8 +94,9 @@ def _tradeoff_panel(ax, summary: dict[str, Any], suite: Suite, t: SuiteTable, po
     ax.axvline(0, color="0.6", lw=0.6)
     label, unit = VARY_LABEL[t.vary][0], VARY_LABEL[t.vary][1].split("} ")[-1]
     fig_no = PAPER_TABLES[t.paper_table]["figure"] if t.paper_table else None
-    ax.set_title(f"{label} [{unit}]" + (f" (cf. Fig. {fig_no}, Table {t.paper_table})" if fig_no else ""),
-                 fontsize=10)
+    cf = (f" (cf. Fig. {fig_no}, Table {t.paper_table})" if fig_no
+          else f" (cf. Table {t.paper_table})" if t.paper_table else "")
+    ax.set_title(f"{label} [{unit}]{cf}", fontsize=10)
     ax.set_xlabel("road-holding improvement [%]")
     ax.set_ylabel("comfort improvement [%]")
     ax.grid(alpha=0.3)
@@ -117,13 +120,15 @@ def tradeoff_figure(summary: dict[str, Any], suite: Suite, path: Path, focus: Se
     handles, labels = axes[-1].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)), bbox_to_anchor=(0.5, -0.02))
     conv = suite.env.get("metric_convention", "H2")
-    fig.suptitle(f"Comfort - road holding trade-off (mean [95 % CI] over roads), suite v{suite.version}, "
+    what = " (front-left corner)" if suite.env_id != ENV_ID else ""
+    fig.suptitle(f"Comfort - road holding trade-off{what} (mean [95 % CI] over roads), suite v{suite.version}"
+                 f"{', ' + suite.env_id if suite.multi_vehicle or suite.env_id != ENV_ID else ''}, "
                  f"metric_convention {conv}", fontsize=10)
     fig.subplots_adjust(bottom=0.16 + 0.035 * math.ceil(len(labels) / 4))
     _save_figure(fig, path)
 
 
-def score_figure(summary: dict[str, Any], path: Path) -> None:
+def score_figure(summary: dict[str, Any], path: Path, title: str | None = None) -> None:
     """The score of every policy with its 95 % interval, best at the top."""
     from matplotlib.figure import Figure
 
@@ -142,6 +147,6 @@ def score_figure(summary: dict[str, Any], path: Path) -> None:
         ax.legend(fontsize=8)
     ax.set_xlabel(f"normalised score (passive 0, {summary['reference_policy']} 1)" if norm
                   else "road-holding improvement [%] (raw: reference absent)")
-    ax.set_title("Leaderboard score, mean [95 % bootstrap CI]", fontsize=10)
+    ax.set_title(title or "Leaderboard score, mean [95 % bootstrap CI]", fontsize=10)
     ax.grid(axis="x", alpha=0.3)
     _save_figure(fig, path)

@@ -33,6 +33,8 @@ def csv_text(records: list[dict[str, Any]]) -> str:
     first = ["suite_version", "suite_hash", "quick", "policy", "policy_id", "policy_kind", "policy_file_sha256",
              "condition_id", "seed", "speed_kmh", "iri", "airfoil_area", "control_hz", "duration_s",
              "metric_convention", "observation"]
+    if any("vehicle" in r for r in records):  # a suite of several vehicles
+        first.insert(first.index("policy"), "vehicle")
     keys = list(first)
     for r in records:
         for k in r:
@@ -52,7 +54,8 @@ def provenance_record(suite: Suite, entries: Sequence[Entry], quick: bool, stats
     return {
         "suite": {"path": suite.path, "name": suite.name, "version": suite.version,
                   "content_hash": suite.content_hash, "registered": suite.registered, "seeds": suite.seeds(quick),
-                  "duration_s": suite.duration_s(quick), "env": suite.env, "quick": quick},
+                  "duration_s": suite.duration_s(quick), "env": suite.env, "quick": quick,
+                  **({"vehicles": {v.id: v.env_id for v in suite.vehicles}} if suite.multi_vehicle else {})},
         "metric_convention": suite.env.get("metric_convention", "H2"),
         "versions": package_versions(), "commit": git_commit(), "code_fingerprint": code_fingerprint(),
         "argv": list(sys.argv),
@@ -85,3 +88,31 @@ def write_outputs(out_dir: Path, markdown: str, records: list[dict[str, Any]], p
     tradeoff_figure(summary, suite, out_dir / "tradeoff.png", focus=focus)
     score_figure(summary, out_dir / "score.png")
     return written + ["tradeoff.png", "score.png"]
+
+
+def write_vehicle_outputs(out_dir: Path, markdown: str, records: list[dict[str, Any]], prov: dict[str, Any],
+                          runs: Sequence[Any], log: Callable[[str], None] = print) -> list[str]:
+    """:func:`write_outputs` for a suite of several vehicles (``runs``: :class:`pipeline.VehicleRun`):
+    one ``leaderboard.md``, ``episodes.*`` with every vehicle's records (their ``vehicle``),
+    ``summary.json`` with ``vehicles: {id: {env_id, summary}}``, and each vehicle's figures
+    ``tradeoff_<id>.png``, ``score_<id>.png``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out_dir / "leaderboard.md", markdown)
+    atomic_write_text(out_dir / "episodes.csv", csv_text(records))
+    atomic_write_json(out_dir / "episodes.json", {"provenance": prov, "episodes": records})
+    atomic_write_json(out_dir / "summary.json", {"provenance": prov, "vehicles": {
+        r.vehicle.id: {"env_id": r.vehicle.env_id, "summary": r.summary} for r in runs}})
+    written = ["leaderboard.md", "episodes.csv", "episodes.json", "summary.json"]
+    if not any(r.summary["policies"] for r in runs):
+        return written
+    if not matplotlib_available():
+        log("  note: figures skipped: matplotlib is not installed (pip install 'aero-env[plot]')")
+        return written
+    for r in runs:
+        if not r.summary["policies"]:
+            continue
+        tradeoff_figure(r.summary, r.suite, out_dir / f"tradeoff_{r.vehicle.id}.png", focus=r.focus)
+        score_figure(r.summary, out_dir / f"score_{r.vehicle.id}.png",
+                     title=f"Leaderboard score on {r.vehicle.env_id}, mean [95 % bootstrap CI]")
+        written += [f"tradeoff_{r.vehicle.id}.png", f"score_{r.vehicle.id}.png"]
+    return written

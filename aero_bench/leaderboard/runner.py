@@ -73,11 +73,26 @@ def _run_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, q
             have[str(r["seed"])] = r
     if missing or got.problems:
         write_cache(path, entry, cond, kw, have)
-    return [{**_without_hash(have[str(s)]), "policy": entry.name} for s in seeds], bool(missing)
+    return [with_derived({**_without_hash(have[str(s)]), "policy": entry.name}) for s in seeds], bool(missing)
 
 
 def _without_hash(record: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in record.items() if k != HASH_KEY}
+
+
+#: The corners of a full-car record's prefixed metrics (``fl_road_holding_improvement_pct`` ...).
+CORNERS = ("fl", "fr", "rl", "rr")
+#: The derived key: the road-holding improvement averaged over the four corners (full car only).
+CORNER_MEAN_RH = "corner_mean_road_holding_improvement_pct"
+
+
+def with_derived(record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` with the reported numbers derived from its metrics (not cached: computed on reading):
+    :data:`CORNER_MEAN_RH` when it holds every corner's road-holding improvement (the full car)."""
+    vals = [record.get(f"{c}_road_holding_improvement_pct") for c in CORNERS]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        record[CORNER_MEAN_RH] = float(sum(vals)) / len(vals)
+    return record
 
 
 def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike, quick: bool = False,
