@@ -141,7 +141,8 @@ def test_records_are_checked_against_the_request():
     for key, value, needle in (("condition_id", "slow", "condition_id is 'slow'"),
                                ("policy_id", "other@1", "policy_id"), ("speed_kmh", 150.0, "speed_kmh is 150.0"),
                                ("duration_s", 60.0, "duration_s"),
-                               ("env_id", "AeroFullCar-v0", "env_id is 'AeroFullCar-v0'"),  # another vehicle's ("power_rms_w", "1.0", "not a number"),
+                               ("env_id", "AeroFullCar-v0", "env_id is 'AeroFullCar-v0'"),  # another vehicle's
+                               ("power_rms_w", "1.0", "not a number"),
                                ("mean_reward", math.inf, "not a number (None)"), ("seed", True, "seed is True")):
         bad = cache._hashed({**good, key: value})  # (strict JSON: an infinity reads back as null)
         assert needle in cache.record_problem(bad, "7", entry, cond, kw), (key, value)

@@ -214,7 +214,7 @@ def render_vehicles(runs: Sequence[Any], suite: Suite, quick: bool, notes: Seque
     printed, body = list(top), []
     for r in runs:
         label = VEHICLE_LABEL.get(r.vehicle.env_id, r.vehicle.env_id)
-        sec = [f"## {md_cell(r.vehicle.id)}: `{r.vehicle.env_id}` ({label.split(',')[0]})", "",
+        sec = [f"## {r.vehicle.id}: `{r.vehicle.env_id}` ({label.split(',')[0]})", "",
                *_tables_block(r.summary, r.suite, r.entries, quick, r.notes, r.stats, grade=False),
                f"{r.vehicle.id}: {_counts(r.stats)}.", ""]
         printed += sec
