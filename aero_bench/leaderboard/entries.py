@@ -211,7 +211,7 @@ def on_vehicle(entry: Entry, env_id: str) -> Entry | str:
         return dataclasses.replace(entry, kind=f"{entry.kind}, per corner", env_id=env_id,
                                    build=functools.partial(_build_adapted, entry.build, env_id, entry.name))
     if how is None and entry.env_id == ENV_ID and entry.observation != "sensors":
-        return f"observation {entry.observation!r} (a corner controller reads the sensors)"
+        return f"observation {entry.observation!r}: a corner controller reads the sensors"
     return f"acts on {entry.env_id}"
 
 
