@@ -107,8 +107,13 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     su = suite if isinstance(suite, Suite) else load_suite(suite)
     out_dir = Path(out) if out is not None else default_out(quick, su)
     notes: list[str] = []
-    entries = resolve_policies(policies, trust_pickle=trust_pickle, only=only, include_shipped=include_shipped,
-                               reference=su.reference_policy, notes=notes)
+    from aero_bench.registry import known_policies
+
+    # with --only, every vehicle's reference too (a vehicle may name its own)
+    refs = [v.reference_policy for v in su.vehicles if only and v.reference_policy != su.reference_policy
+            and v.reference_policy in known_policies()]
+    entries = resolve_policies([*policies, *refs], trust_pickle=trust_pickle, only=only,
+                               include_shipped=include_shipped, reference=su.reference_policy, notes=notes)
     seeds = su.seeds(quick)
     n_cond = sum(len(v.conditions) for v in su.vehicles)
     what = f"{len(su.vehicles)} vehicles, " if su.multi_vehicle else ""
