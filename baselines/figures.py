@@ -156,16 +156,17 @@ def evaluate(name: str, seeds: list[int], env_kwargs: dict[str, Any], **policy_k
 def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict[str, Any]]]:
     """Episode records of the full car's table: ``lqg`` there (the full-car design), the quarter car's
     ``lqg`` and ``hinf-wheelhop`` per corner, and the full-car design with the body IMU."""
-    from aero_env import FULL_CAR_ENV_ID
     from aero_env.evaluation import evaluate_policy
+    from aero_env.policy import PerCorner
 
-    from aero_bench.registry import for_env, make_policy
     from baselines.lqg_full_car import FullCarLQGPolicy
+    from baselines.policies import make_policy
 
     kw = {"duration_s": duration_s}
-    pols = {"lqg": for_env(make_policy("lqg"), FULL_CAR_ENV_ID, "lqg"),
+    # (the names as the application resolves them on AeroFullCar-v0: aero_bench.registry.for_env)
+    pols = {"lqg": make_policy("lqg-fullcar"),
             "lqg-per-corner": make_policy("lqg-per-corner"),
-            "hinf-wheelhop": for_env(make_policy("hinf-wheelhop"), FULL_CAR_ENV_ID, "hinf-wheelhop"),
+            "hinf-wheelhop": PerCorner(make_policy("hinf-wheelhop")),
             "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True)}
     return {n: evaluate_policy(p, seeds, kw, policy_name=n) for n, p in pols.items()}
 

@@ -246,7 +246,8 @@ def test_the_quarter_car_of_v2_is_the_one_vehicle_suite(two_vehicles, tmp_path):
 def test_cli_suite_by_name(tmp_path, capsys, monkeypatch):
     """``--suite v2`` names the built-in file (checked without running it: the loader is stubbed)."""
     from aero_bench.cli import main
-    from aero_bench.leaderboard import pipeline
+    from aero_bench.leaderboard import command, pipeline  # (both imported before patching: command binds
+    # pipeline.run_leaderboard at its import, and the patch must not become the value restored)
 
     seen = {}
 
@@ -255,8 +256,6 @@ def test_cli_suite_by_name(tmp_path, capsys, monkeypatch):
         raise SystemExit(0)
 
     monkeypatch.setattr(pipeline, "run_leaderboard", fake)
-    from aero_bench.leaderboard import command
-
     monkeypatch.setattr(command, "run_leaderboard", fake)
     with pytest.raises(SystemExit):
         main(["leaderboard", "--suite", "v2", "--out", str(tmp_path / "o")])
