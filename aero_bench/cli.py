@@ -171,11 +171,11 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 def _policy_help() -> str:
     """``--policy``'s help: the built-in names and the shipped agents."""
     try:
-        from agents.zoo import SHIPPED
+        from agents.zoo import SHIPPED_NAMES
 
         from aero_bench.registry import known_policies
 
-        names, shipped = ", ".join(known_policies()), ", ".join(SHIPPED)
+        names, shipped = ", ".join(known_policies()), ", ".join(SHIPPED_NAMES)
     except ImportError:  # pragma: no cover - a broken install; the names are then listed by the error
         names, shipped = "see the error for an unknown name", "ppo, sac, td3"
     return (f"policy (repeatable): a built-in name ({names}), a shipped agent ({shipped}), or an agent path "

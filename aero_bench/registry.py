@@ -4,7 +4,7 @@ The one place that knows both :mod:`baselines` and :mod:`agents` (neither import
 
 * a name of :func:`baselines.policies.known_policies` (``passive``, ``lqg``, ...) builds that
   baseline, for the environment's control rate when it is rate-specific;
-* ``ppo`` / ``sac`` / ``td3`` (:data:`agents.zoo.SHIPPED`) load the shipped agent (its
+* ``ppo`` / ``sac`` / ``td3`` / ``ppo-fullcar`` (:data:`agents.zoo.SHIPPED_NAMES`) load the shipped agent (its
   weights-only files);
 * an existing path loads that agent with the one agent loader of every command,
   :func:`agents.weights_only.load_agent`: a weights-only agent (``NAME.json`` +
@@ -34,7 +34,7 @@ def for_env(policy: Policy, env_id: str | None, name: str | None = None) -> Poli
 
 
 def known_policies() -> list[str]:
-    """The classical policy names (agents are named by :data:`agents.zoo.SHIPPED` or a path)."""
+    """The classical policy names (agents are named by :data:`agents.zoo.SHIPPED_NAMES` or a path)."""
     return classical.known_policies()
 
 
@@ -63,9 +63,9 @@ def make_policy(name: str, control_hz: float | None = None, device: str = "cpu",
     if name in classical.POLICIES:
         return classical.make_policy(name, **classical.policy_kwargs_for(name, control_hz))
     from agents.weights_only import load_agent
-    from agents.zoo import SHIPPED, is_agent_reference
+    from agents.zoo import SHIPPED_NAMES, is_agent_reference
 
     if is_agent_reference(name):
         return load_agent(name, trust_pickle=trust_pickle)
     raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(known_policies())}; "
-                     f"agents: {', '.join(SHIPPED)} or a run directory / model path")
+                     f"agents: {', '.join(SHIPPED_NAMES)} or a run directory / model path")

@@ -39,11 +39,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
+from aero_env import ENV_ID
 from aero_env.vector_env import AeroQuarterCarVectorEnv
 
 
 class AeroSB3VecEnv(VecEnv):
-    """``num_envs`` cars of ``AeroQuarterCar-v0`` as one SB3 ``VecEnv``.
+    """``num_envs`` cars of ``AeroQuarterCar-v0`` (or of a variant: ``vehicle="full_car"`` is
+    ``AeroFullCar-v0``, 35 observations and 4 actions per car) as one SB3 ``VecEnv``.
 
     Parameters
     ----------
@@ -106,6 +108,19 @@ class AeroSB3VecEnv(VecEnv):
             out["iri"] = None
         return out
 
+    # ------------------------------------------------------------------ resume support
+    def get_rng_states(self) -> list[dict[str, Any]] | None:
+        """Each car's bit-generator state (JSON-able; None before the first reset), so a resumed run
+        continues the same roads (:func:`agents.envs.get_rng_states`)."""
+        rngs = self.venv._rngs
+        return None if rngs is None else [g.bit_generator.state for g in rngs]
+
+    def set_rng_states(self, states: list[dict[str, Any]]) -> None:
+        """Restore :meth:`get_rng_states` (one state per car); the next ``reset()`` continues them."""
+        if len(states) != self.num_envs:
+            raise ValueError(f"{len(states)} generator states for {self.num_envs} cars")
+        self.venv._rngs = [_generator(st) for st in states]
+
     def close(self) -> None:
         self.venv.close()
 
@@ -131,3 +146,22 @@ class AeroSB3VecEnv(VecEnv):
     def render(self, mode: str | None = None) -> np.ndarray | None:
         raise NotImplementedError("AeroSB3VecEnv does not render; record video with a single "
                                   "gym.make('AeroQuarterCar-v0', render_mode='rgb_array')")
+
+
+def _generator(state: dict[str, Any]) -> np.random.Generator:
+    gen = np.random.Generator(getattr(np.random, state["bit_generator"])())
+    gen.bit_generator.state = state
+    return gen
+
+
+def make_sb3_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
+                     env_id: str = ENV_ID) -> AeroSB3VecEnv:
+    """:class:`AeroSB3VecEnv` of ``n_envs`` cars of the registered ``env_id`` (its vehicle / actuator
+    keywords first, then ``env_kwargs``); car i gets road seed ``seed + i`` at the first reset
+    (``seed=None``: unseeded).  The factory of ``agents.envs.make_training_vec_env(backend="native")``."""
+    from aero_env.actuators import env_kwargs_for_env_id
+
+    venv = AeroSB3VecEnv(int(n_envs), **{**env_kwargs_for_env_id(env_id), **dict(env_kwargs or {})})
+    if seed is not None:
+        venv.seed(seed)
+    return venv

@@ -23,6 +23,9 @@ CURVE_COLUMNS = (
     "timesteps", "wall_s", "J_RH", "J_RH_ci95", "road_holding_improvement_pct", "comfort_improvement_pct",
     "J_C", "mean_reward", "alpha_saturation_fraction", "power_rms_w", "train_ep_rew_mean", "is_best",
 )
+#: Columns the full car's curve adds (mean over the corners; its ``J_RH`` etc. are the front-left corner's).
+CORNER_COLUMNS = ("corner_mean_J_RH", "corner_mean_J_RH_ci95", "corner_mean_road_holding_improvement_pct",
+                  "corner_mean_comfort_improvement_pct")
 
 
 class StopFlag:
@@ -62,12 +65,12 @@ def read_curve(run_dir: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def write_curve(run_dir: Path, rows: list[dict[str, Any]]) -> None:
+def write_curve(run_dir: Path, rows: list[dict[str, Any]], columns: tuple[str, ...] = CURVE_COLUMNS) -> None:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CURVE_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: _fmt(r.get(k)) for k in CURVE_COLUMNS})
+        w.writerow({k: _fmt(r.get(k)) for k in columns})
     atomic_write_text(Path(run_dir) / CURVE_FILE, buf.getvalue())
 
 
@@ -104,14 +107,20 @@ class TrainingMonitor(BaseCallback):
         Called with a short message after each evaluation / checkpoint.
     on_checkpoint : callable(num_timesteps, wall_s) or None
         Called after each checkpoint (the trainer updates run.json).
+    select_key : str
+        The summary key the best model minimises: ``"J_RH"`` (default; the quarter car) or
+        ``"corner_mean_J_RH"`` (the full car: mean over its corners; the curve then also has
+        :data:`CORNER_COLUMNS`, and ``best.json`` both values).
     """
 
     def __init__(self, run_dir: Path, evaluate: Callable, meta: Callable, eval_freq: int, checkpoint_freq: int,
                  keep_checkpoints: int, save_replay_buffer: bool, stop: StopFlag, wall_offset_s: float = 0.0,
                  max_seconds: float | None = None, best_j: float = math.inf,
                  curve: list[dict[str, Any]] | None = None, on_event: Callable[[str], None] | None = None,
-                 on_checkpoint: Callable[[int, float], None] | None = None) -> None:
+                 on_checkpoint: Callable[[int, float], None] | None = None, select_key: str = "J_RH") -> None:
         super().__init__(verbose=0)
+        self.select_key = select_key
+        self.columns = CURVE_COLUMNS if select_key == "J_RH" else CURVE_COLUMNS + CORNER_COLUMNS
         self.run_dir = Path(run_dir)
         self._evaluate = evaluate
         self._meta = meta
@@ -163,37 +172,53 @@ class TrainingMonitor(BaseCallback):
         n = int(self.model.num_timesteps)
         t = time.perf_counter()
         summ = self._evaluate(self.model)
-        row = {k: summ.get(k) for k in CURVE_COLUMNS}
+        row = {k: summ.get(k) for k in self.columns}
         row["timesteps"] = n
         row["wall_s"] = round(self.wall_s(), 2)
         row["J_RH_ci95"] = summ.get("J_RH_ci95")
         buf = getattr(self.model, "ep_info_buffer", None)
         row["train_ep_rew_mean"] = (sum(e["r"] for e in buf) / len(buf)) if buf else None
-        j = float(summ["J_RH"])
+        j = float(summ[self.select_key])
         row["is_best"] = int(j < self.best_j)
         if j < self.best_j:
             self.best_j = j
             self.save_best(j, summ)
         self.curve.append(row)
-        write_curve(self.run_dir, self.curve)
-        for k in ("J_RH", "road_holding_improvement_pct", "comfort_improvement_pct", "J_C", "mean_reward"):
+        write_curve(self.run_dir, self.curve, self.columns)
+        keys = ("J_RH", "road_holding_improvement_pct", "comfort_improvement_pct", "J_C", "mean_reward")
+        if self.select_key != "J_RH":
+            keys += ("corner_mean_J_RH", "corner_mean_road_holding_improvement_pct",
+                     "corner_mean_comfort_improvement_pct")
+        for k in keys:
             if summ.get(k) is not None:
                 self.logger.record(f"eval/{k}", float(summ[k]))
-        self.logger.record("eval/best_J_RH", self.best_j)
+        self.logger.record(f"eval/best_{self.select_key}", self.best_j)
         self.logger.dump(n)
         self.last_eval_step = n
         self.eval_s += time.perf_counter() - t
-        self.on_event(f"step {n}: J_RH {j:.4f} (RH {summ.get('road_holding_improvement_pct', float('nan')):+.2f} %, "
-                      f"comfort {summ.get('comfort_improvement_pct', float('nan')):+.2f} %), best {self.best_j:.4f}")
+        nan = float("nan")
+        rh, comfort = summ.get("road_holding_improvement_pct", nan), summ.get("comfort_improvement_pct", nan)
+        if self.select_key == "J_RH":
+            self.on_event(f"step {n}: J_RH {j:.4f} (RH {rh:+.2f} %, comfort {comfort:+.2f} %), best {self.best_j:.4f}")
+        else:
+            self.on_event(f"step {n}: {self.select_key} {j:.4f} (RH "
+                          f"{summ.get('corner_mean_road_holding_improvement_pct', nan):+.2f} %, comfort "
+                          f"{summ.get('corner_mean_comfort_improvement_pct', nan):+.2f} %; front-left J_RH "
+                          f"{summ.get('J_RH', nan):.4f}, RH {rh:+.2f} %), best {self.best_j:.4f}")
         return row
 
     def save_best(self, j: float, summ: dict[str, Any]) -> None:
         n = int(self.model.num_timesteps)
         d = ck.save_model_dir(self.run_dir / "best" / ck.step_name(n), self.model,
                               self.model.get_vec_normalize_env(), {**self._meta(self.model), "eval": summ})
-        ck.write_pointer(self.run_dir, "best", d, num_timesteps=n, J_RH=j,
+        extra: dict[str, Any] = {}
+        if self.select_key != "J_RH":  # the full car: J_RH etc. are the front-left corner's
+            extra = {"selection_metric": self.select_key, self.select_key: j,
+                     "corner_mean_road_holding_improvement_pct": summ.get("corner_mean_road_holding_improvement_pct"),
+                     "corner_mean_comfort_improvement_pct": summ.get("corner_mean_comfort_improvement_pct")}
+        ck.write_pointer(self.run_dir, "best", d, num_timesteps=n, J_RH=float(summ.get("J_RH", j)),
                          road_holding_improvement_pct=summ.get("road_holding_improvement_pct"),
-                         comfort_improvement_pct=summ.get("comfort_improvement_pct"))
+                         comfort_improvement_pct=summ.get("comfort_improvement_pct"), **extra)
         ck.prune(self.run_dir / "best", keep=1, protect=(d,))
 
     def checkpoint_now(self) -> Path:

@@ -358,10 +358,19 @@ class TrainConfig:
     def gamma(self) -> float:
         return float(self.hyperparams.get("gamma", 0.99))
 
+    @property
+    def action_dim(self) -> int:
+        """Actions per environment step: 4 for ``AeroFullCar-v0`` (one per corner), else 1."""
+        return 4 if self.env_id == "AeroFullCar-v0" else 1
+
+    @property
+    def is_full_car(self) -> bool:
+        return self.env_id == "AeroFullCar-v0"
+
     def env_config(self):
         from aero_env.config import make_config
 
-        return make_config(**self.env_kwargs)
+        return make_config(**({"vehicle": "full_car"} if self.is_full_car else {}), **self.env_kwargs)
 
     def policy_kwargs(self) -> dict[str, Any]:
         return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}
@@ -387,7 +396,7 @@ class TrainConfig:
             from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
             cls = NormalActionNoise if self.noise.kind == "normal" else OrnsteinUhlenbeckActionNoise
-            kw["action_noise"] = cls(mean=np.zeros(1), sigma=self.noise.std * np.ones(1))
+            kw["action_noise"] = cls(mean=np.zeros(self.action_dim), sigma=self.noise.std * np.ones(self.action_dim))
         return kw
 
     def to_yaml_dict(self) -> dict[str, Any]:
@@ -510,12 +519,32 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def load_config(path: str | Path, algo: str, env_id: str = ENV_ID, n_timesteps: int | None = None) -> TrainConfig:
-    """Read and validate ``path`` for ``algo`` and ``env_id``; :class:`ConfigError` names any bad field."""
+def load_config(path: str | Path, algo: str, env_id: str | None = None, n_timesteps: int | None = None) -> TrainConfig:
+    """Read and validate ``path`` for ``algo`` and ``env_id``; :class:`ConfigError` names any bad field.
+
+    ``env_id=None``: the environment of the file's one section among :data:`TRAIN_ENV_IDS`
+    (``AeroQuarterCar-v0`` for ``configs/ppo.yml``, ``AeroFullCar-v0`` for ``configs/ppo_fullcar.yml``).
+    """
     if algo not in ALGOS:
         raise ConfigError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
     data = load_yaml(path)
+    if env_id is None:
+        env_id = config_env_id(data, str(path))
     return config_from_dict(data, algo, env_id, source=str(path), n_timesteps=n_timesteps)
+
+
+#: The environments a config may train (``agents.envs.TRAIN_ENV_IDS``).
+TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
+
+
+def config_env_id(data: Mapping[str, Any], source: str = "<dict>") -> str:
+    """The environment id a config trains: its one top-level section among :data:`TRAIN_ENV_IDS`
+    (``AeroQuarterCar-v0`` when it has none, so that the error names the missing section)."""
+    found = [k for k in data if k in TRAIN_ENV_IDS]
+    if len(found) > 1:
+        raise ConfigError(f"{source}: sections for several environments {found}; one config file trains "
+                          f"one environment (split the file)")
+    return found[0] if found else ENV_ID
 
 
 def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, source: str = "<dict>",
@@ -536,7 +565,7 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
     if "normalize" in sec:
         normalize = _normalize(sec["normalize"], p + "normalize", errors.bad)
     pk_text = _policy_kwargs_text(sec, algo, p, errors)
-    env_kwargs = _env_kwargs(sec, p, errors)
+    env_kwargs = _env_kwargs(sec, p, errors, env_id)
     run = RunSettings()
     if RUN_SECTION in data:
         run = _run_settings(data[RUN_SECTION], errors.err, errors.bad)
@@ -677,11 +706,11 @@ def _policy_kwargs_text(sec: dict[str, Any], algo: str, p: str, errors: _Errors)
     return v
 
 
-def _env_kwargs(sec: dict[str, Any], p: str, errors: _Errors) -> dict[str, Any]:
+def _env_kwargs(sec: dict[str, Any], p: str, errors: _Errors, env_id: str = ENV_ID) -> dict[str, Any]:
     env_kwargs = sec.get("env_kwargs", {}) or {}
     if not isinstance(env_kwargs, dict):
         raise errors.bad(p + "env_kwargs", "a mapping of environment keyword arguments", env_kwargs)
-    _check_env_kwargs(env_kwargs, p + "env_kwargs", errors.err)
+    _check_env_kwargs(env_kwargs, p + "env_kwargs", errors.err, env_id)
     return env_kwargs
 
 
@@ -709,7 +738,7 @@ def _normalize(v: Any, where: str, bad) -> NormalizeConfig | None:
     return NormalizeConfig(**out)
 
 
-def _check_env_kwargs(env_kwargs: dict[str, Any], where: str, err) -> None:
+def _check_env_kwargs(env_kwargs: dict[str, Any], where: str, err, env_id: str = ENV_ID) -> None:
     from aero_env.config import make_config
 
     prof = env_kwargs.get("profile")
@@ -717,8 +746,11 @@ def _check_env_kwargs(env_kwargs: dict[str, Any], where: str, err) -> None:
         raise err(where + ".profile", f"file not found: {prof!r}")
     if "render_mode" in env_kwargs:
         raise err(where + ".render_mode", "training environments do not render")
+    if "vehicle" in env_kwargs:
+        raise err(where + ".vehicle", f"set by the environment id {env_id!r} (the section's name); remove it")
+    vehicle = {"vehicle": "full_car"} if env_id == "AeroFullCar-v0" else {}
     try:
-        make_config(**env_kwargs)
+        make_config(**{**vehicle, **env_kwargs})
     except (TypeError, ValueError, OSError) as e:
         raise err(where, str(e)) from None
 

@@ -1,16 +1,20 @@
 """The one factory of training vector environments (and the RNG bookkeeping of resumes).
 
-``make_training_vec_env(env_kwargs, n_envs, seed, backend)`` is the only place that builds the
-environments an agent trains on; the trainer wraps the result in ``VecNormalize``.
+``make_training_vec_env(env_kwargs, n_envs, seed, backend, reward_baseline, env_id)`` is the only
+place that builds the environments an agent trains on; the trainer wraps the result in
+``VecNormalize``.  ``env_id`` is ``AeroQuarterCar-v0`` (default) or ``AeroFullCar-v0`` (35
+observations, 4 actions: the config's top-level section names it).
 
 Backends
 --------
 ``"dummy"`` (default)
-    stable-baselines3's ``DummyVecEnv`` over ``n_envs`` ``gym.make("AeroQuarterCar-v0", **env_kwargs)``
+    stable-baselines3's ``DummyVecEnv`` over ``n_envs`` ``gym.make(env_id, **env_kwargs)``
     (each in a ``Monitor``), exactly what rl_zoo3 builds.
 ``"native"``
-    The batched native vector env through an SB3 ``VecEnv`` adapter (``aero_env.sb3``); accepted
-    once that adapter exists.
+    The batched native vector env through the SB3 ``VecEnv`` adapter
+    (:func:`aero_env.sb3.make_sb3_vec_env`): one core for all cars, what makes many-car (and
+    full-car) training fast; with ``reward_baseline="passive_twin"`` a passive vector env runs in
+    lockstep (:class:`PassiveTwinVecEnv`), and a ``VecMonitor`` records the episode returns.
 """
 
 from __future__ import annotations
@@ -69,33 +73,39 @@ class PassiveBaselineReward(gym.Wrapper):
         return obs, reward - passive, terminated, truncated, info
 
 
+#: The environments ``aero-bench train`` trains on (a config's section names one).
+TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
+
+
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
-                          backend: str = "dummy", reward_baseline: str = "none"):
-    """An SB3 ``VecEnv`` of ``n_envs`` AeroQuarterCar environments.
+                          backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None):
+    """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
     episodes continue that env's generator.  ``seed=None`` leaves the seeding to the caller.
-    ``reward_baseline="passive_twin"`` wraps each env in :class:`PassiveBaselineReward`
-    (dummy backend only).
+    ``reward_baseline="passive_twin"`` subtracts the reward of a passive car on the same road:
+    each env in :class:`PassiveBaselineReward` (dummy backend), or :class:`PassiveTwinVecEnv`
+    around the native adapter.
     """
     import aero_env  # noqa: F401  (registers the env id)
 
+    env_id = aero_env.ENV_ID if env_id is None else env_id
     env_kwargs = dict(env_kwargs or {})
+    if env_id not in TRAIN_ENV_IDS:
+        raise ValueError(f"env_id must be one of {list(TRAIN_ENV_IDS)}, got {env_id!r}")
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     if reward_baseline not in ("none", "passive_twin"):
         raise ValueError(f"reward_baseline must be 'none' or 'passive_twin', got {reward_baseline!r}")
     if backend == "native":
-        if reward_baseline != "none":
-            raise ValueError("reward_baseline='passive_twin' needs backend='dummy'")
-        return _native_vec_env(env_kwargs, n_envs, seed)
+        return _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline)
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     steps = episode_steps(env_kwargs)
 
     def make_one() -> gym.Env:
-        env = gym.make(aero_env.ENV_ID, max_episode_steps=steps, **env_kwargs)
+        env = gym.make(env_id, max_episode_steps=steps, **env_kwargs)
         if reward_baseline == "passive_twin":
             env = PassiveBaselineReward(env)
         return Monitor(env)
@@ -106,17 +116,88 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     return venv
 
 
-def _native_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None):
-    try:
-        from aero_env import sb3 as sb3_adapter  # type: ignore[attr-defined]
-    except ImportError:
-        raise ValueError("backend='native' needs the SB3 adapter aero_env/sb3.py, which does not exist yet; "
-                         "use backend='dummy'") from None
-    factory = getattr(sb3_adapter, "make_sb3_vec_env", None)
-    if factory is None:
-        raise ValueError("backend='native': aero_env.sb3 has no make_sb3_vec_env(env_kwargs, n_envs, seed); "
-                         "wire its adapter class here (agents/envs.py)")
-    return factory(env_kwargs, n_envs, seed)
+def _native_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None, env_id: str,
+                    reward_baseline: str):
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from aero_env.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(env_kwargs, n_envs, seed, env_id=env_id)
+    if reward_baseline == "passive_twin":
+        venv = PassiveTwinVecEnv(venv)
+    return VecMonitor(venv)
+
+
+class PassiveTwinVecEnv:
+    """:class:`PassiveBaselineReward` for the native adapter: the reward minus that of a passive car
+    (action 0 at every corner) on the same road, for all cars at once.
+
+    A second native vector env of the same configuration is reset with the same seeds and stepped
+    in lockstep (same episode length, same-step auto-reset), so each passive car's generator
+    draws exactly the roads of its car (the road draws do not depend on the actions);
+    ``infos[i]["passive_reward"]`` is not filled (one dict per car per step is what makes
+    ``DummyVecEnv`` slow).  :meth:`get_rng_states` / :meth:`set_rng_states` act on both.
+    Built lazily as a ``VecEnvWrapper`` subclass (stable-baselines3 is imported on first use).
+    """
+
+    def __new__(cls, venv):
+        return _passive_twin_class()(venv)
+
+
+def _passive_twin_class():
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    global _PassiveTwin
+    if _PassiveTwin is not None:
+        return _PassiveTwin
+
+    from gymnasium.vector import AutoresetMode
+
+    from aero_env.vector_env import AeroQuarterCarVectorEnv
+
+    class _Twin(VecEnvWrapper):
+        __doc__ = PassiveTwinVecEnv.__doc__
+
+        def __init__(self, venv) -> None:
+            super().__init__(venv)
+            inner = venv.venv  # the adapter's AeroQuarterCarVectorEnv
+            self.twin = AeroQuarterCarVectorEnv(venv.num_envs, max_episode_steps=inner.limit, config=inner.config,
+                                                autoreset_mode=AutoresetMode.SAME_STEP, metrics=inner.metrics)
+            self._zero = np.zeros((venv.num_envs, int(np.prod(venv.action_space.shape))), dtype=np.float32)
+
+        def reset(self):
+            seeds = list(getattr(self.venv, "_seeds", [None] * self.num_envs))
+            obs = self.venv.reset()
+            self.twin.reset(seed=seeds)
+            return obs
+
+        def step_wait(self):
+            obs, reward, dones, infos = self.venv.step_wait()
+            _, passive, _, _, _ = self.twin.step(self._zero)
+            return obs, (reward - passive).astype(np.float32), dones, infos
+
+        def get_rng_states(self):
+            return self.venv.get_rng_states()
+
+        def set_rng_states(self, states) -> None:
+            self.venv.set_rng_states(states)
+            self.twin._rngs = [_generator(st) for st in states]
+
+        def close(self) -> None:
+            self.twin.close()
+            self.venv.close()
+
+    _PassiveTwin = _Twin
+    return _Twin
+
+
+_PassiveTwin = None
+
+
+def _generator(state: dict[str, Any]) -> np.random.Generator:
+    gen = np.random.Generator(getattr(np.random, state["bit_generator"])())
+    gen.bit_generator.state = state
+    return gen
 
 
 # ---------------------------------------------------------------------- resume support
@@ -128,10 +209,24 @@ def _base_envs(venv) -> list[gym.Env] | None:
     return list(v.envs) if hasattr(v, "envs") else None
 
 
+def _chain(venv) -> list[Any]:
+    """``venv`` and the vec envs it wraps (``.venv``), outermost first."""
+    out, v = [venv], venv
+    while hasattr(v, "venv") and v.venv is not None:
+        v = v.venv
+        out.append(v)
+    return out
+
+
+def _provider(venv, method: str):
+    """The outermost object of the chain with ``method`` (a native adapter, the passive twin), or None."""
+    return next((getattr(v, method) for v in _chain(venv) if callable(getattr(v, method, None))), None)
+
+
 def get_rng_states(venv) -> list[dict[str, Any]] | None:
     """Bit-generator states of each training env (JSON-able), to continue the roads on resume."""
-    getter = getattr(_innermost(venv), "get_rng_states", None)
-    if getter is not None:  # a native adapter may provide its own
+    getter = _provider(venv, "get_rng_states")
+    if getter is not None:  # a native adapter provides its own
         return getter()
     envs = _base_envs(venv)
     if envs is None:
@@ -141,12 +236,12 @@ def get_rng_states(venv) -> list[dict[str, Any]] | None:
 
 def set_rng_states(venv, states: list[dict[str, Any]] | None) -> bool:
     """Restore :func:`get_rng_states`; cancel pending reset seeds.  False if impossible."""
-    inner = _innermost(venv)
-    if hasattr(inner, "_seeds"):
-        inner._seeds = [None] * inner.num_envs  # the next reset must not re-seed
+    for v in _chain(venv):
+        if isinstance(getattr(v, "_seeds", None), list):
+            v._seeds = [None] * v.num_envs  # the next reset must not re-seed
     if not states:
         return False
-    setter = getattr(inner, "set_rng_states", None)
+    setter = _provider(venv, "set_rng_states")
     if setter is not None:
         setter(states)
         return True
@@ -154,9 +249,7 @@ def set_rng_states(venv, states: list[dict[str, Any]] | None) -> bool:
     if envs is None or len(envs) != len(states):
         return False
     for e, st in zip(envs, states, strict=True):
-        gen = np.random.Generator(getattr(np.random, st["bit_generator"])())
-        gen.bit_generator.state = st
-        e.unwrapped.np_random = gen
+        e.unwrapped.np_random = _generator(st)
     return True
 
 

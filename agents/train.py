@@ -86,6 +86,8 @@ class TrainResult:
     wall_s: float
     best_J_RH: float | None
     exit_code: int
+    selection_metric: str = "J_RH"
+    """The summary key ``best_J_RH`` is the best value of (``corner_mean_J_RH`` for the full car)."""
 
 
 def _now() -> str:
@@ -114,8 +116,50 @@ def eval_env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     return {**cfg.env_kwargs, "duration_s": cfg.run.eval_duration_s, "record_metrics": True}
 
 
+#: The full car's corners, in the order of its actions and of its ``<corner>_`` metric keys.
+CORNERS = ("fl", "fr", "rl", "rr")
+#: Per-episode means over the corners added to the full car's evaluation records (``corner_mean_<key>``).
+CORNER_MEAN_KEYS = ("J_RH", "road_holding_improvement_pct", "J_C", "comfort_improvement_pct")
+
+
+def selection_metric(cfg: TrainConfig) -> str:
+    """The evaluation summary key the best model minimises: ``J_RH`` for the quarter car;
+    ``corner_mean_J_RH`` (the mean over the four corners of ``<corner>_J_RH``) for the full car,
+    whose unprefixed ``J_RH`` is the front-left corner's (logged too)."""
+    return "corner_mean_J_RH" if cfg.is_full_car else "J_RH"
+
+
+def add_corner_means(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The full car's records with ``corner_mean_<key>`` (mean over ``fl/fr/rl/rr_<key>``) for
+    each of :data:`CORNER_MEAN_KEYS` (records without the corner keys are returned unchanged)."""
+    for r in records:
+        for k in CORNER_MEAN_KEYS:
+            vals = [r.get(f"{c}_{k}") for c in CORNERS]
+            if all(isinstance(v, (int, float)) for v in vals):
+                r[f"corner_mean_{k}"] = float(sum(vals) / len(vals))
+    return records
+
+
+def summarize_corners(records: list[dict[str, Any]]) -> dict[str, float]:
+    """:func:`aero_env.evaluation.summarize` plus the mean and 95 % half-width (Student's t) of each
+    ``corner_mean_<key>`` (full car)."""
+    import numpy as np
+
+    from aero_env.evaluation import summarize
+    from aero_env.stats import t_halfwidth
+
+    out = summarize(records)
+    for k in CORNER_MEAN_KEYS:
+        vals = np.array([r[f"corner_mean_{k}"] for r in records if f"corner_mean_{k}" in r], dtype=float)
+        if vals.size:
+            out[f"corner_mean_{k}"] = float(vals.mean())
+            out[f"corner_mean_{k}_ci95"] = t_halfwidth(vals) if vals.size > 1 else float("nan")
+    return out
+
+
 def make_evaluator(cfg: TrainConfig) -> Callable:
-    """model -> summary of one evaluation on the held-out seeds, normalisation applied."""
+    """model -> summary of one evaluation on the held-out seeds, normalisation applied (the full
+    car: with the corner means of :func:`summarize_corners`)."""
     from aero_env.evaluation import evaluate_policy, summarize
 
     from agents.zoo import LearnedAgent, ObsNormalizer
@@ -126,8 +170,9 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
     def evaluate(model) -> dict[str, Any]:
         vn = model.get_vec_normalize_env()
         agent = LearnedAgent(model, ObsNormalizer.from_vecnormalize(vn) if vn is not None else None,
-                             name=cfg.algo, algo=cfg.algo)
-        return summarize(evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo))
+                             name=cfg.algo, algo=cfg.algo, env_id=cfg.env_id)
+        records = evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)
+        return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 
     return evaluate
 
@@ -272,7 +317,7 @@ def _plan_resume(resume: str | Path, algo: str | None, config: str | Path | None
         raise ConfigError(f"--algo {algo} does not match the run's algo {prior['algo']!r}")
     if seed is not None and seed != prior["seed"]:
         raise ConfigError(f"--seed {seed} does not match the run's seed {prior['seed']}")
-    cfg = load_config(rd / "config.yml", prior["algo"], n_timesteps=timesteps)
+    cfg = load_config(rd / "config.yml", prior["algo"], env_id=prior.get("env_id", ENV_ID), n_timesteps=timesteps)
     latest = ck.read_pointer(rd, "latest")
     if latest is None or not (rd / latest["path"] / "model.zip").exists():
         raise ConfigError(f"--resume {str(rd)!r}: the run has no checkpoint yet (latest.json)")
@@ -289,7 +334,7 @@ def _plan_new(algo: str | None, config: str | Path | None, seed: int | None, tim
     seed = 0 if seed is None else seed
     cfg = load_config(config, algo, n_timesteps=timesteps)
     run_path = Path(run_dir) if run_dir is not None else (
-        Path("runs") / algo / f"{ENV_ID}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+        Path("runs") / algo / f"{cfg.env_id}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}")
     if run_path.exists() and any(run_path.iterdir()):
         raise ConfigError(f"run directory {str(run_path)!r} exists and is not empty; "
                           f"use --resume {run_path} to continue it, or another --run-dir")
@@ -456,6 +501,7 @@ def _new_record(plan: RunPlan) -> dict[str, Any]:
     evs = eval_seeds(cfg.run.n_eval_episodes)
     return {
         "schema": 1, "algo": plan.algo, "env_id": cfg.env_id, "seed": plan.seed,
+        "selection_metric": selection_metric(cfg),
         "config_file": str(cfg.source), "config_sha256": _sha256(cfg.source),
         "config": cfg.to_yaml_dict(), "command": plan.command,
         "seed_ranges": SEED_RANGES, "train_road_seeds": [plan.seed, plan.seed + cfg.n_envs - 1],
@@ -511,9 +557,10 @@ def _resumed_model(plan: RunPlan, venv, log: Callable[[str], None]):
         log("warning: could not restore the training roads' random streams; new roads are drawn")
     n0 = int(model.num_timesteps)
     best = ck.read_pointer(run_path, "best")
+    key = selection_metric(plan.cfg)
     progress = _Progress(wall_offset=float(plan.latest.get("wall_s", plan.prior.get("wall_s", 0.0))),
                          curve=tuple(r for r in read_curve(run_path) if int(r["timesteps"]) <= n0),
-                         best_j=float(best["J_RH"]) if best else math.inf)
+                         best_j=float(best.get(key, best["J_RH"])) if best else math.inf)
     log(f"resuming {run_path} at step {n0} of {plan.cfg.n_timesteps}")
     return model, venv, progress
 
@@ -583,7 +630,8 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
     stop.install()  # a signal during the setup stops at the first step (with a checkpoint)
     try:
         venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
-                                     backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline)
+                                     backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline,
+                                     env_id=cfg.env_id)
         if plan.latest is None:
             (model, venv), progress = _new_model(plan, venv), _Progress()
         else:
@@ -601,6 +649,7 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
         wall_offset_s=progress.wall_offset, max_seconds=None if max_minutes is None else 60.0 * max_minutes,
         best_j=progress.best_j, curve=list(progress.curve), on_event=rec.event,
         on_checkpoint=lambda n, wall: rec.update("running", n, wall, progress.wall_offset, monitor.eval_s),
+        select_key=selection_metric(cfg),
     )
     try:
         status = _learn(plan, model, monitor, stop, rec, progress_bar)
@@ -617,9 +666,9 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
     n, wall = int(model.num_timesteps), monitor.wall_s()
     rec.update(status, n, wall, progress.wall_offset, monitor.eval_s)
     rec.event(f"{status}: {n} steps, {wall:.0f} s wall ({rec.session['steps_per_s']} steps/s this session), "
-              f"best J_RH {monitor.best_j:.4f}; run directory {plan.run_path}")
+              f"best {monitor.select_key} {monitor.best_j:.4f}; run directory {plan.run_path}")
     return TrainResult(plan.run_path, status, n, wall, None if math.isinf(monitor.best_j) else monitor.best_j,
-                       EXIT_SIGNAL.get(stop.reason or "", 0))
+                       EXIT_SIGNAL.get(stop.reason or "", 0), monitor.select_key)
 
 
 def _resume_hint(plan: RunPlan) -> str:
@@ -650,7 +699,7 @@ def run_cli(args) -> int:
     res = train(algo=args.algo, config=args.config, seed=args.seed, timesteps=args.timesteps,
                 run_dir=args.run_dir, resume=args.resume, progress_bar=not args.no_progress_bar,
                 max_minutes=args.max_minutes)
-    print(f"{res.status}: {res.num_timesteps} steps in {res.wall_s:.0f} s; best J_RH "
+    print(f"{res.status}: {res.num_timesteps} steps in {res.wall_s:.0f} s; best {res.selection_metric} "
           f"{'n/a' if res.best_J_RH is None else f'{res.best_J_RH:.4f}'}; run directory {res.run_dir}")
     if res.status != "completed":
         print(f"resume with: aero-bench train --resume {shlex.quote(str(res.run_dir))}")

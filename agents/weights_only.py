@@ -16,6 +16,7 @@ pair of plain-data files:
      "obs_normalization": {"clip_obs": 10.0, "epsilon": 1e-08},   # or null
      "weights_file": "ppo.safetensors", "weights_sha256": "<sha256 of that file>",
      "weights_bytes": 19900,            # optional: the file's exact size (its read bound)
+     "env_id": "AeroFullCar-v0",        # optional: the environment it acts on (default AeroQuarterCar-v0)
      "source": {...}}                   # free-form provenance (not interpreted)
 
 ``NAME.safetensors`` (parsed by :mod:`safetensors`, which has no code path that unpickles):
@@ -76,10 +77,14 @@ MANIFEST_KEYS = {
     "format": str, "format_version": int, "name": str, "algo": str, "observation": str,
     "observation_dim": int, "action_dim": int, "action_low": list, "action_high": list,
     "hidden_sizes": list, "activation": str, "output": str, "obs_normalization": (dict, type(None)),
-    "weights_file": str, "weights_sha256": str, "weights_bytes": int, "source": dict,
+    "weights_file": str, "weights_sha256": str, "weights_bytes": int, "source": dict, "env_id": str,
 }
-#: ``weights_bytes`` (the weights file's exact size, written by :func:`export_sb3`) and ``source`` are optional.
-REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k not in ("source", "weights_bytes"))
+#: ``weights_bytes`` (the weights file's exact size, written by :func:`export_sb3`), ``source`` and
+#: ``env_id`` (the environment the agent acts on; default ``AeroQuarterCar-v0``) are optional.
+REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k not in ("source", "weights_bytes", "env_id"))
+#: The environments an agent may declare (``env_id``) and the (observations, actions) each gives
+#: with the sensors observation.
+AGENT_ENV_IDS = ("AeroQuarterCar-v0", "AeroQuarterCarDamper-v0", "AeroFullCar-v0")
 #: Size bounds of the files an agent is read from (checked with ``fstat`` before reading).  The
 #: weights file's bound is the manifest's ``weights_bytes`` when it declares it.
 MAX_MANIFEST_BYTES = 16 << 20
@@ -242,6 +247,8 @@ def _check_manifest_choices(mpath: Path, m: dict[str, Any]) -> None:
         raise _fail(mpath, f"output must be one of {list(OUTPUTS)}, got {m['output']!r}")
     if m["observation"] not in ("sensors", "full_state"):
         raise _fail(mpath, f"observation must be 'sensors' or 'full_state', got {m['observation']!r}")
+    if m.get("env_id", AGENT_ENV_IDS[0]) not in AGENT_ENV_IDS:
+        raise _fail(mpath, f"env_id must be one of {list(AGENT_ENV_IDS)}, got {m['env_id']!r}")
 
 
 def _check_manifest_architecture(mpath: Path, m: dict[str, Any]) -> None:
@@ -364,6 +371,7 @@ class WeightsOnlyPolicy(Policy):
         self.name = manifest["name"]
         self.algo = manifest["algo"]
         self.observation_set = manifest["observation"]
+        self.env_id = manifest.get("env_id", AGENT_ENV_IDS[0])
         self.files_sha256 = files_sha256
         self.path = path
         self.obs_dim = int(manifest["observation_dim"])
@@ -571,8 +579,10 @@ def sb3_actor(model) -> dict[str, Any]:
 
 
 def to_weights_only(model, vec_normalize=None, name: str | None = None, observation: str = "sensors",
-                    source: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """(manifest without weights hash/file, tensors) of an SB3 model and its VecNormalize (or None)."""
+                    source: dict[str, Any] | None = None,
+                    env_id: str | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """(manifest without weights hash/file, tensors) of an SB3 model and its VecNormalize (or None);
+    ``env_id`` (the environment it was trained on) is recorded when given."""
     a = sb3_actor(model)
     tensors: dict[str, np.ndarray] = {}
     for i, (w, b) in enumerate(a["hidden"]):
@@ -594,13 +604,15 @@ def to_weights_only(model, vec_normalize=None, name: str | None = None, observat
         "output": a["output"], "obs_normalization": norm,
         "weights_file": "", "weights_sha256": "", "source": dict(source or {}),
     }
+    if env_id is not None:
+        manifest["env_id"] = env_id
     return manifest, tensors
 
 
 def policy_from_sb3(model, vec_normalize=None, name: str | None = None,
-                    observation: str = "sensors") -> WeightsOnlyPolicy:
+                    observation: str = "sensors", env_id: str | None = None) -> WeightsOnlyPolicy:
     """In-memory weights-only policy of an SB3 model (what the exported files load as)."""
-    manifest, tensors = to_weights_only(model, vec_normalize, name=name, observation=observation)
+    manifest, tensors = to_weights_only(model, vec_normalize, name=name, observation=observation, env_id=env_id)
     return WeightsOnlyPolicy(manifest, tensors)
 
 
@@ -635,7 +647,7 @@ def verify_against_sb3(policy: WeightsOnlyPolicy, model, vec_normalize=None, n: 
 
 def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | None = None,
                observation: str = "sensors", source: dict[str, Any] | None = None,
-               atol: float = 1e-5) -> Path:
+               atol: float = 1e-5, env_id: str | None = None) -> Path:
     """Write ``NAME.json`` + ``NAME.safetensors`` for an SB3 model; verify the actions; return the manifest path."""
     from safetensors.numpy import save as st_save
 
@@ -646,7 +658,7 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
 
     src = {"stable_baselines3": package_versions().get("stable-baselines3"), **(source or {})}
     manifest, tensors = to_weights_only(model, vec_normalize, name=name or mpath.stem, observation=observation,
-                                        source=src)
+                                        source=src, env_id=env_id)
     policy = WeightsOnlyPolicy(manifest, tensors)
     err = verify_against_sb3(policy, model, vec_normalize)
     if not err <= atol:
@@ -730,6 +742,12 @@ def _meta_observation(meta: dict[str, Any]) -> str:
     return obs if obs in ("sensors", "full_state") else "sensors"
 
 
+def _meta_env_id(meta: dict[str, Any]) -> str | None:
+    """``meta.json``'s ``env_id`` when it is not the default quarter car (None: the manifest omits it)."""
+    env_id = meta.get("env_id")
+    return env_id if env_id in AGENT_ENV_IDS[1:] else None
+
+
 def pickle_refusal(ref: str | os.PathLike) -> UnsafeAgentFile:
     """The refusal of an agent that is only SB3 pickles, naming the files (none is opened)."""
     try:
@@ -761,7 +779,7 @@ def resolve_agent_reference(ref: str | os.PathLike) -> tuple[Path, str | None]:
     """(the path of ``ref``, its default name): a shipped name becomes its ``agents/zoo/`` directory."""
     from agents import zoo
 
-    if isinstance(ref, str) and ref in zoo.SHIPPED and not Path(ref).exists():
+    if isinstance(ref, str) and ref in zoo.SHIPPED_NAMES and not Path(ref).exists():
         d = zoo.shipped_dir(ref)
         if not d.exists():
             raise ValueError(
@@ -771,7 +789,7 @@ def resolve_agent_reference(ref: str | os.PathLike) -> tuple[Path, str | None]:
         return d, ref
     p = Path(ref)
     if not os.path.lexists(p):
-        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(zoo.SHIPPED)}) "
+        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(zoo.SHIPPED_NAMES)}) "
                          f"nor an existing path")
     return p, None
 
@@ -808,7 +826,7 @@ def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | 
                                f"supported, got {p.suffix!r}")
     model, vn, meta = load_sb3_trusted(p)
     pol = policy_from_sb3(model, vn, name=name or (p.name if p.is_dir() else p.stem),
-                          observation=_meta_observation(meta))
+                          observation=_meta_observation(meta), env_id=_meta_env_id(meta))
     pol.files_sha256 = meta["_sha256"]
     pol.path = meta["_model_zip"]
     return pol
@@ -843,7 +861,7 @@ def main(argv: list[str] | None = None) -> int:
                "vecnormalize": meta["_vecnormalize"],
                "meta": {k: v for k, v in meta.items() if not k.startswith("_")}}
         out = export_sb3(model, out, vn, name=name, observation=args.observation or _meta_observation(meta),
-                         source=src)
+                         source=src, env_id=_meta_env_id(meta))
         m = json.loads(out.read_text())
         print(f"wrote {out} and {out.with_suffix('.safetensors')} "
               f"(max |action diff| vs SB3 {m['source']['max_abs_action_diff_vs_sb3']:.2e})")

@@ -43,8 +43,12 @@ from aero_env.policy import Policy
 
 #: The shipped agents' directories (this package's data: ``agents/zoo/<name>/``).
 ZOO_DIR = Path(str(resources.files(__name__)))
-#: Names that refer to a shipped agent (a name whose directory is absent is "not shipped yet").
+#: The shipped quarter-car agents (``AeroQuarterCar-v0``; the leaderboard's): name = directory.
 SHIPPED = ("ppo", "sac", "td3")
+#: Shipped agents of other environments: name -> directory (``ppo-fullcar``: ``AeroFullCar-v0``, 4 actions).
+SHIPPED_OTHER = {"ppo-fullcar": "ppo_fullcar"}
+#: Every name that refers to a shipped agent (a name whose directory is absent is "not shipped yet").
+SHIPPED_NAMES = SHIPPED + tuple(SHIPPED_OTHER)
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 META_FILE = "meta.json"
@@ -53,9 +57,9 @@ WEIGHTS_ONLY_FILE = "policy.json"
 
 def shipped_dir(name: str) -> Path:
     """The directory of shipped agent ``name`` (it may not exist: see :func:`shipped_agents`)."""
-    if name not in SHIPPED:
-        raise ValueError(f"unknown shipped agent {name!r}; shipped names: {', '.join(SHIPPED)}")
-    return ZOO_DIR / name
+    if name not in SHIPPED_NAMES:
+        raise ValueError(f"unknown shipped agent {name!r}; shipped names: {', '.join(SHIPPED_NAMES)}")
+    return ZOO_DIR / SHIPPED_OTHER.get(name, name)
 
 
 def shipped_agents() -> list[str]:
@@ -121,7 +125,8 @@ class LearnedAgent(Policy):
     observation_set = "sensors"
 
     def __init__(self, model, normalizer: ObsNormalizer | None, name: str, algo: str,
-                 meta: dict[str, Any] | None = None, path: str | None = None) -> None:
+                 meta: dict[str, Any] | None = None, path: str | None = None, env_id: str | None = None) -> None:
+        self.env_id = env_id or (meta or {}).get("env_id") or ENV_ID
         self.model = model
         self.normalizer = normalizer
         self.name = name
@@ -144,14 +149,14 @@ class LearnedAgent(Policy):
 
 def is_agent_reference(name: str) -> bool:
     """True if ``name`` designates a learned agent (a shipped name or an existing path)."""
-    if name in SHIPPED:
+    if name in SHIPPED_NAMES:
         return True
     return ("/" in name or name.endswith((".zip", ".json", ".safetensors")) or os.path.lexists(name))
 
 
 def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
     """(model.zip, vecnormalize.pkl or None, meta) of a reference; ValueError if there is none."""
-    if isinstance(ref, str) and ref in SHIPPED:
+    if isinstance(ref, str) and ref in SHIPPED_NAMES:
         d = shipped_dir(ref)
         if not d.exists():
             raise ValueError(
@@ -161,7 +166,8 @@ def resolve_model(ref: str | Path) -> tuple[Path, Path | None, dict[str, Any]]:
         return resolve_model(d)
     p = Path(ref)
     if not p.exists():
-        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(SHIPPED)}) nor an existing path")
+        raise ValueError(f"no agent at {str(ref)!r}: not a shipped name ({', '.join(SHIPPED_NAMES)}) "
+                         f"nor an existing path")
     if p.is_file():
         if p.suffix != ".zip":
             raise ValueError(f"{p}: expected a model .zip file or a directory")
