@@ -309,6 +309,10 @@ class RunSettings:
         the same road (:class:`agents.envs.PassiveBaselineReward`): the subtracted term does not
         depend on the policy, so the optimum is unchanged, and most of the road-driven variance
         of the return cancels.
+    corner_weights : list of float or None
+        ``AeroFullCar-v0`` with ``backend: native`` only: weights (FL, FR, RL, RR) of the corners'
+        road-holding reward terms in training (default None: their mean, the env's reward);
+        :class:`agents.envs.PassiveTwinVecEnv`.  A training device: it changes the objective.
     """
 
     eval_freq: int = 50_000
@@ -321,13 +325,21 @@ class RunSettings:
     device: str = "cpu"
     backend: str = "dummy"
     reward_baseline: str = "none"
+    corner_weights: list[float] | None = None
+
+
+def c_corner_weights(v: Any) -> list[float]:
+    desc = "4 non-negative numbers [FL, FR, RL, RR], not all 0"
+    if not isinstance(v, (list, tuple)) or len(v) != 4 or not all(_is_num(x) and x >= 0 for x in v) or sum(v) <= 0:
+        raise _Bad(desc)
+    return [float(x) for x in v]
 
 
 _RUN_KEYS = {
     "eval_freq": c_int(1), "n_eval_episodes": c_int(1, 10_000), "eval_duration_s": c_float(0.0, lo_open=True),
     "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
-    "reward_baseline": c_choice("none", "passive_twin"),
+    "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
 }
 
 
@@ -569,6 +581,8 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
     run = RunSettings()
     if RUN_SECTION in data:
         run = _run_settings(data[RUN_SECTION], errors.err, errors.bad)
+    if run.corner_weights is not None and (env_id != "AeroFullCar-v0" or run.backend != "native"):
+        raise errors.err(f"{RUN_SECTION}.corner_weights", "only for AeroFullCar-v0 with backend: native")
 
     return TrainConfig(
         algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,

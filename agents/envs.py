@@ -19,6 +19,7 @@ Backends
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -78,14 +79,16 @@ TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 
 
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
-                          backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None):
+                          backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None,
+                          corner_weights: Sequence[float] | None = None):
     """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
     episodes continue that env's generator.  ``seed=None`` leaves the seeding to the caller.
     ``reward_baseline="passive_twin"`` subtracts the reward of a passive car on the same road:
     each env in :class:`PassiveBaselineReward` (dummy backend), or :class:`PassiveTwinVecEnv`
-    around the native adapter.
+    around the native adapter.  ``corner_weights`` (full car, native backend): weights of the
+    corners' road-holding terms (:class:`PassiveTwinVecEnv`).
     """
     import aero_env  # noqa: F401  (registers the env id)
 
@@ -98,7 +101,9 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     if reward_baseline not in ("none", "passive_twin"):
         raise ValueError(f"reward_baseline must be 'none' or 'passive_twin', got {reward_baseline!r}")
     if backend == "native":
-        return _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline)
+        return _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
+    if corner_weights is not None:
+        raise ValueError("corner_weights need backend='native'")
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -117,31 +122,63 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
 
 
 def _native_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None, env_id: str,
-                    reward_baseline: str):
+                    reward_baseline: str, corner_weights: Sequence[float] | None = None):
     from stable_baselines3.common.vec_env import VecMonitor
 
     from aero_env.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(env_kwargs, n_envs, seed, env_id=env_id)
-    if reward_baseline == "passive_twin":
-        venv = PassiveTwinVecEnv(venv)
+    if reward_baseline == "passive_twin" or corner_weights is not None:
+        venv = PassiveTwinVecEnv(venv, twin=reward_baseline == "passive_twin", corner_weights=corner_weights)
     return VecMonitor(venv)
 
 
-class PassiveTwinVecEnv:
-    """:class:`PassiveBaselineReward` for the native adapter: the reward minus that of a passive car
-    (action 0 at every corner) on the same road, for all cars at once.
+def corner_rewards(core) -> np.ndarray:
+    """Each corner's road-holding reward term of the last step (N, C): the quarter car's j_rh term
+    ``-y_c^2 / E_passive[y_c^2]`` of corner c (its ``road_holding_signal`` and normaliser); their
+    mean is the full car's road-holding term."""
+    from aero_env.dynamics import OUT, OUTPUT_NAMES
 
-    A second native vector env of the same configuration is reset with the same seeds and stepped
-    in lockstep (same episode length, same-step auto-reset), so each passive car's generator
-    draws exactly the roads of its car (the road draws do not depend on the actions);
+    y, d, C = core.outputs(), len(OUTPUT_NAMES), core.C
+    rows = core.F[core._ab + core.aux.rhn:core._ab + core.aux.rhn + C]
+    return np.stack([-(y[:, c * d + OUT["road_holding_signal"]] ** 2) / rows[c] for c in range(C)], axis=1)
+
+
+class PassiveTwinVecEnv:
+    """Reward shaping on the native adapter (all cars at once): the passive-twin baseline of
+    :class:`PassiveBaselineReward`, and/or corner weights of the full car's road-holding term.
+
+    ``twin=True``: the reward minus that of a passive car (action 0 at every corner) on the same
+    road.  A second native vector env of the same configuration is reset with the same seeds and
+    stepped in lockstep (same episode length, same-step auto-reset), so each passive car's generator
+    draws exactly the roads of its car (the road draws do not depend on the actions).
+
+    ``corner_weights=(w_FL, w_FR, w_RL, w_RR)``: the road-holding term is ``sum_c w_c r_c / sum_c w_c``
+    instead of the corners' mean (``r_c`` from :func:`corner_rewards`; the other reward terms are
+    unchanged; the twin's reward is weighted alike).  The objective changes (a weighted J_RH), so
+    this is a training device: larger front weights give the front corners' actions, whose gains
+    are smaller than those of the rear corners (which can use the front sensors as preview), a
+    larger share of the advantage.
+
     ``infos[i]["passive_reward"]`` is not filled (one dict per car per step is what makes
-    ``DummyVecEnv`` slow).  :meth:`get_rng_states` / :meth:`set_rng_states` act on both.
-    Built lazily as a ``VecEnvWrapper`` subclass (stable-baselines3 is imported on first use).
+    ``DummyVecEnv`` slow).  :meth:`get_rng_states` / :meth:`set_rng_states` act on both envs.
+    Built as a ``VecEnvWrapper`` subclass on first use (stable-baselines3 is imported then).
     """
 
-    def __new__(cls, venv):
-        return _passive_twin_class()(venv)
+    def __new__(cls, venv, twin: bool = True, corner_weights: Sequence[float] | None = None):
+        return _passive_twin_class()(venv, twin, corner_weights)
+
+
+def _weight_offsets(corner_weights: Sequence[float], inner) -> np.ndarray:
+    """``w~_c - 1`` (w~ the weights scaled to mean 1): the reward is ``r + sum_c (w~_c - 1) r_c / C``."""
+    w = np.asarray(corner_weights, dtype=float)
+    C = inner.core.C
+    if w.shape != (C,) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError(f"corner_weights must be {C} non-negative numbers (not all 0), got {list(corner_weights)}")
+    if inner.config.reward.mode != "j_rh":
+        raise ValueError(f"corner_weights weigh the j_rh reward's corners; the env's reward is "
+                         f"{inner.config.reward.mode!r}")
+    return w * C / w.sum() - 1.0
 
 
 def _passive_twin_class():
@@ -158,33 +195,49 @@ def _passive_twin_class():
     class _Twin(VecEnvWrapper):
         __doc__ = PassiveTwinVecEnv.__doc__
 
-        def __init__(self, venv) -> None:
+        def __init__(self, venv, twin: bool = True, corner_weights: Sequence[float] | None = None) -> None:
             super().__init__(venv)
             inner = venv.venv  # the adapter's AeroQuarterCarVectorEnv
-            self.twin = AeroQuarterCarVectorEnv(venv.num_envs, max_episode_steps=inner.limit, config=inner.config,
-                                                autoreset_mode=AutoresetMode.SAME_STEP, metrics=inner.metrics)
+            self.twin = None
+            if twin:
+                self.twin = AeroQuarterCarVectorEnv(venv.num_envs, max_episode_steps=inner.limit, config=inner.config,
+                                                    autoreset_mode=AutoresetMode.SAME_STEP, metrics=inner.metrics)
             self._zero = np.zeros((venv.num_envs, int(np.prod(venv.action_space.shape))), dtype=np.float32)
+            self.weights = None if corner_weights is None else _weight_offsets(corner_weights, inner)
+
+        def _weighted(self, reward: np.ndarray, core) -> np.ndarray:
+            if self.weights is None:
+                return reward
+            return reward + corner_rewards(core) @ self.weights / core.C
 
         def reset(self):
             seeds = list(getattr(self.venv, "_seeds", [None] * self.num_envs))
             obs = self.venv.reset()
-            self.twin.reset(seed=seeds)
+            if self.twin is not None:
+                self.twin.reset(seed=seeds)
             return obs
 
         def step_wait(self):
             obs, reward, dones, infos = self.venv.step_wait()
-            _, passive, _, _, _ = self.twin.step(self._zero)
-            return obs, (reward - passive).astype(np.float32), dones, infos
+            reward = self._weighted(reward, self.venv.venv.core)
+            if self.twin is not None:
+                _, passive, _, _, _ = self.twin.step(self._zero)
+                passive = self._weighted(passive.astype(np.float32), self.twin.core)
+                # both float32 first (as the adapter returns the car's): a passive policy earns exactly 0
+                reward = reward - passive
+            return obs, np.asarray(reward, dtype=np.float32), dones, infos
 
         def get_rng_states(self):
             return self.venv.get_rng_states()
 
         def set_rng_states(self, states) -> None:
             self.venv.set_rng_states(states)
-            self.twin._rngs = [_generator(st) for st in states]
+            if self.twin is not None:
+                self.twin._rngs = [_generator(st) for st in states]
 
         def close(self) -> None:
-            self.twin.close()
+            if self.twin is not None:
+                self.twin.close()
             self.venv.close()
 
     _PassiveTwin = _Twin

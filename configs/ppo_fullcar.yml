@@ -45,3 +45,7 @@ aero-bench:
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
+  corner_weights: [3.0, 3.0, 1.0, 1.0]   # road-holding terms of FL, FR, RL, RR in training (the env's reward
+                                  # weighs them equally): with equal weights the rear corners (which read the
+                                  # front sensors as a preview of their road) reached +15 % at 1.25M steps
+                                  # while the front ones stalled at +4.4 %, below hinf-wheelhop's +7.2 %
