@@ -61,14 +61,40 @@ def _t_summary(recs: list[dict]) -> dict:
     """``summarize(recs)`` with every ``*_ci95`` half-width from Student's t (n - 1 dof), not z = 1.96."""
     import numpy as np
 
-    from aero_env.evaluation import SUMMARY_KEYS, summarize
+    from aero_env.evaluation import SUMMARY_KEYS, add_corner_means, summarize_corners
     from aero_env.stats import t_halfwidth
 
-    out = summarize(recs)
+    out = summarize_corners(add_corner_means(recs))  # (the corner keys only for the full car)
     for k in SUMMARY_KEYS:
         if k + "_ci95" in out:
             out[k + "_ci95"] = t_halfwidth(np.array([r[k] for r in recs if r.get(k) is not None], dtype=float))
     return out
+
+
+def _format_corner_table(rows: list[tuple[str, dict]]) -> str:
+    """The full car's second ``evaluate`` table: the mean over the corners of the road-holding and
+    comfort improvements (per episode, then over seeds) and each corner's road-holding improvement."""
+    from aero_env.evaluation import CORNERS
+
+    from aero_bench.leaderboard.markdown import md_cell
+
+    cols = [("corner_mean_road_holding_improvement_pct", "mean RH %"),
+            ("corner_mean_comfort_improvement_pct", "mean comfort %"), ("corner_mean_J_RH", "mean J_RH")]
+    cols += [(f"{c}_road_holding_improvement_pct", f"{c.upper()} RH %") for c in CORNERS]
+    lines = ["| policy | " + " | ".join(f"{h} ± 95 %" if "J_RH" not in k else h for k, h in cols) + " |",
+             "|" + "---|" * (len(cols) + 1)]
+    for name, summ in rows:
+        cells = [md_cell(name)]
+        for key, _ in cols:
+            v, h = summ.get(key), summ.get(key + "_ci95")
+            if v is None or not math.isfinite(v):
+                cells.append("n/a")
+            elif key.endswith("J_RH"):
+                cells.append(f"{v:.4f}")
+            else:
+                cells.append(f"{v:+.2f}" + (f" ± {h:.2f}" if h is not None and math.isfinite(h) else ""))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def default_physics_hz(control_hz: float) -> float:
@@ -108,6 +134,9 @@ def _evaluate(args: argparse.Namespace) -> int:
           f"(mean over {len(seeds)} episodes; ± = {CI_METHOD}; |F|^2 reading: {args.metric_convention}; "
           f"{wall:.1f} s wall)")
     print(_format_table(rows))
+    if env_name == "AeroFullCar-v0":
+        print(f"\nMean over the four corners, and each corner's road holding (± = {CI_METHOD}):")
+        print(_format_corner_table(rows))
     if args.json:
         atomic_write_json(args.json, {
             "provenance": provenance(env_kwargs=env_kwargs, seeds=seeds),

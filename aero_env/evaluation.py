@@ -20,6 +20,11 @@ SUMMARY_KEYS = (
     "wheel_liftoff_fraction", "mean_reward",
 )
 
+#: The full car's corners, in the order of its actions and of its ``<corner>_`` metric keys.
+CORNERS = ("fl", "fr", "rl", "rr")
+#: Per-episode means over the corners of the full car (``corner_mean_<key>``, :func:`add_corner_means`).
+CORNER_MEAN_KEYS = ("J_RH", "road_holding_improvement_pct", "J_C", "comfort_improvement_pct")
+
 
 def evaluate_policy(
     policy: Any,
@@ -117,4 +122,28 @@ def summarize(records: list[dict[str, Any]]) -> dict[str, float]:
             continue
         out[k] = float(vals.mean())
         out[k + "_ci95"] = t_halfwidth(vals) if vals.size > 1 else float("nan")  # (Student's t, n - 1 dof)
+    return out
+
+
+def add_corner_means(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The full car's records with ``corner_mean_<key>`` (mean over ``fl/fr/rl/rr_<key>``) for
+    each of :data:`CORNER_MEAN_KEYS` (records without the corner keys are returned unchanged)."""
+    for r in records:
+        for k in CORNER_MEAN_KEYS:
+            vals = [r.get(f"{c}_{k}") for c in CORNERS]
+            if all(isinstance(v, (int, float)) for v in vals):
+                r[f"corner_mean_{k}"] = float(sum(vals) / len(vals))
+    return records
+
+
+def summarize_corners(records: list[dict[str, Any]]) -> dict[str, float]:
+    """:func:`summarize` plus the mean and 95 % half-width (Student's t) of each ``corner_mean_<key>``
+    and of each corner's ``<corner>_<key>`` (full car; :data:`CORNER_MEAN_KEYS`)."""
+    out = summarize(records)
+    keys = [f"corner_mean_{k}" for k in CORNER_MEAN_KEYS] + [f"{c}_{k}" for c in CORNERS for k in CORNER_MEAN_KEYS]
+    for key in keys:
+        vals = np.array([r[key] for r in records if isinstance(r.get(key), (int, float))], dtype=float)
+        if vals.size:
+            out[key] = float(vals.mean())
+            out[key + "_ci95"] = t_halfwidth(vals) if vals.size > 1 else float("nan")
     return out

@@ -116,12 +116,6 @@ def eval_env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     return {**cfg.env_kwargs, "duration_s": cfg.run.eval_duration_s, "record_metrics": True}
 
 
-#: The full car's corners, in the order of its actions and of its ``<corner>_`` metric keys.
-CORNERS = ("fl", "fr", "rl", "rr")
-#: Per-episode means over the corners added to the full car's evaluation records (``corner_mean_<key>``).
-CORNER_MEAN_KEYS = ("J_RH", "road_holding_improvement_pct", "J_C", "comfort_improvement_pct")
-
-
 def selection_metric(cfg: TrainConfig) -> str:
     """The evaluation summary key the best model minimises: ``J_RH`` for the quarter car;
     ``corner_mean_J_RH`` (the mean over the four corners of ``<corner>_J_RH``) for the full car,
@@ -129,38 +123,10 @@ def selection_metric(cfg: TrainConfig) -> str:
     return "corner_mean_J_RH" if cfg.is_full_car else "J_RH"
 
 
-def add_corner_means(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The full car's records with ``corner_mean_<key>`` (mean over ``fl/fr/rl/rr_<key>``) for
-    each of :data:`CORNER_MEAN_KEYS` (records without the corner keys are returned unchanged)."""
-    for r in records:
-        for k in CORNER_MEAN_KEYS:
-            vals = [r.get(f"{c}_{k}") for c in CORNERS]
-            if all(isinstance(v, (int, float)) for v in vals):
-                r[f"corner_mean_{k}"] = float(sum(vals) / len(vals))
-    return records
-
-
-def summarize_corners(records: list[dict[str, Any]]) -> dict[str, float]:
-    """:func:`aero_env.evaluation.summarize` plus the mean and 95 % half-width (Student's t) of each
-    ``corner_mean_<key>`` (full car)."""
-    import numpy as np
-
-    from aero_env.evaluation import summarize
-    from aero_env.stats import t_halfwidth
-
-    out = summarize(records)
-    for k in CORNER_MEAN_KEYS:
-        vals = np.array([r[f"corner_mean_{k}"] for r in records if f"corner_mean_{k}" in r], dtype=float)
-        if vals.size:
-            out[f"corner_mean_{k}"] = float(vals.mean())
-            out[f"corner_mean_{k}_ci95"] = t_halfwidth(vals) if vals.size > 1 else float("nan")
-    return out
-
-
 def make_evaluator(cfg: TrainConfig) -> Callable:
     """model -> summary of one evaluation on the held-out seeds, normalisation applied (the full
-    car: with the corner means of :func:`summarize_corners`)."""
-    from aero_env.evaluation import evaluate_policy, summarize
+    car: with the corner means of :func:`aero_env.evaluation.summarize_corners`)."""
+    from aero_env.evaluation import add_corner_means, evaluate_policy, summarize, summarize_corners
 
     from agents.zoo import LearnedAgent, ObsNormalizer
 

@@ -13,11 +13,11 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
-from aero_env.evaluation import evaluate_policy  # noqa: E402
+from aero_env.evaluation import add_corner_means, evaluate_policy, summarize_corners  # noqa: E402
 
 from agents.config import ConfigError, load_config  # noqa: E402
 from agents.envs import get_rng_states, make_training_vec_env, set_rng_states  # noqa: E402
-from agents.train import add_corner_means, summarize_corners, train  # noqa: E402
+from agents.train import train  # noqa: E402
 from agents.weights_only import export_sb3, load_agent, load_sb3_trusted  # noqa: E402
 from agents.zoo import SHIPPED, SHIPPED_NAMES, shipped_dir  # noqa: E402
 
