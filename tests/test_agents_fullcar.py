@@ -155,15 +155,27 @@ def test_ppo_fullcar_is_registered_apart_from_the_quarter_car_agents():
 
 @pytest.mark.skipif(not (shipped_dir("ppo-fullcar") / "policy.json").is_file(), reason="ppo-fullcar not shipped")
 def test_shipped_ppo_fullcar_beats_the_decentralised_hinf():
+    """On 8 development roads (never trained on, nor used for selection) x 20 s at nominal: the front-left
+    corner's road holding and the corners' mean beat hinf-wheelhop per corner, on the same roads."""
     from aero_bench.registry import for_env, make_policy
 
     agent = make_policy("ppo-fullcar")
     assert agent.env_id == FULL and agent.obs_dim == 35 and agent.action_dim == 4
-    manifest = json.loads((shipped_dir("ppo-fullcar") / "policy.json").read_text())
-    assert manifest["env_id"] == FULL
+    assert json.loads((shipped_dir("ppo-fullcar") / "policy.json").read_text())["env_id"] == FULL
+    assert for_env(agent, FULL) is agent  # the evaluator builds the full car for it, no PerCorner
     hinf = for_env(make_policy("hinf-wheelhop", control_hz=200.0), FULL)
-    seeds = list(range(2000, 2006))  # development roads (never trained on, nor used for selection)
+    seeds = list(range(2000, 2008))
     kw = {**NOMINAL, "physics_hz": 1000.0, "duration_s": 20.0}
-    ours = summarize_corners(add_corner_means(evaluate_policy(agent, seeds, kw)))
-    ref = summarize_corners(add_corner_means(evaluate_policy(hinf, seeds, kw)))
-    MARGIN  # noqa: B018  (set from the measured numbers below)
+    ours = add_corner_means(evaluate_policy(agent, seeds, kw))
+    ref = add_corner_means(evaluate_policy(hinf, seeds, kw))
+    fl = np.array([a["road_holding_improvement_pct"] - b["road_holding_improvement_pct"]
+                   for a, b in zip(ours, ref, strict=True)])
+    mean = np.array([a["corner_mean_road_holding_improvement_pct"] - b["corner_mean_road_holding_improvement_pct"]
+                     for a, b in zip(ours, ref, strict=True)])
+    s, h = summarize_corners(ours), summarize_corners(ref)
+    assert h["road_holding_improvement_pct"] == pytest.approx(7.15, abs=0.3)  # the reference itself
+    # measured when shipped: FL difference +0.36 (per-road sd 0.41), corner mean +3.91 (min +3.57 on a road)
+    assert fl.mean() > 0.25 and fl.mean() > 2.0 * fl.std(ddof=1) / np.sqrt(len(seeds)), (fl.mean(), fl)
+    assert mean.min() > 3.0, mean
+    assert s["corner_mean_road_holding_improvement_pct"] > h["corner_mean_road_holding_improvement_pct"] + 3.0
+    assert s["comfort_improvement_pct"] > h["comfort_improvement_pct"]
