@@ -174,8 +174,9 @@ def test_shipped_ppo_fullcar_beats_the_decentralised_hinf():
                      for a, b in zip(ours, ref, strict=True)])
     s, h = summarize_corners(ours), summarize_corners(ref)
     assert h["road_holding_improvement_pct"] == pytest.approx(7.15, abs=0.3)  # the reference itself
-    # measured when shipped: FL difference +0.36 (per-road sd 0.41), corner mean +3.91 (min +3.57 on a road)
-    assert fl.mean() > 0.25 and fl.mean() > 2.0 * fl.std(ddof=1) / np.sqrt(len(seeds)), (fl.mean(), fl)
-    assert mean.min() > 3.0, mean
+    # measured when shipped: FL +7.74 vs +7.15 %, difference +0.59 (per-road sd 0.43, 7 of 8 roads better);
+    # corner mean +11.65 vs +7.09 %, difference at least +4.21 on every road
+    assert fl.mean() > 0.4 and fl.mean() > 2.0 * fl.std(ddof=1) / np.sqrt(len(seeds)), (fl.mean(), fl)
+    assert mean.min() > 3.5, mean
     assert s["corner_mean_road_holding_improvement_pct"] > h["corner_mean_road_holding_improvement_pct"] + 3.0
     assert s["comfort_improvement_pct"] > h["comfort_improvement_pct"]

@@ -1,6 +1,6 @@
-# resolved from configs/ppo_fullcar.yml by: aero-bench train --algo ppo --config configs/ppo_fullcar.yml --seed 0 --run-dir runs/ppo_fullcar_w_s0 --max-minutes 24
+# resolved by: aero-bench train --resume runs/ppo_fullcar_w9 --timesteps 9000000 --max-minutes 10
 AeroFullCar-v0:
-  n_timesteps: 6000000
+  n_timesteps: 9000000
   policy: MlpPolicy
   n_envs: 64
   normalize: dict(norm_obs=True, norm_reward=False)
