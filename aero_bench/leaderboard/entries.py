@@ -111,10 +111,11 @@ def _shipped_entry(name: str, trust_pickle: bool, notes: list[str]) -> Entry | N
 
 
 def shipped_entries(trust_pickle: bool, notes: list[str], only: Sequence[str] | None = None) -> list[Entry]:
-    """The shipped agents (all of :data:`agents.zoo.SHIPPED`, or those in ``only``); an absent one is a note."""
+    """The shipped agents (all of :data:`agents.zoo.SHIPPED_NAMES`, both vehicles', or those in ``only``); an
+    absent one is a note (a vehicle's report leaves out the other vehicle's agents with a note)."""
     from agents import zoo
 
-    names = [n for n in zoo.SHIPPED if only is None or n in only]
+    names = [n for n in zoo.SHIPPED_NAMES if only is None or n in only]
     out, missing = [], []
     for name in names:
         entry = _shipped_entry(name, trust_pickle, notes)
@@ -129,11 +130,11 @@ def shipped_entries(trust_pickle: bool, notes: list[str], only: Sequence[str] | 
 
 def _extra_entries(item: str, known: Sequence[str], trust_pickle: bool, notes: list[str]) -> list[Entry]:
     """The entries of one ``--policy`` item: a known name, a shipped agent or an agent file."""
-    from agents.zoo import SHIPPED
+    from agents.zoo import SHIPPED_NAMES
 
     if item in known:
         return [builtin_entry(item)]
-    if item in SHIPPED and not Path(item).exists():
+    if item in SHIPPED_NAMES and not Path(item).exists():
         got = shipped_entries(trust_pickle, notes, only=[item])
         if not got:
             raise ValueError(f"shipped agent {item!r} is not available: {notes[-1] if notes else 'no files'}")
