@@ -40,6 +40,12 @@ def for_env(policy: Policy, env_id: str | None, name: str | None = None) -> Poli
     raise ValueError(f"policy {name or policy.name!r} acts on {policy.env_id}, not on {env_id}")
 
 
+def full_car_design(name: str) -> str | None:
+    """The full-car design a quarter-car policy name stands for on ``AeroFullCar-v0`` (``lqg`` ->
+    ``lqg-fullcar``), or None (it runs at every corner)."""
+    return classical.FULL_CAR_DESIGNS.get(name) if name in classical.POLICIES else None
+
+
 def adaptation(policy_env_id: str, observation: str, env_id: str) -> str | None:
     """How a policy acting on ``policy_env_id`` with ``observation`` runs on ``env_id`` without building
     it: ``"native"`` (its own environment), ``"per corner"`` (:func:`for_env` wraps it in

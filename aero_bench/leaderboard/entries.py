@@ -209,7 +209,9 @@ def on_vehicle(entry: Entry, env_id: str) -> Entry | str:
         return entry
     how = registry.adaptation(entry.env_id, entry.observation, env_id)
     if how == "per corner":
-        return dataclasses.replace(entry, kind=f"{entry.kind}, per corner", env_id=env_id,
+        design = registry.full_car_design(entry.name) if env_id != ENV_ID else None
+        kind = f"{entry.kind}, {'designed on the full car: ' + design if design else 'per corner'}"
+        return dataclasses.replace(entry, kind=kind, env_id=env_id,
                                    build=functools.partial(_build_adapted, entry.build, env_id, entry.name))
     if how is None and entry.env_id == ENV_ID and entry.observation != "sensors":
         return f"observation {entry.observation!r}: a corner controller reads the sensors"
