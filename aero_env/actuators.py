@@ -176,14 +176,18 @@ class FullCarAirfoil(AirfoilActuator):
                                           speed_kmh / 3.6, cfg.road.alpha_r)
 
     def observation_names(self) -> tuple[str, ...]:
-        from aero_env.full_car.models import observation_names
+        from aero_env.full_car import models
 
-        return observation_names()
+        if self.config.observation.kind == "full_state":
+            return models.full_state_names(self.config.full_car, self.two_track)
+        return models.observation_names()
 
     def observation_scales(self):
-        from aero_env.full_car.models import observation_scales
+        from aero_env.full_car import models
 
-        return observation_scales()
+        if self.config.observation.kind == "full_state":
+            return models.full_state_scales(self.config.full_car, self.two_track)
+        return models.observation_scales()
 
 
 #: Actuators by ``EnvConfig.actuator`` name.

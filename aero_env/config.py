@@ -367,8 +367,7 @@ def _full_car(vehicle: Any, full_car: Any, two_track: Any, car: QuarterCarParams
         return None, None
     from aero_env.full_car.params import FullCarParams, TwoTrackRoadParams
 
-    for name, value, allowed in (("actuator", actuator, "airfoil"), ("road_model", road_model, "shaped"),
-                                 ("observation", observation, "sensors")):
+    for name, value, allowed in (("actuator", actuator, "airfoil"), ("road_model", road_model, "shaped")):
         if value != allowed:
             raise ValueError(f"vehicle='full_car' supports {name}={allowed!r} only, got {value!r}")
     if isinstance(full_car, Mapping) and "corner" in full_car:

@@ -82,6 +82,7 @@ class QuarterCarBatch:
         if config.record_metrics and metrics not in self.actuator.metric_modes:
             raise ValueError(f"{self.actuator.env_id} supports metrics={list(self.actuator.metric_modes)}, "
                              f"got {metrics!r}")
+        self.actuator.batch_speeds(self._lowest_speed(conditions))  # (before any model or observation layout)
         self.corners = self.actuator.corners
         self.C = len(self.corners)
         self.aux = kl.AuxRows(self.C)
@@ -102,7 +103,6 @@ class QuarterCarBatch:
         self.extra_signals = self.actuator.extra_signals
         self.rest_action = self.actuator.rest_action()
         self._per_car = config.randomize.changes_model
-        self.actuator.batch_speeds(self._lowest_speed(conditions))
         self._nominal = self._condition_model(config.task.speed_kmh, config.airfoil.area)
         n = num_cars
         self.speed_kmh = np.full(n, config.task.speed_kmh)

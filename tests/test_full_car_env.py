@@ -113,8 +113,6 @@ def test_vector_env_equals_single_envs_bit_for_bit():
 
 
 def test_bad_configurations_are_refused_naming_the_keyword():
-    with pytest.raises(ValueError, match="observation='sensors' only"):
-        gym.make(aero_env.FULL_CAR_ENV_ID, observation="full_state")
     with pytest.raises(ValueError, match="road_model='shaped' only"):
         gym.make(aero_env.FULL_CAR_ENV_ID, road_model="iso8608")
     with pytest.raises(ValueError, match="needs vehicle='full_car'"):
@@ -199,3 +197,24 @@ def test_randomised_and_per_car_conditions_share_one_state_layout():
     np.testing.assert_array_equal(info["metrics"]["speed_kmh"], [150.0, 200.0, 200.0])
     for c in CORNERS:  # passive cars: exactly their twins at every condition
         np.testing.assert_allclose(info["metrics"][f"{c}_J_RH"], 1.0, rtol=1e-12)
+
+
+def test_full_state_observation():
+    # the model's states (the batch's layout: a randomised speed range fixes the Pade order) and the actions,
+    # each state over its passive stationary RMS at nominal: order-1 entries
+    env = gym.make(aero_env.FULL_CAR_ENV_ID, observation="full_state", duration_s=4.0, max_episode_steps=800)
+    names = env.unwrapped.observation_names
+    n_x = env.unwrapped.core.n_x
+    assert env.observation_space.shape == (n_x + 4,) and names[:3] == ("z", "theta", "phi")
+    assert names[-4:] == tuple(f"{c}_previous_action" for c in CORNERS)
+    obs = [env.reset(seed=2)[0]]
+    for _ in range(800):
+        obs.append(env.step(np.zeros(4, dtype=np.float32))[0])
+    rms = np.sqrt(np.mean(np.square(obs), axis=0))
+    car = [names.index(n) for n in ("z", "theta", "phi", "fl_z_t", "rr_z_t_dot")]
+    assert np.all((rms[car] > 0.5) & (rms[car] < 2.0)), rms[car]
+    check_env(gym.make(aero_env.FULL_CAR_ENV_ID, observation="full_state", duration_s=1.0).unwrapped)
+    venv = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=2, vectorization_mode="vector_entry_point",
+                        observation="full_state", duration_s=1.0, randomize={"speed_kmh": (150, 250)})
+    o, _ = venv.reset(seed=0)
+    assert o.shape == (2, venv.unwrapped.core.n_x + 4) and venv.unwrapped.core.n_x > n_x  # order 10 at 150 km/h

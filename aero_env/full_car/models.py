@@ -1,10 +1,13 @@
 """What the batch core asks of the full car: its cached discrete model, the reset's stationary
 factor, and the observation's names and scales.
 
-The observation is the quarter car's sensor set (``observation.SENSOR_NAMES``, the quarter car's
+The ``"sensors"`` observation is the quarter car's sensor set (``observation.SENSOR_NAMES``, the quarter car's
 scales) at every corner, FL, FR, RL, RR, then the body's IMU (``plant.BODY_SENSORS``: vertical
 acceleration at the centre of gravity, pitch and roll rates) scaled by the passive full car's
-stationary RMS at the nominal condition (200 km/h, IRI 3.5 m/km, S = 0.1 m^2).
+stationary RMS at the nominal condition (200 km/h, IRI 3.5 m/km, S = 0.1 m^2).  ``"full_state"``
+is the model's states (``FullCarDiscreteModel.state_names``, without the streaming extension) and each
+corner's previous action, each state over its passive stationary RMS at nominal (the airfoil chains over
+the quarter car's chain scales), for studies.
 """
 
 from __future__ import annotations
@@ -65,3 +68,28 @@ def observation_scales() -> np.ndarray:
     var = np.diag(reduced_lyapunov(cp.A, cp.b_noise, rows, 2.0 * alpha_r * speed))
     body = np.sqrt(var) * sigma_for_iri(3.5, alpha_r)
     return np.concatenate([np.tile(quarter_car_scales("sensors"), len(CORNERS)), body])
+
+
+def _nominal_plant(car: FullCarParams, road: TwoTrackRoadParams):
+    return continuous_full_car_plant(car, road, AirfoilParams(), ServoParams(), 200.0 / 3.6, 0.15)
+
+
+def full_state_names(car: FullCarParams, road: TwoTrackRoadParams) -> tuple[str, ...]:
+    """The ``"full_state"`` observation's names: the states, then each corner's previous action."""
+    return tuple(_nominal_plant(car, road).states) + tuple(f"{c}_previous_action" for c in CORNERS)
+
+
+@functools.lru_cache(maxsize=16)
+def full_state_scales(car: FullCarParams, road: TwoTrackRoadParams) -> np.ndarray:
+    """Each state's passive stationary RMS at nominal (chains: the quarter car's chain scales), 1 per action."""
+    from aero_env.models import sigma_for_iri
+
+    cp = _nominal_plant(car, road)
+    n = cp.A.shape[0]
+    P = reduced_lyapunov(cp.A, cp.b_noise, np.eye(n), 2.0 * 0.15 * 200.0 / 3.6)
+    sd = np.sqrt(np.maximum(np.diag(P), 0.0)) * sigma_for_iri(3.5, 0.15)
+    chain = quarter_car_scales("full_state")[5:9]  # alpha, alpha_rate, the two lag states
+    for i in range(len(CORNERS)):
+        sd[cp.aero(i)] = chain
+    sd[sd <= 0.0] = 1.0  # (states the road does not reach)
+    return np.concatenate([sd, np.ones(len(CORNERS))])

@@ -259,7 +259,10 @@ def observe_numpy(lay, u, meta, ix, y, x_next, a, kind, g):
     noise = None
     if meta[M_SENSOR_NOISE]:
         noise = counter_normals_rows(ix[I_SKEY, g].view(np.uint64), ix[I_T, g], lay.D) * k[K_NSTD]
-    if meta[M_OBS_FULL]:  # (one corner)
+    if meta[M_OBS_FULL] and C > 1:  # the model's states (without the streaming extension), each action
+        states = x_next[:, :lay.D - C]
+        return obs_mod.body_observation(np.concatenate([states, a], axis=1), u["scales"], noise)
+    if meta[M_OBS_FULL]:
         wa = obs_mod.wheel_accel_of(y[:, Y_WAL], lift_residual_force_of(y[:, Y_AEFF], k[K_KV], kind, u["lift"]),
                                     k[K_INVMU])
         return obs_mod.build_observation("full_state", y, x_next, wa, a[:, 0], u["scales"], noise)
