@@ -142,7 +142,7 @@ class QuarterCarBatch:
         self.slopes: np.ndarray | None = None
         self._slopes_arg = np.zeros((1, 1, 1))
         self._build_table([(config.task.speed_kmh, config.airfoil.area)])
-        # the reset's rules (at-rest states, twin copies) from the model (the same for every condition)
+        # the reset's rules (the chains at rest, twin copies) from the model (the same for every condition)
         self._state_rules = linear
         if self._per_car:
             self.models = [self._condition_model(self.speed_kmh[i], self.area[i]) for i in range(n)]
@@ -397,7 +397,7 @@ class QuarterCarBatch:
         # exact in exact arithmetic, as the model states it: the passive airfoil at rest, the twin
         # (and its weight filters) where the car is
         rules = self._state_rules
-        xs[list(rules.at_rest)] = 0.0
+        xs[[i for chain in rules.chain_states for i in chain]] = 0.0  # the airfoil chains
         self.noise_keys[idx] = keys[:, 0]
         self.sensor_keys[idx] = keys[:, 1]
         F[:self.S, idx] = 0.0

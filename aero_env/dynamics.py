@@ -102,11 +102,6 @@ class DiscreteModel:
     chain_states: tuple = (tuple(range(AERO.start, AERO.stop)),)
 
     @property
-    def at_rest(self) -> tuple[int, ...]:
-        """States exactly 0 in a stationary reset: the passive airfoil's chains."""
-        return tuple(i for chain in self.chain_states for i in chain)
-
-    @property
     def twin_copies(self) -> tuple[tuple[slice, slice], ...]:
         """(twin block, car block) pairs equal in a stationary reset: the passive twin and, in the
         streaming model, its weight filters start where the car's are."""

@@ -172,18 +172,22 @@ class AeroQuarterCarEnv(gym.Env):
         if self._needs_reset:
             raise ResetNeeded("AeroQuarterCarEnv: call reset() before step() (first, and after an episode ends)")
         if self._corners > 1:
-            return self._step_corners(action)
+            a = check_action(action, self._corners)
+            self.core.F[self.core.action_rows, 0] = a
         # fast path: a one-element array (what gym.make's wrappers and SB3 pass)
-        if type(action) is np.ndarray and action.size == 1:
+        elif type(action) is np.ndarray and action.size == 1:
             a = action.item()
             if not math.isfinite(a):
                 check_action(action, 1)  # raises with the standard message
+            self._act_row[0] = a
         else:
             a = float(check_action(action, 1)[0])
-        self._act_row[0] = a
+            self._act_row[0] = a
         obs = np.empty((1, self._obs_dim), dtype=np.float32)
         core = self.core
         reward, road, comfort, effort, tdef, command, steps = core.kfn(*core.kargs, obs)
+        if self._corners > 1:  # (the kernel reports the first corner's; info gives every corner's)
+            tdef, command = self._corner_values()
         self._last_command = command
         terms = {"road_holding": road}
         if self._term_flags[0]:
@@ -201,27 +205,11 @@ class AeroQuarterCarEnv(gym.Env):
             self.render()
         return obs[0], reward, False, truncated, info
 
-    def _step_corners(self, action):
-        """:meth:`step` of a vehicle with several corners (``info``: per-corner arrays)."""
-        core = self.core
-        a = check_action(action, self._corners)
-        core.F[core.action_rows, 0] = a
-        obs = np.empty((1, self._obs_dim), dtype=np.float32)
-        reward, road, comfort, effort, _, _, steps = core.kfn(*core.kargs, obs)
-        terms = {"road_holding": road}
-        if self._term_flags[0]:
-            terms["comfort"] = comfort
-        if self._term_flags[1]:
-            terms["effort"] = effort
-        y = core.outputs()[0]
+    def _corner_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every corner's tyre deflection [m] and angle command [rad] of the last step."""
+        y = self.core.outputs()[0]
         td = [c * len(OUT) + OUT["tire_deflection"] for c in range(self._corners)]
-        info: dict[str, Any] = {"reward_terms": terms, "tire_deflection_m": y[td],
-                                "alpha_command_rad": core.command[0].copy()}
-        truncated = steps >= self._max_steps
-        self._needs_reset = truncated
-        if truncated:
-            info["metrics"] = core.episode_metrics(np.array([0]), steps)[0]
-        return obs[0], reward, False, truncated, info
+        return y[td], self.core.command[0].copy()
 
     # ------------------------------------------------------------------ rendering
     def _frame(self) -> dict[str, Any]:

@@ -133,7 +133,30 @@ class PredictOnlyPolicy(Policy):
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-class PerCorner(Policy):
+class PolicyWrapper(Policy):
+    """A policy around another one: its attributes copied, ``reset``, ``reseed``, ``check_config`` and
+    ``env_kwargs`` delegated; subclasses implement :meth:`predict` (and may override the rest)."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = as_policy(policy)
+        p = self.policy
+        self.name, self.env_id, self.observation_set = p.name, p.env_id, p.observation_set
+        self.control_hz, self.rate_specific = p.control_hz, p.rate_specific
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def reseed(self, seed: int | None) -> None:
+        self.policy.reseed(seed)
+
+    def check_config(self, config: Any) -> None:
+        self.policy.check_config(config)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return self.policy.env_kwargs()
+
+
+class PerCorner(PolicyWrapper):
     """A one-corner policy at every corner of ``AeroFullCar-v0``, each on its own corner's sensors
     (the paper's decentralised use of the quarter-car controller, Sec. IV).
 
@@ -149,20 +172,17 @@ class PerCorner(Policy):
         Number of corners (4).
     """
 
-    env_id = "AeroFullCar-v0"
-
     def __init__(self, policy: Any, corners: int = 4) -> None:
         from aero_env.observation import SENSOR_NAMES
 
-        self.policy = as_policy(policy)
+        super().__init__(policy)
         if self.policy.observation_set != "sensors":
             raise ValueError(f"PerCorner needs a policy on the 'sensors' observation, got "
                              f"{self.policy.observation_set!r}")
         self.corners = int(corners)
         self.d = len(SENSOR_NAMES)
         self.name = f"{self.policy.name} (per corner)"
-        self.control_hz = self.policy.control_hz
-        self.rate_specific = self.policy.rate_specific
+        self.env_id = "AeroFullCar-v0"
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         import numpy as np
@@ -179,15 +199,6 @@ class PerCorner(Policy):
             new.append(s)
         out = np.stack(actions, axis=1)
         return (out[0] if single else out), tuple(new)
-
-    def reset(self) -> None:
-        self.policy.reset()
-
-    def reseed(self, seed: int | None) -> None:
-        self.policy.reseed(seed)
-
-    def check_config(self, config: Any) -> None:
-        self.policy.check_config(config)
 
 
 def as_policy(obj: Any) -> Policy:

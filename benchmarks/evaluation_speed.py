@@ -29,7 +29,6 @@ import multiprocessing as mp
 import os
 import sys
 import time
-from typing import Any
 
 import numpy as np
 
@@ -38,7 +37,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from aero_env import ENV_ID, kernels  # noqa: E402
 from aero_env.config import make_config  # noqa: E402
 from aero_env.evaluation import evaluate_policy, run_episodes  # noqa: E402
-from aero_env.policy import Policy  # noqa: E402
+from aero_env.policy import Policy, PolicyWrapper  # noqa: E402
 from aero_env.vector_env import AeroQuarterCarVectorEnv  # noqa: E402
 
 GRID = (
@@ -52,13 +51,11 @@ GRID = (
 )
 
 
-class TimedPolicy(Policy):
+class TimedPolicy(PolicyWrapper):
     """Wraps a policy (same interface, delegated) and accumulates the wall time of its ``predict``."""
 
     def __init__(self, policy: Policy) -> None:
-        self.policy = policy
-        self.name, self.env_id, self.observation_set = policy.name, policy.env_id, policy.observation_set
-        self.control_hz, self.rate_specific = policy.control_hz, policy.rate_specific
+        super().__init__(policy)
         self.seconds = 0.0
         self.calls = 0
 
@@ -68,18 +65,6 @@ class TimedPolicy(Policy):
         self.seconds += time.perf_counter() - t0
         self.calls += 1
         return out
-
-    def reset(self) -> None:
-        self.policy.reset()
-
-    def reseed(self, seed: int | None) -> None:
-        self.policy.reseed(seed)
-
-    def check_config(self, config: Any) -> None:
-        self.policy.check_config(config)
-
-    def env_kwargs(self) -> dict[str, Any]:
-        return self.policy.env_kwargs()
 
 
 def build(name: str, control_hz: float):

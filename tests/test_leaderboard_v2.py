@@ -25,9 +25,7 @@ TINY2 = {
     "version": 902,
     "name": "tiny-two-vehicles",
     "description": "two conditions, two roads, two seconds, two vehicles",
-    "env": {"control_hz": 200.0, "duration_s": 2.0, "metric_convention": "H2"},
-    "seeds": {"first": 1_000_000, "count": 2},
-    "quick": {"seed_count": 1, "duration_s": 3.0},
+    **{k: copy.deepcopy(TINY[k]) for k in ("env", "seeds", "quick")},  # (the quarter-car tiny suite's)
     "reference_policy": "hinf-wheelhop",
     "vehicles": [
         {"id": "quarter_car", "env_id": "AeroQuarterCar-v0", "conditions": copy.deepcopy(CONDS),

@@ -97,11 +97,6 @@ class FullCarDiscreteModel:
         return tuple(self.out(name) for name in BODY_METRICS)
 
     @property
-    def at_rest(self) -> tuple[int, ...]:
-        """States exactly 0 in a stationary reset: the passive airfoils' chains."""
-        return tuple(i for chain in self.chain_states for i in chain)
-
-    @property
     def twin_copies(self) -> tuple[tuple[slice, slice], ...]:
         """(twin block, car block) pairs equal in a stationary reset (the streaming model: the twin's
         weight filters too)."""

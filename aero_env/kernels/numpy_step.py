@@ -136,7 +136,6 @@ class _Right:
 
         self.shape = M.shape
         self.csr = scipy.sparse.csr_matrix(np.asarray(M, dtype=float).T)
-        self.dense = np.ascontiguousarray(M, dtype=float)  # (tests and the sequential scheme read it)
 
 
 def _dot(a: np.ndarray, b) -> np.ndarray:
@@ -325,9 +324,7 @@ def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
         ti = np.minimum(ix[I_T, g], int(meta[M_T]) - 1)
         j = 0
         for c in range(C):
-            yc = corner_block(y, c, C)
-            signals = {**{n: yc[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:yc.shape[1]])},
-                       "alpha_command": command[:, c], "power": pw[:, c]}
+            signals = _corner_signals(u, y, command, pw, c, C)
             for name in RECORDED:
                 rec[j, ti, g] = signals[name]
                 j += 1
@@ -350,15 +347,23 @@ def _record(lay, u, meta, F, ix, rec, y, command, pw, g, extra):
         j += 1
 
 
+def _corner_signals(u, y, command, pw, c, C) -> dict:
+    """Corner c's task signals by name: its outputs (``STREAM_OUTPUT_NAMES``; a C-corner streaming
+    model's twin signals from ``u["passive_rows"]``), its command and its actuator power."""
+    yc = corner_block(y, c, C)
+    signals = {**{n: yc[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:yc.shape[1]])},
+               "alpha_command": command[:, c], "power": pw[:, c]}
+    if C > 1 and u["passive_rows"] is not None:
+        rh, cs = u["passive_rows"][c]
+        signals["passive_road_holding_signal"], signals["passive_comfort_signal"] = y[:, rh], y[:, cs]
+    return signals
+
+
 def _stream_corner(u, F, y, command, pw, g, c, C, base):
     """Corner c's streaming sums (``STREAMED`` squared, saturation and lift-off counts) at ``F[base:]``."""
     k = u["k"]
     yc = corner_block(y, c, C)
-    signals = {**{n: yc[:, i] for i, n in enumerate(STREAM_OUTPUT_NAMES[:yc.shape[1]])},
-               "alpha_command": command[:, c], "power": pw[:, c]}
-    if C > 1:
-        rh, cs = u["passive_rows"][c]
-        signals["passive_road_holding_signal"], signals["passive_comfort_signal"] = y[:, rh], y[:, cs]
+    signals = _corner_signals(u, y, command, pw, c, C)
     for row, name in enumerate(STREAMED):
         sig = signals[name]
         F[base + row, g] += sig * sig
