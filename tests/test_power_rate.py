@@ -78,3 +78,27 @@ def test_power_rms_close_to_continuous_time_and_not_the_control_instants(kind):
     assert abs(got / continuous - 1.0) < 0.01
     if kind == "white":  # the acceleration has decayed by the step's end: measured -15 %
         assert instants / continuous < 0.9
+
+
+def test_power_rms_beyond_the_first_octant():
+    """The kernel's power takes cos / sin without range reduction while every angle of a chunk lies
+    in |alpha_eff| < pi/4 and redoes the chunk otherwise: a lightly damped servo driven at its
+    resonance swings the angle past pi/4, and the RMS still equals the exact chain's."""
+    steps = 400
+    acts = np.where((np.arange(steps) // 10) % 2 == 0, 1.0, -1.0).astype(np.float32)  # 10 Hz square wave
+    env = gym.make("AeroQuarterCar-v0", backend="numba", duration_s=steps * 0.005, metrics="streaming",
+                   servo={"damping": 0.02})
+    env.reset(seed=1)
+    for a in acts:
+        _, _, _, _, info = env.step(np.array([a], dtype=np.float32))
+    cfg = env.unwrapped.config
+    speed = cfg.task.speed_kmh / 3.6
+    ch = aero_chain(cfg.airfoil, cfg.servo, speed)
+    Phi = scipy.linalg.expm(np.block([[ch.A, ch.B], [np.zeros((1, 5))]]) * cfg.task.control_dt)
+    x, peak = np.zeros(4), 0.0
+    for a in acts.astype(float):
+        x = Phi[:4, :4] @ x + Phi[:4, 4] * a * cfg.airfoil.stall_angle
+        peak = max(peak, abs(ch.C[0] @ x))
+    assert peak > np.pi / 4  # the general path is exercised (measured: 6.5 rad)
+    want = _chain_power_rms(cfg, acts, (np.arange(cfg.task.substeps) + 0.5) / cfg.task.substeps)
+    np.testing.assert_allclose(info["metrics"]["power_rms_w"], want, rtol=1e-12)

@@ -127,6 +127,22 @@ def _cossin(x):
 
 
 @ijit
+def _cossin_octant(x):
+    """``_cossin`` where its quotient q is 0 (|x| < pi/4): the reduction is then the identity
+    and the quadrant step a copy, so this is the same result bit for bit, minus their cost."""
+    sn, cs = _kernel_sincos(x)
+    return cs, sn
+
+
+@ijit
+def outside_octant(x):
+    """1 where ``_cossin``'s quotient q = floor(x 2/pi + 1/2) is not 0 (or x is NaN), else 0:
+    where :func:`_cossin_octant` would differ from ``_cossin``."""
+    u = x * _INV_PIO2 + 0.5
+    return 0 if (u >= 0.0 and u < 1.0) else 1
+
+
+@ijit
 def _clip(x, lo, hi):
     c = x if x > lo else lo
     return c if c < hi else hi
@@ -159,3 +175,8 @@ PRIMITIVES = {
     "log": _log, "sqrt": _sqrt, "to_float": _to_float, "to_index": _to_index, "clip": _clip, "cossin": _cossin,
     "cossin_2pi": _cossin_2pi, "cell_index": _cell_index,
 }
+
+#: :data:`PRIMITIVES` with ``cossin`` for the first octant only (:func:`_cossin_octant`): for loops
+#: that check :func:`outside_octant` on every argument and redo a chunk with :data:`PRIMITIVES`
+#: where it is set.
+PRIMITIVES_OCTANT = {**PRIMITIVES, "cossin": _cossin_octant}

@@ -16,7 +16,7 @@ from numba import njit, prange
 
 from aero_env import airfoil, observation, reward, rng
 from aero_env.airfoil import LIFT_CUBIC, LIFT_LINEAR, LIFT_TABLE
-from aero_env.kernels.fmath import _ONE, PRIMITIVES, U
+from aero_env.kernels.fmath import _ONE, PRIMITIVES, PRIMITIVES_OCTANT, U, outside_octant
 from aero_env.kernels.jit import compiled, ijit, kjit, rjit
 from aero_env.kernels.layout import (
     A_ACT,
@@ -133,6 +133,7 @@ _GOLDEN = np.uint64(rng.GOLDEN)
 # the documented elementwise functions, compiled (aero_env.kernels.jit.compiled)
 _lift_residual = compiled(airfoil.lift_residual_force_of, PRIMITIVES)
 _power = compiled(airfoil.actuator_power_of, PRIMITIVES)
+_power_octant = compiled(airfoil.actuator_power_of, PRIMITIVES_OCTANT)  # the same function, |alpha_eff| < pi/4
 _splitmix64 = compiled(rng.splitmix64, PRIMITIVES)
 _uniform53 = compiled(rng.uniform53, PRIMITIVES)
 _normal_pair = compiled(rng.normal_pair, PRIMITIVES)
@@ -352,9 +353,13 @@ def _road_reward_v(Wsig, Wnorm, Wroad, Wrew, k0, k1):
         Wrew[U(k)] = road
 
 @rjit
-def _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, inv_cd_den, kind, lp):
+def _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, inv_cd_den, kind, lp, octant):
+    """Sum of the squared power over the M samples into ``Wpw``; with ``octant`` (a constant) the
+    power's cos / sin skip their range reduction, and the return value says whether any angle
+    needed it (then the caller redoes the chunk without ``octant``)."""
     for k in range(k0, k1):
         Wpw[U(k)] = 0.0
+    far = 0
     for j in range(M):
         e0, e1, e2 = mtab[um, U(oe + 5 * j)], mtab[um, U(oe + 5 * j + 1)], mtab[um, U(oe + 5 * j + 2)]
         e3, e4 = mtab[um, U(oe + 5 * j + 3)], mtab[um, U(oe + 5 * j + 4)]
@@ -371,11 +376,21 @@ def _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, i
             ae = e0 * x5 + e1 * x6 + e2 * x7 + e3 * x8 + e4 * cmd
             ar = r0 * x5 + r1 * x6 + r2 * x7 + r3 * x8 + r4 * cmd
             aa = a0 * x5 + a1 * x6 + a2 * x7 + a3 * x8 + a4 * cmd
-            p = _power(ae, ar, aa, kind, lp, inertia, hk, cd0, inv_cd_den)
+            if octant:
+                far |= outside_octant(ae)
+                p = _power_octant(ae, ar, aa, kind, lp, inertia, hk, cd0, inv_cd_den)
+            else:
+                p = _power(ae, ar, aa, kind, lp, inertia, hk, cd0, inv_cd_den)
             Wpw[U(k)] += p * p
-    inv_m = 1.0 / M
-    for k in range(k0, k1):
-        Wpw[U(k)] = np.sqrt(Wpw[U(k)] * inv_m)
+    return far
+
+
+@rjit
+def _power_kind(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, kind, lp):
+    """The chunk's power sums for one lift-curve kind (a constant): the first-octant pass, and the
+    general one where an angle left the octant (the same numbers either way)."""
+    if _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, kind, lp, True):
+        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, kind, lp, False)
 
 
 @kjit
@@ -386,11 +401,14 @@ def _power_v(mtab, um, meta, F, Wc, Wpw, lo, k0, k1, kind, lp):
     inertia, hk = mtab[um, U(O_K + K_INERTIA)], mtab[um, U(O_K + K_HK)]
     cd0, icd = mtab[um, U(O_K + K_CD0)], mtab[um, U(O_K + K_INVCDDEN)]
     if kind == LIFT_CUBIC:
-        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_CUBIC, lp)
+        _power_kind(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_CUBIC, lp)
     elif kind == LIFT_TABLE:
-        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_TABLE, lp)
+        _power_kind(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_TABLE, lp)
     else:
-        _power_loop(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_LINEAR, lp)
+        _power_kind(mtab, um, oe, op, F, Wc, Wpw, lo, k0, k1, M, inertia, hk, cd0, icd, LIFT_LINEAR, lp)
+    inv_m = 1.0 / M
+    for k in range(k0, k1):
+        Wpw[U(k)] = np.sqrt(Wpw[U(k)] * inv_m)
 
 
 @rjit
