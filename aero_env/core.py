@@ -37,6 +37,7 @@ from aero_env.arrays import aligned_copy, aligned_zeros, factor_times, physical_
 from aero_env.config import EnvConfig
 from aero_env.dynamics import OUT
 from aero_env.kernels import layout as kl
+from aero_env.kernels.draws import draw_reset
 from aero_env.kernels.layout import RECORDED
 from aero_env.params import check_bounds
 from aero_env.models import airfoil_at, condition_model, kernel_constants, sigma_for_iri
@@ -352,8 +353,11 @@ class QuarterCarBatch:
             F[ab + aux.vn:ab + aux.vn + C, i] = np.maximum(np.einsum("cr,cr->c", rows, rows) * s2, 1e-300)
 
     # ------------------------------------------------------------------ reset
-    def reset_cars(self, idx: np.ndarray, rngs: list[np.random.Generator]) -> None:
-        """Reset the cars ``idx``, each drawing from its own generator ``rngs[k]``."""
+    def reset_cars(self, idx: np.ndarray, rngs: list[np.random.Generator], streams=None) -> None:
+        """Reset the cars ``idx``, each drawing from its own generator ``rngs[k]``.
+
+        ``streams`` (a :class:`aero_env.kernels.draws.CarStreams` of every car's generator, which
+        the vector env keeps) makes the draws of a fixed condition one compiled pass."""
         cfg = self.config
         rnd = cfg.randomize
         idx = np.asarray(idx)
@@ -371,9 +375,7 @@ class QuarterCarBatch:
         if P_fixed is not None and not rnd.active:
             # fixed condition, shaped road (the common case): one product for all cars
             Z = np.empty((idx.size, P_fixed.shape[1]))
-            for k, rng in enumerate(rngs[:idx.size]):
-                keys[k] = rng.bit_generator.random_raw(2)
-                rng.standard_normal(out=Z[k])
+            draw_reset(rngs, idx, keys, Z, streams)
             xs = factor_times(P_fixed, Z.T)
             xs *= sigma[idx]
         else:
@@ -492,12 +494,19 @@ class QuarterCarBatch:
 
     def terms(self) -> dict[str, np.ndarray]:
         """Reward terms of the last step (copies)."""
-        ab = self._ab
+        rows = self.__dict__.get("_term_rows")
+        if rows is None:  # (once: the configuration and the layout never change)
+            rows = self._term_rows = self._reward_term_rows()
+        F = self.F
+        return {name: F[row].copy() for name, row in rows}
+
+    def _reward_term_rows(self) -> tuple[tuple[str, int], ...]:
+        """(name, row of F) of each reward term (the road term alone is the reward's row)."""
         names = self.reward_term_names()
         only_road = not self.store_outputs and names == ["road_holding"]
         aux = self.aux
         rows = {"road_holding": aux.rew if only_road else aux.troad, "comfort": aux.tcomf, "effort": aux.teff}
-        return {name: self.F[ab + rows[name]].copy() for name in names}
+        return tuple((name, self._ab + rows[name]) for name in names)
 
     def step(self, action: np.ndarray) -> dict[str, Any]:
         """Advance every car by one control period.

@@ -14,6 +14,7 @@ from aero_env import kernels as kn
 from aero_env.config import EnvConfig, config_from
 from aero_env.core import QuarterCarBatch
 from aero_env.env import OBS_BOUND, check_action
+from aero_env.kernels.draws import car_streams
 
 
 
@@ -136,9 +137,15 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] | None = None
+        self._streams = None  # the compiled reset draws' view of the generators (not pickled)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._any_reset = False
         self._bind_views()
+
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["_streams"] = None  # rebuilt from the generators at the next reset
+        return d
 
     def __setstate__(self, state):
         self.__dict__.update(state)
@@ -156,8 +163,9 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         super().reset(seed=None)
         n = self.num_envs
         self._rngs = car_generators(self._rngs, seed, n)
+        self._streams = car_streams(self._rngs, self.core.backend, self._streams)
         idx = np.arange(n)
-        self.core.reset_cars(idx, self._rngs)
+        self.core.reset_cars(idx, self._rngs, self._streams)
         self._needs_reset[:] = False
         self._any_reset = False
         return self.core.observe_reset(), {}
@@ -182,7 +190,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         core = self.core
         n = self.num_envs
         if self._any_reset and self._needs_reset.all():  # NEXT_STEP: every car starts a new episode
-            core.reset_cars(np.arange(n), self._rngs)
+            core.reset_cars(np.arange(n), self._rngs, self._streams)
             self._needs_reset[:] = False
             self._any_reset = False
             check_action(actions, n * self._corners)  # (ignored, but still checked)
@@ -201,7 +209,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         steps = core.t
         if self._any_reset:  # NEXT_STEP: some cars start a new episode in this step
             idx = np.flatnonzero(self._needs_reset)
-            core.reset_cars(idx, [self._rngs[i] for i in idx])
+            core.reset_cars(idx, [self._rngs[i] for i in idx], self._streams)
             obs[idx] = core.observe_reset(idx)
             reward[idx] = 0.0
             for v in terms.values():
@@ -220,7 +228,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
                     final[i] = last[j]
                 infos["final_obs"] = final
                 infos["_final_obs"] = truncated.copy()
-                core.reset_cars(done, [self._rngs[i] for i in done])
+                core.reset_cars(done, [self._rngs[i] for i in done], self._streams)
                 obs[done] = core.observe_reset(done)
             else:
                 self._needs_reset[done] = True

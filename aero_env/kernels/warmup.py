@@ -7,6 +7,7 @@ import sys
 import numpy as np
 
 from aero_env.kernels.backend import HAVE_NUMBA
+from aero_env.kernels.draws import car_streams
 from aero_env.kernels.epilogue import finish_step, load_actions
 
 
@@ -20,7 +21,8 @@ def warm_up(parallel: bool = False) -> float:
         from aero_env.core import QuarterCarBatch
 
         core = QuarterCarBatch(make_config(duration_s=0.5), 2, backend="numba", threads=2 if parallel else 1)
-        core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
+        rngs = [np.random.default_rng(i) for i in range(2)]
+        core.reset_cars(np.arange(2), rngs, car_streams(rngs, "numba"))  # (the compiled reset draws)
         core.step(np.zeros(2))
         for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
             load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
