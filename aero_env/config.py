@@ -83,14 +83,28 @@ class ObservationParams:
     noise_std : float
         Standard deviation of additive Gaussian sensor noise, in units of each entry's
         scale (the entries are of order 1) [-].
+    preview : tuple of str
+        The full car's wheelbase preview (:mod:`aero_env.preview`): the front corners' sensors
+        (of ``aero_env.observation.SENSOR_NAMES``) the rear corners also observe one wheelbase
+        later; empty (default) for none.
     """
 
     kind: str = "sensors"
     noise_std: float = 0.0
+    preview: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         _require_choice(self, "kind", OBSERVATION_SETS)
         _require_nonnegative(self, "noise_std")
+        from aero_env.observation import SENSOR_NAMES
+
+        bad = [s for s in self.preview if s not in SENSOR_NAMES]
+        if not isinstance(self.preview, tuple) or bad or len(set(self.preview)) != len(self.preview):
+            raise ValueError(f"ObservationParams.preview must be a tuple of distinct sensor names of "
+                             f"{list(SENSOR_NAMES)}, got {self.preview!r}")
+        if self.preview and self.kind != "sensors":
+            raise ValueError(f"preview needs observation='sensors' (the full state holds the delayed road "
+                             f"already), got observation={self.kind!r}")
 
 
 @dataclass(frozen=True)
@@ -220,6 +234,7 @@ def make_config(
     vehicle: str = "quarter_car",
     full_car: Any = None,
     two_track: Any = None,
+    preview: Any = False,
     **unknown: Any,
 ) -> EnvConfig:
     """Validate keyword arguments into an :class:`EnvConfig`.
@@ -270,6 +285,11 @@ def make_config(
         The full car's body (``vehicle="full_car"`` only; ``corner`` is ``car``).
     two_track : TwoTrackRoadParams or dict, optional
         The full car's left and right tracks and the rear wheels' delay (``vehicle="full_car"`` only).
+    preview : bool or sequence of str
+        The full car's wheelbase preview (``vehicle="full_car"``, ``observation="sensors"`` only;
+        :mod:`aero_env.preview`): ``True`` appends, for each rear corner, the eight sensors of the
+        front corner on its side as they read one wheelbase earlier (16 entries); a list of sensor
+        names (``aero_env.observation.SENSOR_NAMES``) passes only those; ``False`` (default) none.
     """
     _refuse_unknown(unknown)
     damper_p = _damper(actuator, damper, road_model, randomize)
@@ -345,12 +365,14 @@ def make_config(
     if record_metrics:
         _check_metrics_possible(task, metric_convention)
     body, tracks = _full_car(vehicle, full_car, two_track, car_p, actuator, road_model, observation)
+    preview_signals = _preview(preview, body is not None, observation)
     return EnvConfig(
         full_car=body, two_track=tracks,
         car=car_p, airfoil=af_p, servo=sv_p, road=road, task=task,
         reward=RewardParams(mode=reward, comfort_weight=_number("comfort_weight", comfort_weight),
                             effort_weight=_number("effort_weight", effort_weight)),
-        observation=ObservationParams(kind=observation, noise_std=_number("sensor_noise", sensor_noise)),
+        observation=ObservationParams(kind=observation, noise_std=_number("sensor_noise", sensor_noise),
+                                      preview=preview_signals),
         randomize=rand, metric_convention=metric_convention, record_metrics=bool(record_metrics),
         damper=damper_p,
     )
@@ -375,6 +397,33 @@ def _full_car(vehicle: Any, full_car: Any, two_track: Any, car: QuarterCarParams
     body = _params_override(FullCarParams(), full_car, "full_car")
     body = replace_checked(body, {"corner": car}) if body.corner != car else body
     return body, _params_override(TwoTrackRoadParams(), two_track, "two_track")
+
+
+def _preview(preview: Any, full_car: bool, observation: str) -> tuple[str, ...]:
+    """The sensors of ``preview=`` (:func:`make_config`): () for False / None, all for True."""
+    from aero_env.observation import SENSOR_NAMES
+
+    if preview is None or (isinstance(preview, (bool, np.bool_)) and not preview):
+        return ()
+    if isinstance(preview, (bool, np.bool_)):
+        signals = SENSOR_NAMES
+    elif isinstance(preview, (list, tuple)) and preview and all(isinstance(s, str) for s in preview):
+        bad = [s for s in preview if s not in SENSOR_NAMES]
+        if bad or len(set(preview)) != len(preview):
+            raise ValueError(f"preview must list distinct sensor names of {list(SENSOR_NAMES)}, got {list(preview)!r}"
+                             + (f" (unknown: {bad})" if bad else " (repeated names)"))
+        signals = tuple(preview)
+    else:
+        hint = f" (a list: [{preview!r}])" if isinstance(preview, str) and preview in SENSOR_NAMES else ""
+        raise ValueError(f"preview must be True, False or a non-empty list of sensor names of {list(SENSOR_NAMES)}, "
+                         f"got {preview!r}{hint}")
+    if not full_car:
+        raise ValueError(f"preview={preview!r} needs vehicle='full_car' (AeroFullCar-v0): the quarter car has no "
+                         "front corner to pass its readings back")
+    if observation != "sensors":
+        raise ValueError(f"preview={preview!r} needs observation='sensors', got observation={observation!r} (the full "
+                         "state holds the road and its delay chains already)")
+    return signals
 
 
 def _refuse_unknown(unknown: dict[str, Any]) -> None:

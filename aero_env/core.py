@@ -82,7 +82,8 @@ class QuarterCarBatch:
         if config.record_metrics and metrics not in self.actuator.metric_modes:
             raise ValueError(f"{self.actuator.env_id} supports metrics={list(self.actuator.metric_modes)}, "
                              f"got {metrics!r}")
-        self.actuator.batch_speeds(self._lowest_speed(conditions))  # (before any model or observation layout)
+        self.lowest_speed_kmh = self._lowest_speed(conditions)
+        self.actuator.batch_speeds(self.lowest_speed_kmh)  # (before any model or observation layout)
         self.corners = self.actuator.corners
         self.C = len(self.corners)
         self.aux = kl.AuxRows(self.C)
@@ -95,6 +96,10 @@ class QuarterCarBatch:
         self.max_steps = config.task.episode_steps
         self.obs_kind = config.observation.kind
         self.observation_names = self.actuator.observation_names()
+        self.sensor_dim = len(self.observation_names)  # the entries the step writes
+        self.preview = self._make_preview(num_cars)
+        if self.preview is not None:
+            self.observation_names = self.observation_names + self.preview.names
         self.obs_dim = len(self.observation_names)
         self.alpha_max = config.airfoil.stall_angle
         self.record = config.record_metrics
@@ -150,6 +155,18 @@ class QuarterCarBatch:
         self._norms_set = False
         self._set_norms(np.arange(n))
         self._norms_set = True
+
+    def _make_preview(self, n: int):
+        """The wheelbase preview's ring buffer (:mod:`aero_env.preview`), or None without one."""
+        signals = self.config.observation.preview
+        if not signals:
+            return None
+        if self.C == 1:
+            raise ValueError(f"observation preview={signals!r} needs vehicle='full_car' (AeroFullCar-v0)")
+        from aero_env.preview import WheelbasePreview
+
+        return WheelbasePreview(self.observation_names, signals, self.config.full_car.wheelbase,
+                                self.config.task.control_hz, self.lowest_speed_kmh, n)
 
     def _lowest_speed(self, conditions) -> float:
         """The slowest speed [km/h] a car of this batch may drive (randomised speeds round to 1 km/h)."""
@@ -296,7 +313,7 @@ class QuarterCarBatch:
         consts = [self._constants(k[0], k[1], m) for k, m in zip(keys, models, strict=True)]
         rec_mode = kl.RECORD_NONE if not self.record else (kl.RECORD_STREAMING if self.streaming else kl.RECORD_WELCH)
         self.table = stepper.build_table(
-            self.config, keys, models, consts, self.scales, self.obs_dim, profile_road=self.profile_road,
+            self.config, keys, models, consts, self.scales, self.sensor_dim, profile_road=self.profile_road,
             record_mode=rec_mode, max_steps=self.max_steps, store_outputs=self.store_outputs, n_cars=self.n,
             numpy_backend=self.backend == "numpy", actuator=self.actuator,
         )
@@ -515,10 +532,18 @@ class QuarterCarBatch:
             ``truncated`` (N,) bool, ``outputs`` (N, p), ``command`` (N,) [rad].
         """
         self.set_actions(action)
-        obs = np.empty((self.n, self.obs_dim), dtype=np.float32)
+        obs = np.empty((self.n, self.sensor_dim), dtype=np.float32)
         self.advance(obs)
+        obs = self.with_preview(obs)
         return {"obs": obs, "reward": self.reward.copy(), "terms": self.terms(), "truncated": self.t >= self.max_steps,
                 "outputs": self.outputs(), "command": self.command.copy()}
+
+    def with_preview(self, sensors: np.ndarray) -> np.ndarray:
+        """The observations (N, obs_dim) of a step whose sensor entries (N, sensor_dim) the step
+        wrote: ``sensors`` itself without a preview, else with the preview's entries appended."""
+        if self.preview is None:
+            return sensors
+        return self.preview.extend(sensors, self.t)
 
     def reward_term_names(self) -> list[str]:
         """Names of the reward terms this configuration reports."""
@@ -568,16 +593,22 @@ class QuarterCarBatch:
         return obs_mod.wheel_accel_of(y[:, OUT["wheel_accel_linear"]], res, 1.0 / self.config.car.unsprung_mass)
 
     def observe_reset(self, idx: np.ndarray | None = None) -> np.ndarray:
-        """Observation right after reset (zero command, zero previous action) of cars ``idx`` (all)."""
+        """Observation right after reset (zero command, zero previous action) of cars ``idx`` (all).
+
+        With the wheelbase preview it also starts the cars' preview record (the reset's first
+        readings; the preview entries 0): call it once after :meth:`reset_cars`."""
         sub = np.arange(self.n) if idx is None else np.asarray(idx)
         if self.C > 1:
-            return self._observe_reset_corners(sub)
+            sensors = self._observe_reset_corners(sub)
+            if self.preview is None:
+                return sensors
+            return self.preview.reset(sub, self.speed_kmh[sub], sensors)
         zeros = np.zeros(sub.size)
         x = self.x[sub]
         y = self._outputs(x, zeros, sub)
         noise = None
         if self.config.observation.noise_std > 0:
-            noise = counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.obs_dim)
+            noise = counter_normals_rows(self.sensor_keys[sub], self.t[sub], self.sensor_dim)
             noise = noise * self.config.observation.noise_std
         rest = np.full(sub.size, self.rest_action)
         return obs_mod.build_observation(self.obs_kind, y, x, self.wheel_accel(y, sub), rest, self.scales, noise)
@@ -588,7 +619,7 @@ class QuarterCarBatch:
         y = self._outputs(x, np.zeros((sub.size, self.C)), sub)
         rest = np.full((sub.size, self.C), self.rest_action)
         rows = self.I[kl.I_MODEL, sub]
-        out = np.empty((sub.size, self.obs_dim), dtype=np.float32)
+        out = np.empty((sub.size, self.sensor_dim), dtype=np.float32)
         t = self.table
         for r in np.unique(rows):
             sel = rows == r

@@ -142,7 +142,8 @@ class AeroQuarterCarEnv(gym.Env):
         self._last_command = 0.0
         # hot-path constants
         self._act_row = self.core.F[self.core.action_row]
-        self._obs_dim = d
+        self._obs_dim = self.core.sensor_dim  # (the step's entries; the wheelbase preview appends its own)
+        self._preview = self.core.preview is not None
         self._max_steps = self.core.max_steps
         self._needs_reset = True  # (before the first reset and after truncation)
         r = config.reward
@@ -186,6 +187,8 @@ class AeroQuarterCarEnv(gym.Env):
         obs = np.empty((1, self._obs_dim), dtype=np.float32)
         core = self.core
         reward, road, comfort, effort, tdef, command, steps = core.kfn(*core.kargs, obs)
+        if self._preview:
+            obs = core.with_preview(obs)
         if self._corners > 1:  # (the kernel reports the first corner's; info gives every corner's)
             tdef, command = self._corner_values()
         self._last_command = command

@@ -129,7 +129,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self.limit = max_steps if max_episode_steps is None else min(int(max_episode_steps), max_steps)
         self.observation_names = self.core.observation_names
         d = len(self.observation_names)
-        self._obs_dim = d
+        self._obs_dim = self.core.sensor_dim  # (the step's entries; the wheelbase preview appends its own)
         self._corners = self.core.C
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (self._corners,), np.float32)
@@ -193,6 +193,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         self._load_actions(actions)
         obs = np.empty((n, self._obs_dim), dtype=np.float32)
         core.kfn(*core.kargs, obs)
+        obs = core.with_preview(obs)
         reward = np.empty(n)
         truncated = np.empty(n, dtype=bool)
         n_end = kn.finish_step(self._reward_view, self._t_view, self.limit, reward, truncated, core.backend)
