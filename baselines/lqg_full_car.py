@@ -252,6 +252,45 @@ def closed_loop_matrix(policy: FullCarLQGPolicy) -> np.ndarray:
     return np.vstack([top, bot])
 
 
+class FullStateLQRPolicy(Policy):
+    """``lqr-fullcar``: ``lqg``'s state feedback a = -K x on the simulator's true design states
+    (``observation="full_state"``: the road, both tracks and the rear wheels' delay chains known exactly,
+    i.e. the rear road of the next wheelbase).  Not realisable (the road is not measured): the
+    full-information bound of every preview (``docs/baselines.md``, "Wheelbase preview").  Designed for
+    the nominal condition at ``control_hz``."""
+
+    name = "lqr-fullcar"
+    env_id = FULL_CAR_ENV_ID
+    observation_set = "full_state"
+    rate_specific = True
+
+    def __init__(self, control_hz: float = TaskParams().control_hz, effort_weight: float = EFFORT_WEIGHT) -> None:
+        from aero_env.full_car.models import full_state_names, full_state_scales
+
+        self.control_hz = float(control_hz)
+        cfg = _nominal_config(control_hz=self.control_hz)
+        g = design(condition_key(cfg), float(effort_weight))
+        dm = g["dm"]
+        names = full_state_names(cfg.full_car, cfg.two_track)
+        if tuple(names[i] for i in dm["states"]) != dm["state_names"]:
+            raise AssertionError("the full_state observation's order is not the design model's")
+        self.idx = dm["states"]
+        self.scale = np.asarray(full_state_scales(cfg.full_car, cfg.two_track))[self.idx]
+        self.K = g["K"]
+
+    def check_config(self, config) -> None:
+        if config.vehicle != "full_car" or config.observation.kind != "full_state":
+            raise ValueError(f"policy {self.name!r} acts on {FULL_CAR_ENV_ID} with observation='full_state'")
+        hz = float(config.task.control_hz)
+        if abs(hz - self.control_hz) > 1e-9 * self.control_hz:
+            raise ValueError(f"policy {self.name!r} was designed for control_hz={self.control_hz:g}, the "
+                             f"environment runs at control_hz={hz:g}")
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        x = np.asarray(observation, dtype=np.float64)[..., self.idx] * self.scale
+        return (-(x @ self.K.T)).astype(np.float32), state
+
+
 class LQGPerCornerPolicy(PerCorner):
     """``lqg-per-corner``: the quarter car's ``lqg`` (:class:`baselines.lqg.LQGPolicy`) at every corner of
     ``AeroFullCar-v0`` on its own tyre deflection (:class:`aero_env.policy.PerCorner`), the decentralised

@@ -119,6 +119,8 @@ for _name, _module, _attr in (
     ("lqg", "baselines.lqg", "LQGPolicy"),
     ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),
     ("lqg-per-corner", "baselines.lqg_full_car", "LQGPerCornerPolicy"),
+    ("lqg-preview", "baselines.lqg_preview", "FullCarPreviewLQGPolicy"),
+    ("lqr-fullcar", "baselines.lqg_full_car", "FullStateLQRPolicy"),
     ("damper-passive", "baselines.semi_active", "PassiveDamperPolicy"),
     ("sky-hook", "baselines.semi_active", "SkyHookPolicy"),
     ("ground-hook", "baselines.semi_active", "GroundHookPolicy"),
