@@ -59,6 +59,16 @@ class AeroQuarterCarEnv(gym.Env):
     ``observation="full_state"`` gives the 21 simulator states and the previous action
     (22 entries).  ``sensor_noise`` adds Gaussian noise.
 
+    ``AeroFullCar-v0``: ``Box(-F, F, (35,), float32)``, the eight sensors at every corner (FL, FR,
+    RL, RR) and the body's IMU (``docs/full_car.md``).  ``preview=True`` (the wheelbase preview,
+    :mod:`aero_env.preview`) appends 16 entries, ``Box(-F, F, (51,), float32)``:
+    ``rl_preview_<sensor>`` are the front-left corner's eight entries, ``rr_preview_<sensor>`` the
+    front-right's, as they read D = round(L f / V) control steps earlier (wheelbase L, control rate f,
+    speed V: within half a control step of the time the rear wheel takes to reach the road the front
+    wheel read; 9 steps at 200 km/h and 200 Hz), what a car can pass from its front corners to its
+    rear ones; 0 until D steps have passed since the reset.  ``preview=[names]`` passes only those
+    sensors.
+
     ## Rewards
 
     ``reward="j_rh"`` (default): -y^2 / E_passive[y^2], y the tyre deflection weighted by
@@ -87,6 +97,7 @@ class AeroQuarterCarEnv(gym.Env):
     profile=None, alpha_r=0.15, observation="sensors", sensor_noise=0, reward="j_rh",
     comfort_weight=0, effort_weight=0, randomize=None, metric_convention="H2",
     record_metrics=True, car=None, airfoil=None, servo=None, render_mode=None)``;
+    ``AeroFullCar-v0`` also takes ``full_car=None, two_track=None, preview=False``;
     see :func:`aero_env.config.make_config`.  When ``control_hz`` or ``duration_s``
     change the episode length, pass ``max_episode_steps`` to ``gym.make`` too (the
     registered 2000 is the default 10 s at 200 Hz); the environment also truncates by

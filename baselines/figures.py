@@ -167,8 +167,14 @@ def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict
     pols = {"lqg": make_policy("lqg-fullcar"),
             "lqg-per-corner": make_policy("lqg-per-corner"),
             "hinf-wheelhop": PerCorner(make_policy("hinf-wheelhop")),
-            "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True)}
+            "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True),
+            "lqg-preview": make_policy("lqg-preview"),
+            PREVIEW_BOUND: make_policy("lqr-fullcar")}
     return {n: evaluate_policy(p, seeds, kw, policy_name=n) for n, p in pols.items()}
+
+
+#: The full-information bound's row of the full car's table (``lqr-fullcar``).
+PREVIEW_BOUND = "lqr-fullcar (full information, not realisable)"
 
 
 def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
@@ -190,6 +196,9 @@ def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]
     a, b = list(records)[:2]
     out["paired"] = (a, b, {c: mci([x[f"{c}_road_holding_improvement_pct"] - y[f"{c}_road_holding_improvement_pct"]
                                     for x, y in zip(records[a], records[b], strict=True)]) for c in CORNERS})
+    out["vs_lqg"] = {n: {c: mci([x[f"{c}_road_holding_improvement_pct"] - y[f"{c}_road_holding_improvement_pct"]
+                                 for x, y in zip(records[n], records["lqg"], strict=True)]) for c in CORNERS}
+                     for n in ("lqg-preview", PREVIEW_BOUND) if n in records and "lqg" in records}
     return out
 
 
@@ -250,7 +259,44 @@ def full_car_section(fc: dict[str, Any], duration_s: float) -> list[str]:
              "holding by the preview; the rear corners spend less on comfort. Adding the body IMU (`heave_accel`, "
              "`pitch_rate`, `roll_rate`, `body_imu=True`, same noise rule) does not help.")
     L.append("")
+    L += preview_section(fc)
     return L
+
+
+def preview_section(fc: dict[str, Any]) -> list[str]:
+    """The wheelbase preview's part of the full car's section (``lqg-preview`` against ``lqg``)."""
+    d = fc.get("vs_lqg", {})
+    if "lqg-preview" not in d or PREVIEW_BOUND not in d:
+        return []
+
+    def paired(name: str) -> str:
+        return ", ".join(f"{c.upper()} {d[name][c][0]:+.3f} ± {d[name][c][1]:.3f}" for c in CORNERS)
+
+    return ["### Wheelbase preview: `lqg-preview`", "",
+            "`lqg-preview` (`baselines/lqg_preview.py`) is `lqg` on `AeroFullCar-v0` with `preview=True` "
+            "(`aero_env/preview.py`, `docs/full_car.md`): its Kalman filter's model is `lqg`'s 66 states plus a "
+            "delay line of 2 D states (the front tyre deflections of 1..D steps ago; D = 9 at 200 km/h, 200 Hz), "
+            "and it also measures `rl_preview_tire_deflection` and `rr_preview_tire_deflection` as the line's "
+            "last states (measurement noise as `lqg`'s front ones); for the first D steps of an episode (preview "
+            "0) it uses the steady filter without them. Same state feedback as `lqg` (the delay line is neither "
+            "controllable nor costed). On a real car it needs what `lqg` needs (tyre-deflection estimates at the "
+            "four corners, the full-car model with the wheelbase and the speed) plus the front tyre deflections "
+            "passed back to the rear controller over the car's bus.", "",
+            f"Measured (table above; paired differences against `lqg`, points): `lqg-preview` {paired('lqg-preview')}; "
+            f"`lqr-fullcar` {paired(PREVIEW_BOUND)}. The preview does not help `lqg`: it is the front tyre "
+            "deflections of D steps ago, which `lqg`'s filter has already used and carries to the rear wheels "
+            "through the model's Pade delay chain, so on the exact model it adds no information (the filter's "
+            "one-step prediction error variance of the rear road-holding signal falls by 0.09 %, only because "
+            "the filter counts the preview's measurement noise as independent of the front's, which it is not: "
+            "it is the same reading). Neither the delay chain's order (`lqg` is designed on the simulator's own "
+            "Pade chain) nor the measurement noise change that (with `sensor_noise=0.1` and both filters designed "
+            "for it, `benchmarks/preview_information.py --noisy`, the difference stays within 0.01 points). The "
+            "full-information bound `lqr-fullcar` (`lqg`'s state feedback on the true road, both tracks and the "
+            "delay chains: the rear road of the next wheelbase known exactly; `observation=\"full_state\"`) is "
+            "only about 0.1 point above `lqg` at the rear: `lqg`'s rear corners are limited by the airfoil "
+            "(saturated 66 % of the time), not by what they know of the road. The preview is information for "
+            "controllers without the model's memory: a memoryless learned policy (`ppo-fullcar`'s rear corners, "
+            "trained without it, reach +15-16 %) or a corner controller that sees only its own corner.", ""]
 
 
 def fig_plane(path: Path, plane: dict[str, Any]) -> None:
@@ -361,6 +407,12 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "\"Full car\") |")
     a("| `lqg-per-corner` | four airfoils (`AeroFullCar-v0`) | each corner's `tire_deflection` | idem | the quarter "
       "car's `lqg` at every corner (`PerCorner`) |")
+    a("| `lqg-preview` | four airfoils (`AeroFullCar-v0`, `preview=True`) | the four `{corner}_tire_deflection` and "
+      "`rl_preview_tire_deflection`, `rr_preview_tire_deflection` (entries 35, 43) | idem | `lqg-fullcar` whose "
+      "Kalman filter also reads the wheelbase preview through a delay line (see \"Wheelbase preview\") |")
+    a("| `lqr-fullcar` | four airfoils (`AeroFullCar-v0`) | **full_state**: the design states incl. the road and "
+      "its delay chains (unmeasurable) | exact ZOH design at `control_hz`, nominal condition | `lqg-fullcar`'s "
+      "state feedback on the true states: the full-information bound of every preview, not realisable |")
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
