@@ -9,7 +9,7 @@ import numpy as np
 
 from aero_env.actuators import env_kwargs_for_env_id
 from aero_env.config import make_config
-from aero_env.policy import Policy, as_policy
+from aero_env.policy import Policy, PrivilegedPolicy, as_policy
 from aero_env.stats import t_halfwidth
 from aero_env.vector_env import AeroQuarterCarVectorEnv
 
@@ -92,13 +92,19 @@ def run_episodes(policy: Any, env: Any, seeds: list[int]) -> tuple[dict[str, np.
     """One episode per car of the vector ``env`` (car i reset with ``seeds[i]``) under ``policy``.
 
     Returns the episode-end ``info["metrics"]`` (one array entry per car), each car's summed
-    reward and the number of steps.  The policy is reset and reseeded with ``seeds[0]``.
+    reward and the number of steps.  The policy is reset and reseeded with ``seeds[0]``; a
+    :class:`aero_env.policy.PrivilegedPolicy` (only) then receives the batch's realised road
+    (:func:`aero_env.privileged.road_preview`).
     """
     policy = as_policy(policy)
     policy.reset()
     policy.reseed(seeds[0])
     n = len(seeds)
     obs, _ = env.reset(seed=seeds)
+    if isinstance(policy, PrivilegedPolicy):
+        from aero_env.privileged import road_preview
+
+        policy.receive_road(road_preview(env.core))
     state = None
     episode_start = np.ones(n, dtype=bool)
     total = np.zeros(n)

@@ -43,6 +43,9 @@ class Policy(abc.ABC):
     rate_specific : bool
         True if the policy must be rebuilt for another control rate (its constructor then takes
         ``control_hz``); default False.
+    realisable : bool
+        False for a reference that needs what a car cannot measure (the road height, the future
+        road): the leaderboard shows it marked and leaves it out of the ranking; default True.
     """
 
     name: str = "policy"
@@ -50,6 +53,7 @@ class Policy(abc.ABC):
     observation_set: str = "sensors"
     control_hz: float | None = None
     rate_specific: bool = False
+    realisable: bool = True
 
     @abc.abstractmethod
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
@@ -114,6 +118,22 @@ class Policy(abc.ABC):
         return {}
 
 
+class PrivilegedPolicy(Policy):
+    """A policy that is given the realised road of its episodes before they are driven: not realisable.
+
+    The one evaluator (:func:`aero_env.evaluation.run_episodes`) calls :meth:`receive_road` with the
+    :class:`aero_env.privileged.RoadPreview` of the batch right after the reset, and only for
+    instances of this class: an ordinary policy never receives it (and a wrapper around a privileged
+    policy is not one: the privileged policy then has no road and says so).
+    """
+
+    realisable = False
+
+    @abc.abstractmethod
+    def receive_road(self, preview: Any) -> None:
+        """Take the realised road of the batch about to be driven (:class:`aero_env.privileged.RoadPreview`)."""
+
+
 class PredictOnlyPolicy(Policy):
     """Adapter giving an object with only ``predict`` (a raw SB3 model, a test stub) the interface.
 
@@ -141,7 +161,7 @@ class PolicyWrapper(Policy):
         self.policy = as_policy(policy)
         p = self.policy
         self.name, self.env_id, self.observation_set = p.name, p.env_id, p.observation_set
-        self.control_hz, self.rate_specific = p.control_hz, p.rate_specific
+        self.control_hz, self.rate_specific, self.realisable = p.control_hz, p.rate_specific, p.realisable
 
     def reset(self) -> None:
         self.policy.reset()

@@ -162,6 +162,7 @@ class LQRPolicy(ClassicalPolicy):
     name = "lqr"
     observation_set = "full_state"
     rate_specific = True
+    realisable = False  # reads the road height
     uses = ("z", "z_dot", "z_t", "z_t_dot", "road_height", "alpha", "alpha_rate", "wagner_x1",
             "wagner_x2", "rh_filter_1", "rh_filter_2", "rh_filter_3", "rh_filter_4")
 
@@ -234,16 +235,23 @@ class LQGPolicy(ClassicalPolicy):
         return {"Ak": Phi @ IMc - Gam @ K @ IMc, "Bk": Phi @ M - Gam @ K @ M,
                 "Ck": -a * K @ IMc, "Dk": -a * K @ M, "Cm": Cm}
 
-    def _act(self, obs, state, episode_start):
-        xp = self._controller_state(state, obs.shape[0], self.n, episode_start)
+    def _estimate(self, obs, xp, episode_start) -> np.ndarray:
+        """The filtered estimate x_{k|k} (N, 13) from the prediction ``xp`` (zeroed per car on
+        ``episode_start``) and the measured tyre deflection of ``obs``."""
+        xp = self._controller_state(xp, obs.shape[0], self.n, episode_start)
         y = obs[:, 0] * self.z_scale
+        innov = y - xp @ self.model["c_zdef"]
+        return xp + innov[:, None] * self.M
+
+    def _predict(self, xf, a) -> np.ndarray:
+        """The one-step prediction x_{k+1|k} (N, 13) under the applied command clip(a, -1, 1)."""
         m = self.model
-        innov = y - xp @ m["c_zdef"]
-        xf = xp + innov[:, None] * self.M
+        return xf @ m["Phi"].T + np.clip(a, -1.0, 1.0)[:, None] * m["Gam"]
+
+    def _act(self, obs, state, episode_start):
+        xf = self._estimate(obs, state, episode_start)
         a = -(xf @ self.K)
-        applied = np.clip(a, -1.0, 1.0)
-        xp_next = xf @ m["Phi"].T + applied[:, None] * m["Gam"]
-        return a[:, None], xp_next
+        return a[:, None], self._predict(xf, a)
 
 
 def closed_loop_matrices(policy: ClassicalPolicy) -> dict[str, np.ndarray]:

@@ -117,6 +117,8 @@ for _name, _module, _attr in (
     ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
     ("lqr", "baselines.lqg", "LQRPolicy"),
     ("lqg", "baselines.lqg", "LQGPolicy"),
+    ("mpc", "baselines.mpc", "MPCPolicy"),
+    ("clairvoyant", "baselines.clairvoyant", "ClairvoyantPolicy"),
     ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),
     ("lqg-per-corner", "baselines.lqg_full_car", "LQGPerCornerPolicy"),
     ("damper-passive", "baselines.semi_active", "PassiveDamperPolicy"),
