@@ -39,8 +39,10 @@ LIFT_MAP = False  # the static lift map's residual in the predictions (baselines
 class MPCPolicy(LQGPolicy):
     """``mpc``: the constrained QP's first move on lqg's Kalman estimate x_{k|k}.
 
-    ``state`` is ``(x_{k|k-1} (N, 13), plans (N, H), duals (N, H))``; a car's OSQP problem is set up
-    afresh when its episode starts (so a car's numbers depend only on its own road).  With
+    ``state`` is ``(x_{k|k-1} (N, 13), plans (N, H), duals (N, H))``; every solve is warm-started
+    explicitly from the state (zeros when an episode starts) with OSQP's adaptive rho off, so a
+    solve is a function of its inputs only: a car's numbers depend only on its own road, and one
+    policy object serves several corners (:class:`aero_env.policy.PerCorner`).  With
     ``timing=True`` the wall time of every solve (update + warm start + solve) is appended to
     :attr:`solve_times` (s).
     """
@@ -58,16 +60,12 @@ class MPCPolicy(LQGPolicy):
         self.timing = bool(timing)
         self.solve_times: list[float] = []
         self.iterations: list[int] = []
-        self._solvers: list[BoxQPSolver | None] = []
+        self._solvers: list[BoxQPSolver] = []
 
-    def reset(self) -> None:
-        self._solvers = []
-
-    def _solver(self, i: int, fresh: bool) -> BoxQPSolver:
-        if len(self._solvers) <= i:
-            self._solvers += [None] * (i + 1 - len(self._solvers))
-        if fresh or self._solvers[i] is None:
-            self._solvers[i] = BoxQPSolver(self.qp.H, self.eps_abs, self.eps_rel)
+    def _solver(self, i: int) -> BoxQPSolver:
+        """Car i's OSQP problem (set up once: its KKT factorisation is reused by every solve)."""
+        while len(self._solvers) <= i:
+            self._solvers.append(BoxQPSolver(self.qp.H, self.eps_abs, self.eps_rel))
         return self._solvers[i]
 
     def _act(self, obs, state, episode_start):
@@ -83,11 +81,12 @@ class MPCPolicy(LQGPolicy):
                                        self.qp.d)
             q += z.reshape(n, -1) @ self.qp.G.T
         new_plans, new_duals = np.zeros((n, N)), np.zeros((n, N))
+        zeros = np.zeros(N)
         for i in range(n):
-            warm = None if starts[i] else (shifted(plans[i]), shifted(duals[i]))
-            solver = self._solver(i, starts[i])
+            warm = (zeros, zeros) if starts[i] else (shifted(plans[i]), shifted(duals[i]))
+            solver = self._solver(i)
             t0 = time.perf_counter()
-            U, y = solver.solve(q[i], *(warm or (None, None)))
+            U, y = solver.solve(q[i], *warm)
             if self.timing:
                 self.solve_times.append(time.perf_counter() - t0)
                 self.iterations.append(solver.last_iter)

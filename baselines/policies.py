@@ -128,6 +128,11 @@ for _name, _module, _attr in (
     POLICIES.setdefault(_name, _LazyPolicyClass(_module, _attr))
 
 
+#: References a leaderboard suite runs only when it lists them (its ``references``: suite v3) or when asked for
+#: by name (``--policy``): their cost (an OSQP solve per car and step) and, for the clairvoyant, its privilege
+#: keep them out of the suites that predate them (suites v1 and v2 stay as they were).
+SUITE_OPT_IN = ("mpc", "clairvoyant")
+
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
 #: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
 FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar"}

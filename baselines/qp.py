@@ -192,7 +192,7 @@ class BoxQPSolver:
         self.solver.update(q=np.asarray(q, dtype=float))
         if x0 is not None:
             self.solver.warm_start(x=x0, y=y0)
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         self.last_iter, self.last_status = int(res.info.iter), str(res.info.status)
         if res.info.status_val not in (1, 2):  # OSQP_SOLVED, OSQP_SOLVED_INACCURATE
             raise RuntimeError(f"OSQP: {res.info.status} after {res.info.iter} iterations")

@@ -76,8 +76,40 @@ def _reference(records: list[dict[str, Any]], suite: Suite, policies: Sequence[s
     return ref_m
 
 
+#: The ceiling the "headroom captured" column is relative to (when it is on the leaderboard).
+CEILING = "clairvoyant"
+RH = "road_holding_improvement_pct"
+
+
+def _headroom(rh: np.ndarray, ceiling: np.ndarray) -> tuple[dict[str, float], dict[int, dict[str, float]]]:
+    """(overall, per condition index) headroom captured: mean RH(policy) / mean RH(ceiling), paired bootstrap
+    (the same resampled roads for both)."""
+    def ratio(a, b):
+        return a.mean(axis=(-2, -1)) / b.mean(axis=(-2, -1))
+
+    overall = stratified_bootstrap([rh, ceiling], ratio, n_boot=N_BOOT, seed=4)
+    per = {i: stratified_bootstrap([rh[i:i + 1], ceiling[i:i + 1]], ratio, n_boot=N_BOOT, seed=5 + i)
+           for i in range(rh.shape[0])}
+    return overall, per
+
+
+def _add_headroom(out: dict[str, Any], records, cids: Sequence[str], seeds: Sequence[int]) -> None:
+    """Every policy's ``headroom`` (and per condition) when the ceiling :data:`CEILING` is present."""
+    if CEILING not in out["policies"]:
+        return
+    ceiling = _matrix(records, CEILING, RH, cids, seeds)
+    if not (ceiling.mean(axis=1) > 0).all():
+        return
+    out["headroom_policy"] = CEILING
+    for p, s in out["policies"].items():
+        overall, per = _headroom(_matrix(records, p, RH, cids, seeds), ceiling)
+        s["headroom"] = overall
+        for i, c in enumerate(cids):
+            s["conditions"][c]["headroom"] = per[i]
+
+
 def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[str], seeds: Sequence[int],
-              notes: list[str] | None = None) -> dict[str, Any]:
+              notes: list[str] | None = None, unrealisable: Sequence[str] = ()) -> dict[str, Any]:
     """Suite-level and per-condition estimates of every policy.
 
     Score (when the reference policy is present and improves road holding on average):
@@ -85,7 +117,10 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
     paired stratified bootstrap (the same resampled roads for both); its IQM is the IQM of the
     per-episode normalised improvements ``RH_{c,s}(policy) / mean RH(reference)``.  Otherwise
     the score is the raw suite-mean road-holding improvement in %.  A policy with a missing
-    road-holding record is left out.
+    road-holding record is left out.  ``unrealisable`` policies (``lqr``, ``clairvoyant``) are marked
+    (``realisable: False``) and not ranked (:func:`ranked`, :func:`not_realisable`).  With the ceiling
+    :data:`CEILING` present, every policy has ``headroom`` (overall and per condition): its road-holding
+    improvement over the ceiling's on the same roads.
     """
     notes = notes if notes is not None else []
     cids = [c.id for c in suite.conditions]
@@ -106,7 +141,9 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
         s["score"], s["score_iqm"] = _score(rh, ref_m)
         s["conditions"] = _per_condition(mats, cids)
         s["env_id"] = next((r.get("env_id") for r in records if r.get("policy") == p and r.get("env_id")), ENV_ID)
+        s["realisable"] = p not in unrealisable
         out["policies"][p] = s
+    _add_headroom(out, records, cids, seeds)
     return out
 
 
@@ -116,7 +153,17 @@ def ranked(summary: dict[str, Any]) -> list[str]:
     References that act through another actuator (the damper's) are not comparable in a ranking:
     :func:`other_actuators`."""
     env = summary.get("env_id", ENV_ID)
-    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == env]
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == env
+            and summary["policies"][p].get("realisable", True)]
+    return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])
+
+
+def not_realisable(summary: dict[str, Any]) -> list[str]:
+    """The vehicle's airfoil references a car cannot run (``lqr``: the road height; ``clairvoyant``: the
+    future road), best score first: shown marked, not ranked."""
+    env = summary.get("env_id", ENV_ID)
+    pols = [p for p in summary["policies"] if summary["policies"][p].get("env_id", ENV_ID) == env
+            and not summary["policies"][p].get("realisable", True)]
     return sorted(pols, key=lambda p: -summary["policies"][p]["score"]["point"])
 
 

@@ -16,7 +16,8 @@ def _known_names() -> str:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``leaderboard`` subcommand's options."""
     p.add_argument("--suite", help="suite YAML, or a built-in suite's name: v1 (the default: the quarter car, "
-                                   "Tables V-VII), v2 (the quarter car and the full car, Tables V-VII and II-IV)")
+                                   "Tables V-VII), v2 (the quarter car and the full car, Tables V-VII and II-IV), "
+                                   "v3 (v2 + the mpc and clairvoyant references, headroom captured)")
     p.add_argument("--policy", action="extend", nargs="+", default=[], metavar="NAME_OR_PATH",
                    help=f"extra policy (repeatable): a known name ({_known_names()}) or a weights-only agent "
                         "NAME.json / a directory with policy.json")

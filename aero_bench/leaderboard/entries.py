@@ -44,6 +44,8 @@ class Entry:
         Of an agent file.
     env_id : str
         The environment it acts on (the records' ``env_id``; :func:`on_vehicle` adapts it to another).
+    realisable : bool
+        False for a reference a car cannot run (``lqr``, ``clairvoyant``): shown marked, not ranked.
     """
 
     name: str
@@ -54,6 +56,7 @@ class Entry:
     file_sha256: str | None = None
     path: str | None = None
     env_id: str = ENV_ID
+    realisable: bool = True
 
 
 def safe_id(text: str) -> str:
@@ -73,7 +76,8 @@ def builtin_entry(name: str) -> Entry:
     cls = POLICIES[name]
     kind = "builtin" if cls.env_id == ENV_ID else f"builtin ({cls.env_id})"
     return Entry(name=name, policy_id=f"{safe_id(name)}@{code_fingerprint()[:12]}", kind=kind,
-                 observation=cls.observation_set, build=functools.partial(_build_builtin, name), env_id=cls.env_id)
+                 observation=cls.observation_set, build=functools.partial(_build_builtin, name), env_id=cls.env_id,
+                 realisable=bool(getattr(cls, "realisable", True)))
 
 
 def file_entry(path: str | os.PathLike, trust_pickle: bool = False, kind: str = "file",
@@ -85,7 +89,8 @@ def file_entry(path: str | os.PathLike, trust_pickle: bool = False, kind: str = 
     fid = pol.files_sha256 or "nohash"
     return Entry(name=pol.name, policy_id=f"{safe_id(pol.name)}@{fid[:12]}.{code_fingerprint()[:12]}", kind=kind,
                  observation=pol.observation_set, build=lambda env_kwargs: pol, file_sha256=pol.files_sha256,
-                 path=pol.path, env_id=getattr(pol, "env_id", ENV_ID))
+                 path=pol.path, env_id=getattr(pol, "env_id", ENV_ID),
+                 realisable=bool(getattr(pol, "realisable", True)))
 
 
 def _shipped_entry(name: str, trust_pickle: bool, notes: list[str]) -> Entry | None:
@@ -166,17 +171,20 @@ def _deduplicate(entries: Sequence[Entry]) -> list[Entry]:
 
 def resolve_policies(extra: Sequence[str] = (), trust_pickle: bool = False, only: bool = False,
                      include_shipped: bool = True, reference: str | None = None,
-                     notes: list[str] | None = None) -> list[Entry]:
+                     notes: list[str] | None = None, references: Sequence[str] = ()) -> list[Entry]:
     """Every known policy + the shipped agents + ``extra`` (names or agent files), de-duplicated.
 
-    With ``only``, just ``extra`` (+ ``passive`` and ``reference`` when known, for the score).
-    Notes (skipped agents) are appended to ``notes``.
+    The opt-in references (:data:`baselines.policies.SUITE_OPT_IN`) only when the suite lists them
+    (``references``) or they are in ``extra``.  With ``only``, just ``extra`` (+ ``passive`` and
+    ``reference`` when known, for the score).  Notes (skipped agents) are appended to ``notes``.
     """
+    from baselines.policies import SUITE_OPT_IN
+
     notes = notes if notes is not None else []
     known = registry.known_policies()
     entries: list[Entry] = []
     if not only:
-        entries += [builtin_entry(n) for n in known]
+        entries += [builtin_entry(n) for n in known if n not in SUITE_OPT_IN or n in references]
         if include_shipped:
             entries += shipped_entries(trust_pickle, notes)
     else:

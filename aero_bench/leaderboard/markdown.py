@@ -8,7 +8,7 @@ from typing import Any
 from aero_env import ENV_ID, FULL_CAR_ENV_ID
 from aero_env.stats import format_interval
 
-from aero_bench.leaderboard.aggregate import other_actuators, ranked
+from aero_bench.leaderboard.aggregate import not_realisable, other_actuators, ranked
 from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.paper import (
     CONVENTION_LABEL,
@@ -57,8 +57,9 @@ def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry], polici
     score_h = f"score (passive 0, {ref} 1)" if norm else "score = RH % (raw; reference absent)"
     pols = ranked(summary) if policies is None else policies
     corner = _has_corner_mean(summary, pols)
+    room = summary.get("headroom_policy")
     head = ["#", "policy", score_h, "score IQM", *_metric_heads(summary), *([CORNER_MEAN_HEAD] if corner else []),
-            "kind"]
+            *([headroom_head(room)] if room else []), "kind"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     sfmt = "{:.3f}" if norm else "{:+.2f}"
     for i, p in enumerate(pols, 1):
@@ -71,9 +72,20 @@ def leaderboard_table(summary: dict[str, Any], entries: dict[str, Entry], polici
             format_interval(s.get("power_rms_w"), "{:.1f}"),
             format_interval(s.get("alpha_saturation_fraction"), "{:.3f}"),
             *([format_interval(s.get(CORNER_MEAN_RH), "{:+.2f}")] if corner else []),
-            entries[p].kind if p in entries else "?",
+            *([format_interval(s.get("headroom"), "{:.3f}")] if room else []),
+            _kind(summary, entries, p),
         ]) + " |")
     return "\n".join(lines)
+
+
+def headroom_head(ceiling: str) -> str:
+    """The head of the headroom column: the road-holding improvement over the ceiling's."""
+    return f"headroom captured (RH / {ceiling} RH)"
+
+
+def _kind(summary: dict[str, Any], entries: dict[str, Entry], p: str) -> str:
+    kind = entries[p].kind if p in entries else "?"
+    return kind if summary["policies"][p].get("realisable", True) else f"{kind}, NOT REALISABLE"
 
 
 def paper_tables_md(summary: dict[str, Any], suite: Suite, policy: str) -> str:
@@ -89,8 +101,9 @@ def paper_tables_md(summary: dict[str, Any], suite: Suite, policy: str) -> str:
         title = PAPER_TABLES[t.paper_table]["title"] if t.paper_table else t.id
         parts.append(f"*{pt}: {title} ({fixed_txt})*\n")
         corner = any(CORNER_MEAN_RH in s["conditions"][cid] for cid in t.conditions)
+        room = summary.get("headroom_policy")
         head = [label, *_metric_heads(summary), *([CORNER_MEAN_HEAD] if corner else []),
-                "paper H∞ RH %", "paper H∞ comfort %", "paper H∞ power W"]
+                *([headroom_head(room)] if room else []), "paper H∞ RH %", "paper H∞ comfort %", "paper H∞ power W"]
         rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for cid in t.conditions:
             c = suite.condition(cid)
@@ -102,7 +115,8 @@ def paper_tables_md(summary: dict[str, Any], suite: Suite, policy: str) -> str:
                 format_interval(per.get("comfort_improvement_pct"), "{:+.2f}"),
                 format_interval(per.get("power_rms_w"), "{:.1f}"),
                 format_interval(per.get("alpha_saturation_fraction"), "{:.3f}"),
-                *([format_interval(per.get(CORNER_MEAN_RH), "{:+.2f}")] if corner else []), *pcells]) + " |")
+                *([format_interval(per.get(CORNER_MEAN_RH), "{:+.2f}")] if corner else []),
+                *([format_interval(per.get("headroom"), "{:.3f}")] if room else []), *pcells]) + " |")
         parts.append("\n".join(rows) + "\n")
     return "\n".join(parts)
 
@@ -127,6 +141,19 @@ def _tables_block(summary: dict[str, Any], suite: Suite, entries: dict[str, Entr
     if summary.get("env_id", ENV_ID) == FULL_CAR_ENV_ID:
         head[1:1] = ["", "Score and the FL columns: the front-left corner's (the paper's Tables II-IV); the mean "
                      "of 4 corners column averages the four corners' road-holding improvements."]
+    unreal = not_realisable(summary)
+    if unreal:
+        head += [
+            "Not realisable (marked, not ranked): references that need what a car cannot measure (`lqr`: the "
+            "road height; `clairvoyant`: the whole future road, the non-causal ceiling). Same roads, same scale:",
+            "",
+            leaderboard_table(summary, entries, policies=unreal, numbered=False),
+            "",
+        ]
+    if summary.get("headroom_policy"):
+        head += [f"Headroom captured: a policy's road-holding improvement over `{summary['headroom_policy']}`'s on "
+                 "the same roads (mean over the suite, paired bootstrap CI; per condition in the per-policy "
+                 "tables): 1 = the non-causal ceiling.", ""]
     others = other_actuators(summary)
     if others:
         head += [
@@ -177,7 +204,7 @@ def _policy_sections(summary: dict[str, Any], suite: Suite, entries: dict[str, E
             f"mean over {len(suite.seeds(quick))} "
             f"roads [95 % bootstrap CI]. Paper H∞ columns: the paper's own H-infinity numbers ({vehicle}, {label}); "
             f"{convention_note(pts)}. Power is defined by this package (docs/model.md), not by the paper.", ""]
-    for p in ranked(summary) + other_actuators(summary):
+    for p in ranked(summary) + not_realisable(summary) + other_actuators(summary):
         e = entries.get(p)
         sha = f", file sha256 `{e.file_sha256[:16]}`" if e and e.file_sha256 else ""
         ident = f"`{e.policy_id}`" + sha if e else ""

@@ -58,7 +58,8 @@ def _run_vehicle(vehicle: Vehicle, view: Suite, entries: Sequence[Entry], out_di
         log(f"  note: {n}")
     notes += stats.recomputed
     ok = [e for e in ventries if e.name not in stats.failed]
-    summary = aggregate(records, view, [e.name for e in ok], view.seeds(quick), notes)
+    summary = aggregate(records, view, [e.name for e in ok], view.seeds(quick), notes,
+                        unrealisable=[e.name for e in ok if not e.realisable])
     for r in records:
         r.update({"suite_version": view.version, "suite_hash": view.content_hash, "quick": quick})
     focus = [e.name for e in ventries if e.env_id == vehicle.env_id]
@@ -113,7 +114,8 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     refs = [v.reference_policy for v in su.vehicles if only and v.reference_policy != su.reference_policy
             and v.reference_policy in known_policies()]
     entries = resolve_policies([*policies, *refs], trust_pickle=trust_pickle, only=only,
-                               include_shipped=include_shipped, reference=su.reference_policy, notes=notes)
+                               include_shipped=include_shipped, reference=su.reference_policy, notes=notes,
+                               references=su.references)
     seeds = su.seeds(quick)
     n_cond = sum(len(v.conditions) for v in su.vehicles)
     what = f"{len(su.vehicles)} vehicles, " if su.multi_vehicle else ""

@@ -45,10 +45,11 @@ DEFAULT_SUITE: Traversable = SUITES_DIR / "suite_v1.yml"
 SUITE_HASHES: dict[int, str] = {
     1: "2fd8baaf8d9df80690c4df8d4b92c4b595f242f9b9e14d14077569e3936aa408",
     2: "a8115e0a33b5565366394b48e5226c9b9413a24b9f18c7bf7b856ba8f7b97084",
+    3: "e233f349ebca1b0a1ab6f50c3643a87cff840834cd567e8f8b615cd6da13a1d6",
 }
 
 SUITE_KEYS = ("version", "name", "description", "env", "seeds", "quick", "reference_policy", "conditions", "tables",
-              "vehicles")
+              "vehicles", "references")
 SUITE_REQUIRED = ("version", "name", "env", "seeds", "reference_policy")
 VEHICLE_KEYS = {"id": "str", "env_id": "str", "reference_policy": "str", "conditions": "list", "tables": "list"}
 VEHICLE_REQUIRED = ("id", "env_id", "conditions")
@@ -132,6 +133,8 @@ class Suite:
     path: str | None = None
     vehicles: tuple[Vehicle, ...] = ()
     multi_vehicle: bool = False  # declared with ``vehicles`` (reported per vehicle)
+    #: Opt-in references this suite runs (:data:`baselines.policies.SUITE_OPT_IN`: ``mpc``, ``clairvoyant``).
+    references: tuple[str, ...] = ()
 
     @property
     def env_id(self) -> str:
@@ -373,6 +376,18 @@ def _validate_vehicles(data: dict[str, Any], source: str, env: dict[str, Any],
     return [Vehicle("quarter_car", ENV_ID, data["reference_policy"], tuple(conditions), tuple(tables))], False
 
 
+def _validate_references(raw: Any, source: str) -> tuple[str, ...]:
+    """``references``: opt-in classical references (:data:`baselines.policies.SUITE_OPT_IN`) the suite runs."""
+    from baselines.policies import SUITE_OPT_IN
+
+    _check_type(f"{source}: references", raw, "list")
+    for i, name in enumerate(raw):
+        if name not in SUITE_OPT_IN:
+            raise SuiteError(f"{source}: references[{i}]: {name!r} is not an opt-in reference; known: "
+                             f"{list(SUITE_OPT_IN)} (every other classical policy runs in every suite)")
+    return tuple(raw)
+
+
 def _check_registered(data: dict[str, Any], source: str) -> tuple[str, bool]:
     """(content hash, registered); a registered version with another hash is refused."""
     h = suite_hash(data)
@@ -394,6 +409,7 @@ def validate_suite(data: Any, source: str = "<suite>", check_registry: bool = Tr
     quick = data.get("quick", {}) or {}
     _validate_seeds(data["seeds"], quick, source)
     vehicles, multi = _validate_vehicles(data, source, env, quick)
+    references = _validate_references(data.get("references", []), source)
     one = vehicles[0] if not multi else None
     if check_registry:
         h, registered = _check_registered(data, source)
@@ -404,7 +420,7 @@ def validate_suite(data: Any, source: str = "<suite>", check_registry: bool = Tr
         first_seed=data["seeds"]["first"], seed_count=data["seeds"]["count"], quick=dict(quick),
         reference_policy=data["reference_policy"], conditions=one.conditions if one else (),
         tables=one.tables if one else (), content_hash=h, registered=registered, path=source,
-        vehicles=tuple(vehicles), multi_vehicle=multi,
+        vehicles=tuple(vehicles), multi_vehicle=multi, references=references,
     )
 
 
