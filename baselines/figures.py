@@ -361,6 +361,11 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "\"Full car\") |")
     a("| `lqg-per-corner` | four airfoils (`AeroFullCar-v0`) | each corner's `tire_deflection` | idem | the quarter "
       "car's `lqg` at every corner (`PerCorner`) |")
+    a("| `mpc` | airfoil | sensors[0] `tire_deflection` (+ its applied command) | exact ZOH design at `control_hz` | "
+      "constrained MPC on lqg's Kalman estimate, OSQP every step (`docs/references.md`) |")
+    a("| `clairvoyant` | airfoil | **full_state** [0:13] and **the whole future road** (privileged) | idem, for the "
+      "environment's condition | the non-causal ceiling: QPs over windows of the known road; not realisable "
+      "(`docs/references.md`) |")
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
@@ -373,6 +378,10 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "`make_policy(name, control_hz=f)` (and `aero-bench evaluate --control-hz f`) builds them for rate f: "
       "the H-inf controllers re-discretise the same stored continuous controller (Tustin), the LQ ones are "
       "re-designed on the exact ZOH model at f.")
+    a("")
+    a("`mpc` and `clairvoyant` (issue 13): what each is, what it needs on a real car, and their numbers per grid "
+      "condition are in `docs/references.md` (`benchmarks/mpc_sweep.py`, `benchmarks/mpc_timing.py`, "
+      "`benchmarks/clairvoyant_convergence.py`, leaderboard suite v3).")
     a("")
     a("## Nominal table")
     a("")
