@@ -28,10 +28,10 @@ from baselines.lift_residual import CHAIN, plan_residual_response, residual_mode
 from baselines.lqg import DESIGN_STATES, _rate_check, design_model
 from baselines.mpc import EFFORT_WEIGHT, EPS_ABS, EPS_REL
 from baselines.policies import ClassicalPolicy
-from baselines.qp import BoxQPSolver, condensed_qp
+from baselines.qp import BoxQPSolver, condensed_qp, disturbance_term
 
-WINDOW = 100  # steps of future road in each QP (0.5 s at 200 Hz)
-RESOLVE_EVERY = 5  # steps between solves (the windows overlap by WINDOW - RESOLVE_EVERY)
+WINDOW = 50  # steps of future road in each QP (0.25 s at 200 Hz)
+RESOLVE_EVERY = 10  # steps between solves (the windows overlap by WINDOW - RESOLVE_EVERY)
 
 
 class ClairvoyantPolicy(ClassicalPolicy, PrivilegedPolicy):
@@ -116,7 +116,7 @@ class ClairvoyantPolicy(ClassicalPolicy, PrivilegedPolicy):
         W, t = self.window, self._t
         x0 = obs[:, DESIGN_STATES] * self.scales / self.qp.d
         Zt, Zwin = self._road[:, t], self._road[:, t + 1:t + 1 + W]
-        q = (x0 - Zt) @ self.qp.F.T + Zwin.reshape(x0.shape[0], -1) @ self.qp.G.T
+        q = (x0 - Zt) @ self.qp.F.T + disturbance_term(self.qp, Zwin)
         k = self._since if t > 0 else 0
         guess = np.concatenate([self._plans[:, k:], np.repeat(self._plans[:, -1:], k, axis=1)], axis=1)
         gduals = np.concatenate([self._duals[:, k:], np.repeat(self._duals[:, -1:], k, axis=1)], axis=1)
@@ -124,6 +124,6 @@ class ClairvoyantPolicy(ClassicalPolicy, PrivilegedPolicy):
             xs = x0 * self.qp.d
             z = plan_residual_response(self.residual, self.model["Phi"], self.model["Gam"], xs[:, CHAIN], guess,
                                        self.qp.d)
-            q += z.reshape(x0.shape[0], -1) @ self.qp.G.T
+            q += disturbance_term(self.qp, z.reshape(x0.shape[0], W, -1))
         for i in range(x0.shape[0]):
             self._plans[i], self._duals[i] = self._solvers[i].solve(q[i], guess[i], gduals[i])

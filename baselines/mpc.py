@@ -27,13 +27,15 @@ from aero_env.params import TaskParams
 from baselines.lqg import EFFORT_WEIGHT as LQG_EFFORT_WEIGHT
 from baselines.lqg import MEAS_NOISE_REL, LQGPolicy
 from baselines.lift_residual import CHAIN, plan_residual_response, residual_model
-from baselines.qp import BoxQPSolver, causal_qp, shifted
+from baselines.qp import BoxQPSolver, causal_qp, disturbance_term, shifted
+from baselines.rti import linearised_qp
 
 HORIZON = 20  # steps (0.1 s at 200 Hz)
 EFFORT_WEIGHT = LQG_EFFORT_WEIGHT
 EPS_ABS = 1e-4
 EPS_REL = 1e-4
 LIFT_MAP = False  # the static lift map's residual in the predictions (baselines.lift_residual)
+RTI = False  # the lift curve linearised along the previous plan every step (baselines.rti)
 
 
 class MPCPolicy(LQGPolicy):
@@ -51,12 +53,13 @@ class MPCPolicy(LQGPolicy):
 
     def __init__(self, control_hz: float = TaskParams().control_hz, horizon: int = HORIZON,
                  effort_weight: float = EFFORT_WEIGHT, eps_abs: float = EPS_ABS, eps_rel: float = EPS_REL,
-                 meas_noise_rel: float = MEAS_NOISE_REL, lift_map: bool = LIFT_MAP, timing: bool = False) -> None:
+                 meas_noise_rel: float = MEAS_NOISE_REL, lift_map: bool = LIFT_MAP, rti: bool = RTI,
+                 timing: bool = False) -> None:
         super().__init__(control_hz=control_hz, effort_weight=effort_weight, meas_noise_rel=meas_noise_rel)
         self.horizon, self.eps_abs, self.eps_rel = int(horizon), float(eps_abs), float(eps_rel)
-        self.lift_map = bool(lift_map)
+        self.lift_map, self.rti = bool(lift_map), bool(rti)
         self.qp = causal_qp(self.control_hz, self.horizon, self.effort_weight, self.lift_map)
-        self.residual = residual_model(self.control_hz) if self.lift_map else None
+        self.residual = residual_model(self.control_hz) if (self.lift_map or self.rti) else None
         self.timing = bool(timing)
         self.solve_times: list[float] = []
         self.iterations: list[int] = []
@@ -73,19 +76,25 @@ class MPCPolicy(LQGPolicy):
         xp_in, plans, duals = state if isinstance(state, tuple) and len(state) == 3 else (None, None, None)
         starts = self._starts(episode_start, n, plans)
         xf = self._estimate(obs, xp_in, episode_start)
-        q = (xf / self.qp.d) @ self.qp.F.T  # (n, H)
-        if self.lift_map:  # the residual lift along the previous plan, shifted (zero plan at a start)
-            guess = np.zeros((n, N)) if plans is None or np.shape(plans)[0] != n else \
-                np.where(starts[:, None], 0.0, np.concatenate([plans[:, 1:], plans[:, -1:]], axis=1))
+        guess = np.zeros((n, N)) if plans is None or np.shape(plans)[0] != n else \
+            np.where(starts[:, None], 0.0, np.concatenate([plans[:, 1:], plans[:, -1:]], axis=1))
+        H = None
+        if self.rti:  # the QP linearised along the previous plan, shifted (zero plan at a start)
+            H, q = linearised_qp(self.qp, self.residual, self.model["Phi"], self.model["Gam"], xf, guess)
+        else:
+            q = (xf / self.qp.d) @ self.qp.F.T  # (n, H)
+        if self.lift_map and not self.rti:  # the residual lift along the guess as a known input
             z = plan_residual_response(self.residual, self.model["Phi"], self.model["Gam"], xf[:, CHAIN], guess,
                                        self.qp.d)
-            q += z.reshape(n, -1) @ self.qp.G.T
+            q += disturbance_term(self.qp, z)
         new_plans, new_duals = np.zeros((n, N)), np.zeros((n, N))
         zeros = np.zeros(N)
         for i in range(n):
             warm = (zeros, zeros) if starts[i] else (shifted(plans[i]), shifted(duals[i]))
             solver = self._solver(i)
             t0 = time.perf_counter()
+            if H is not None:
+                solver.update_hessian(H[i])
             U, y = solver.solve(q[i], *warm)
             if self.timing:
                 self.solve_times.append(time.perf_counter() - t0)
@@ -95,9 +104,9 @@ class MPCPolicy(LQGPolicy):
         return a[:, None], (self._predict(xf, a), new_plans, new_duals)
 
     def _predict(self, xf, a) -> np.ndarray:
-        """lqg's one-step prediction plus (``lift_map``) the residual lift of the applied command."""
+        """lqg's one-step prediction plus (``lift_map``, ``rti``) the residual lift of the applied command."""
         xp = super()._predict(xf, a)
-        if self.lift_map:
+        if self.residual is not None:
             xp += self.residual.increment(xf[:, CHAIN], np.clip(a, -1.0, 1.0) * self.residual.amax)
         return xp
 

@@ -119,6 +119,27 @@ def causal_qp(control_hz: float, horizon: int, effort_weight: float, disturbance
     return condensed_qp(design_model(control_hz), horizon, effort_weight, disturbance)
 
 
+def disturbance_term(qp: CondensedQP, z: np.ndarray) -> np.ndarray:
+    """G vec(z) of ``qp`` for the disturbance free responses ``z`` (n, N, n_x) (scaled), without G.
+
+    The adjoint recursion mu_N = P z_N, mu_j = Q z_j + Phi' mu_{j+1}, (G z)_{j-1} = 2 Gam' mu_j:
+    O(N n_x^2) per car instead of the O(N^2 n_x) product with the dense G (and only small
+    matrix products: a large one is where a multi-threaded BLAS on a loaded machine stalls).
+    Equal to ``z.reshape(n, -1) @ qp.G.T`` to round-off (tests/test_mpc.py).
+    """
+    z = np.asarray(z, dtype=float)
+    n, N = z.shape[0], z.shape[1]
+    if N != qp.horizon:
+        raise ValueError(f"disturbance_term: z has {N} steps, the QP's horizon is {qp.horizon}")
+    out = np.empty((n, N))
+    mu = z[:, -1] @ qp.P
+    out[:, -1] = mu @ qp.Gam
+    for k in range(N - 2, -1, -1):
+        mu = z[:, k] @ qp.Q + mu @ qp.Phi
+        out[:, k] = mu @ qp.Gam
+    return 2.0 * out
+
+
 def unconstrained_solution(qp: CondensedQP, q: np.ndarray) -> np.ndarray:
     """U = -H^{-1} q (rows of ``q``): the QP's solution when no constraint is active."""
     return -np.linalg.solve(qp.H, np.atleast_2d(q).T).T
@@ -175,10 +196,19 @@ class BoxQPSolver:
         self.N = N
         self.solver = osqp.OSQP()
         opts = {**OSQP_BASE, **(settings or {}), "eps_abs": float(eps_abs), "eps_rel": float(eps_rel)}
-        self.solver.setup(P=scipy.sparse.triu(scipy.sparse.csc_matrix(H), format="csc"), q=np.zeros(N),
-                          A=scipy.sparse.identity(N, format="csc"), l=-np.ones(N), u=np.ones(N), **opts)
+        # the dense upper triangle, column by column (CSC order), every entry stored (for update_hessian)
+        self._rows, self._cols = np.concatenate([np.arange(j + 1) for j in range(N)]), \
+            np.concatenate([np.full(j + 1, j) for j in range(N)])
+        indptr = np.concatenate([[0], np.cumsum(np.arange(1, N + 1))])
+        P = scipy.sparse.csc_matrix((H[self._rows, self._cols], self._rows, indptr), shape=(N, N))
+        self.solver.setup(P=P, q=np.zeros(N), A=scipy.sparse.identity(N, format="csc"), l=-np.ones(N),
+                          u=np.ones(N), **opts)
         self.last_iter = 0
         self.last_status = ""
+
+    def update_hessian(self, H: np.ndarray) -> None:
+        """Replace the Hessian by ``H`` (N, N) (same dense pattern; OSQP refactorises its KKT system)."""
+        self.solver.update(Px=np.ascontiguousarray(H[self._rows, self._cols]))
 
     def solve(self, q: np.ndarray, x0: np.ndarray | None = None, y0: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
