@@ -60,27 +60,29 @@ def linearised_qp(qp: CondensedQP, rm: ResidualModel, Phi: np.ndarray, Gam: np.n
     d, nx = qp.d, qp.Phi.shape[0]
     dc = d[CHAIN]
     Pcc, Gc = Phi[CHAIN, CHAIN], Gam[CHAIN]
-    chain = np.array(x0[:, CHAIN], dtype=float)
+    chains = np.empty((n, N, 4))  # the chain along the guess (linear, exact)
+    chains[:, 0] = x0[:, CHAIN]
+    for j in range(N - 1):
+        chains[:, j + 1] = chains[:, j] @ Pcc.T + guess[:, j:j + 1] * Gc
+    v = np.concatenate([chains, (guess * rm.amax)[:, :, None]], axis=2)  # (n, N, 5)
+    a_mid = v @ rm.E_mid.T  # (n, N, M)
+    w = (lift_residual_force_of(a_mid, rm.kv, rm.kind, rm.p) @ rm.G_res) / d  # (n, N, 13) scaled
+    J = (rm.G_res.T / d[:, None]) @ (residual_slope(rm, a_mid)[..., None] * rm.E_mid)  # (n, N, 13, 5)
+    Jc, Ju = J[..., :4] * dc, J[..., 4] * rm.amax  # on the scaled chain, on the normalised command
+    e = w - (Jc @ (chains / dc)[..., None])[..., 0] - Ju * guess[..., None]  # (n, N, 13)
+    B = qp.Gam + Ju  # (n, N, 13)
     f = x0 / d  # scaled free (U = 0) response of the linearised model
     S = np.zeros((n, nx, N))  # d x_j / d U (scaled)
-    H = np.broadcast_to(2.0 * qp.rho * np.eye(N), (n, N, N)).copy()
-    q = np.zeros((n, N))
+    Ss, fs = np.empty((n, N, nx, N)), np.empty((n, N, nx))
     for j in range(N):
-        u = guess[:, j]
-        a_mid = np.concatenate([chain, (u * rm.amax)[:, None]], axis=1) @ rm.E_mid.T  # (n, M)
-        w = lift_residual_force_of(a_mid, rm.kv, rm.kind, rm.p) @ rm.G_res / d  # (n, 13) scaled
-        J = np.einsum("im,mk,ml->ikl", residual_slope(rm, a_mid), rm.G_res, rm.E_mid) / d[None, :, None]
-        Jc, Ju = J[:, :, :4] * dc, J[:, :, 4] * rm.amax  # on the scaled chain, on the normalised command
-        A = np.broadcast_to(qp.Phi, (n, nx, nx)).copy()
-        A[:, :, CHAIN] += Jc
-        B = qp.Gam + Ju
-        e = w - np.einsum("ikl,il->ik", Jc, chain / dc) - Ju * u[:, None]
-        f = np.einsum("ikl,il->ik", A, f) + e
-        S = A @ S
-        S[:, :, j] += B
-        W = qp.P if j == N - 1 else qp.Q
-        WS = np.einsum("kl,ilm->ikm", W, S)
-        H += 2.0 * np.einsum("ikm,ikp->imp", S, WS)
-        q += 2.0 * np.einsum("ikm,ik->im", WS, f)
-        chain = chain @ Pcc.T + u[:, None] * Gc
+        f = f @ qp.Phi.T + (Jc[:, j] @ f[:, CHAIN, None])[..., 0] + e[:, j]
+        S = qp.Phi @ S + Jc[:, j] @ S[:, CHAIN]
+        S[:, :, j] += B[:, j]
+        Ss[:, j], fs[:, j] = S, f
+    W = np.broadcast_to(qp.Q, (N, nx, nx)).copy()
+    W[-1] = qp.P
+    Sr = Ss.reshape(n, N * nx, N)
+    WSr = (W @ Ss).reshape(n, N * nx, N)  # stacks of small products only (no multi-threaded BLAS)
+    H = 2.0 * (np.swapaxes(Sr, 1, 2) @ WSr) + 2.0 * qp.rho * np.eye(N)
+    q = 2.0 * (np.swapaxes(WSr, 1, 2) @ fs.reshape(n, N * nx, 1))[..., 0]
     return 0.5 * (H + H.transpose(0, 2, 1)), q

@@ -193,3 +193,50 @@ def test_tiny_v3_run_marks_the_unrealisable_and_reports_headroom(tmp_path):
                 / s["policies"]["clairvoyant"]["conditions"][c]["road_holding_improvement_pct"]["point"])
     md = res["markdown"]
     assert "Not realisable (marked, not ranked)" in md and "NOT REALISABLE" in md and "headroom captured" in md
+
+
+def test_disturbance_term_is_the_dense_product(model):
+    from baselines.qp import disturbance_term
+
+    qp = condensed_qp(model, 12, 0.02, disturbance=True)
+    z = np.random.default_rng(3).standard_normal((4, 12, 13))
+    ref = z.reshape(4, -1) @ qp.G.T
+    np.testing.assert_allclose(disturbance_term(qp, z), ref, rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+
+
+def _nonlinear_cost(qp, rm, model, x0, U):
+    """The QP's cost along U on the design model with the residual lift (the prediction RTI linearises)."""
+    from baselines.lift_residual import CHAIN
+
+    d, Phi, Gam = qp.d, model["Phi"], model["Gam"]
+    x, J = x0.copy(), qp.rho * float(U @ U)
+    for j, u in enumerate(U):
+        x = x @ Phi.T + u * Gam + rm.increment(x[None, CHAIN], np.array([u * rm.amax]))[0]
+        xs = x / d
+        J += xs @ (qp.P if j == U.size - 1 else qp.Q) @ xs
+    return J
+
+
+def test_rti_qp_is_the_first_order_model_of_the_nonlinear_prediction(model):
+    """At the guess, H u~ + q is the gradient of the cost predicted with the lift curve (finite differences);
+    with the chain at rest and a zero guess (the residual's slope 0) it is the linear QP."""
+    from baselines.lift_residual import residual_model
+    from baselines.rti import linearised_qp
+
+    N = 10
+    qp = condensed_qp(model, N, 0.02)
+    rm = residual_model(200.0)
+    rng = np.random.default_rng(4)
+    x0 = np.zeros((2, 13))
+    x0[:, :5] = rng.standard_normal((2, 5)) * qp.d[:5] * 0.3
+    x0[1, 5:9] = np.array([0.15, 0.5, 0.1, 0.0]) * qp.d[5:9]  # a deflected airfoil chain
+    guess = np.stack([np.zeros(N), 0.8 * np.sin(np.arange(N) / 2.0)])
+    H, q = linearised_qp(qp, rm, model["Phi"], model["Gam"], x0, guess)
+    np.testing.assert_allclose(H[0], qp.H, rtol=1e-9, atol=1e-9 * np.abs(qp.H).max())
+    np.testing.assert_allclose(q[0], qp.F @ (x0[0] / qp.d), rtol=1e-7, atol=1e-9 * np.abs(q[0]).max())
+    g = H[1] @ guess[1] + q[1]
+    h = 1e-6
+    fd = np.array([(_nonlinear_cost(qp, rm, model, x0[1], guess[1] + h * e)
+                    - _nonlinear_cost(qp, rm, model, x0[1], guess[1] - h * e)) / (2 * h) for e in np.eye(N)])
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+    assert np.abs(H[1] - qp.H).max() > 1e-3 * np.abs(qp.H).max()  # the lift slope differs along the guess
