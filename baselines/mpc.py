@@ -27,15 +27,16 @@ from aero_env.params import TaskParams
 from baselines.lqg import EFFORT_WEIGHT as LQG_EFFORT_WEIGHT
 from baselines.lqg import MEAS_NOISE_REL, LQGPolicy
 from baselines.lift_residual import CHAIN, plan_residual_response, residual_model
-from baselines.qp import BoxQPSolver, causal_qp, disturbance_term, shifted
+from baselines.qp import BoxQPSolver, causal_qp, disturbance_term
 from baselines.rti import linearised_qp
 
-HORIZON = 20  # steps (0.1 s at 200 Hz)
+HORIZON = 10  # steps (0.05 s at 200 Hz)
 EFFORT_WEIGHT = LQG_EFFORT_WEIGHT
 EPS_ABS = 1e-4
 EPS_REL = 1e-4
 LIFT_MAP = False  # the static lift map's residual in the predictions (baselines.lift_residual)
-RTI = False  # the lift curve linearised along the previous plan every step (baselines.rti)
+RTI = True  # the lift curve linearised along the previous plan every step (baselines.rti)
+SQP_ITERATIONS = 1  # linearise-and-solve passes per step with rti (1: real-time iteration)
 
 
 class MPCPolicy(LQGPolicy):
@@ -54,10 +55,13 @@ class MPCPolicy(LQGPolicy):
     def __init__(self, control_hz: float = TaskParams().control_hz, horizon: int = HORIZON,
                  effort_weight: float = EFFORT_WEIGHT, eps_abs: float = EPS_ABS, eps_rel: float = EPS_REL,
                  meas_noise_rel: float = MEAS_NOISE_REL, lift_map: bool = LIFT_MAP, rti: bool = RTI,
-                 timing: bool = False) -> None:
+                 sqp_iterations: int = SQP_ITERATIONS, timing: bool = False) -> None:
         super().__init__(control_hz=control_hz, effort_weight=effort_weight, meas_noise_rel=meas_noise_rel)
         self.horizon, self.eps_abs, self.eps_rel = int(horizon), float(eps_abs), float(eps_rel)
         self.lift_map, self.rti = bool(lift_map), bool(rti)
+        if int(sqp_iterations) < 1:
+            raise ValueError(f"mpc: sqp_iterations must be >= 1, got {sqp_iterations!r}")
+        self.sqp_iterations = int(sqp_iterations)
         self.qp = causal_qp(self.control_hz, self.horizon, self.effort_weight, self.lift_map)
         self.residual = residual_model(self.control_hz) if (self.lift_map or self.rti) else None
         self.timing = bool(timing)
@@ -76,32 +80,38 @@ class MPCPolicy(LQGPolicy):
         xp_in, plans, duals = state if isinstance(state, tuple) and len(state) == 3 else (None, None, None)
         starts = self._starts(episode_start, n, plans)
         xf = self._estimate(obs, xp_in, episode_start)
-        guess = np.zeros((n, N)) if plans is None or np.shape(plans)[0] != n else \
-            np.where(starts[:, None], 0.0, np.concatenate([plans[:, 1:], plans[:, -1:]], axis=1))
-        H = None
-        if self.rti:  # the QP linearised along the previous plan, shifted (zero plan at a start)
-            H, q = linearised_qp(self.qp, self.residual, self.model["Phi"], self.model["Gam"], xf, guess)
-        else:
-            q = (xf / self.qp.d) @ self.qp.F.T  # (n, H)
-        if self.lift_map and not self.rti:  # the residual lift along the guess as a known input
+        fresh = plans is None or np.shape(plans)[0] != n
+        # the previous plan and duals shifted one step (zero at an episode's start): warm start and guess
+        guess = np.zeros((n, N)) if fresh else np.where(starts[:, None], 0.0, _shift_rows(plans))
+        gduals = np.zeros((n, N)) if fresh else np.where(starts[:, None], 0.0, _shift_rows(duals))
+        for _ in range(self.sqp_iterations if self.rti else 1):
+            guess, gduals = self._solve_all(*self._qp_terms(xf, guess), guess, gduals)
+        return guess[:, :1].copy(), (self._predict(xf, guess[:, 0]), guess, gduals)
+
+    def _qp_terms(self, xf, guess):
+        """(H per car or None, q (n, N)) of this step's QP."""
+        if self.rti:  # the QP linearised along the guess
+            return linearised_qp(self.qp, self.residual, self.model["Phi"], self.model["Gam"], xf, guess)
+        q = (xf / self.qp.d) @ self.qp.F.T  # (n, N)
+        if self.lift_map:  # the residual lift along the guess as a known input
             z = plan_residual_response(self.residual, self.model["Phi"], self.model["Gam"], xf[:, CHAIN], guess,
                                        self.qp.d)
             q += disturbance_term(self.qp, z)
-        new_plans, new_duals = np.zeros((n, N)), np.zeros((n, N))
-        zeros = np.zeros(N)
-        for i in range(n):
-            warm = (zeros, zeros) if starts[i] else (shifted(plans[i]), shifted(duals[i]))
+        return None, q
+
+    def _solve_all(self, H, q, warm_x, warm_y):
+        """Every car's OSQP solve (warm-started from ``warm_x``, ``warm_y``): (plans, duals)."""
+        new_plans, new_duals = np.zeros_like(warm_x), np.zeros_like(warm_x)
+        for i in range(q.shape[0]):
             solver = self._solver(i)
             t0 = time.perf_counter()
             if H is not None:
                 solver.update_hessian(H[i])
-            U, y = solver.solve(q[i], *warm)
+            new_plans[i], new_duals[i] = solver.solve(q[i], warm_x[i], warm_y[i])
             if self.timing:
                 self.solve_times.append(time.perf_counter() - t0)
                 self.iterations.append(solver.last_iter)
-            new_plans[i], new_duals[i] = U, y
-        a = new_plans[:, 0]
-        return a[:, None], (self._predict(xf, a), new_plans, new_duals)
+        return new_plans, new_duals
 
     def _predict(self, xf, a) -> np.ndarray:
         """lqg's one-step prediction plus (``lift_map``, ``rti``) the residual lift of the applied command."""
@@ -119,3 +129,8 @@ class MPCPolicy(LQGPolicy):
             return np.zeros(n, dtype=bool)
         s = np.asarray(episode_start, dtype=bool).reshape(-1)
         return np.repeat(s, n) if s.size == 1 and n > 1 else s
+
+
+def _shift_rows(v: np.ndarray) -> np.ndarray:
+    """Each row moved one step on, its last entry repeated (the next step's warm start)."""
+    return np.concatenate([v[:, 1:], v[:, -1:]], axis=1)

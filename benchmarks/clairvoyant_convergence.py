@@ -23,11 +23,16 @@ from aero_env.evaluation import evaluate_policy
 from aero_env.stats import t_halfwidth
 from baselines.clairvoyant import RESOLVE_EVERY, WINDOW, ClairvoyantPolicy
 
-#: Suite v3's quarter-car grid (aero_bench/suites/suite_v3.yml): id -> environment keywords.
-CONDITIONS = {
-    "v150": {"speed_kmh": 150.0}, "nominal": {}, "v250": {"speed_kmh": 250.0}, "iri2": {"iri": 2.0},
-    "iri5": {"iri": 5.0}, "s005": {"airfoil_area": 0.05}, "s015": {"airfoil_area": 0.15},
-}
+
+def grid_conditions() -> dict[str, dict[str, float]]:
+    """Suite v3's quarter-car conditions (aero_bench/suites/suite_v3.yml): id -> environment keywords."""
+    from aero_bench.leaderboard.suite import load_suite
+
+    vehicle = next(v for v, _ in load_suite("v3").views() if v.env_id == "AeroQuarterCar-v0")
+    return {c.id: c.as_dict() for c in vehicle.conditions}
+
+
+CONDITIONS = grid_conditions()
 
 
 class _Timed(ClairvoyantPolicy):

@@ -95,19 +95,25 @@ def test_mpc_commands_respect_the_stop_and_solve_every_step(nominal_runs):
         assert r["road_holding_improvement_pct"] > 5.0
 
 
-def test_mpc_is_lqg_filter_plus_qp_and_within_the_bounds():
-    """One step by hand: lqg's filtered estimate, the QP's first move; commands in [-1, 1] always."""
+@pytest.mark.parametrize("rti", [False, True])
+def test_mpc_is_lqg_filter_plus_qp_and_within_the_bounds(rti):
+    """One step by hand: lqg's filtered estimate, the QP's first move (with rti: the QP linearised along
+    the zero plan); commands in [-1, 1] always."""
     from baselines.mpc import MPCPolicy
     from baselines.qp import kkt_box_solve as ref_solve
+    from baselines.rti import linearised_qp
 
-    pol = MPCPolicy(horizon=6, eps_abs=1e-10, eps_rel=1e-10)
+    pol = MPCPolicy(horizon=6, eps_abs=1e-10, eps_rel=1e-10, rti=rti)
     rng = np.random.default_rng(3)
     obs = rng.standard_normal((4, 8)).astype(np.float32) * 3.0  # large deflections: the bounds bind
     a, state = pol.predict(obs, None, np.ones(4, dtype=bool))
     assert np.all(np.abs(a) <= 1.0)
     xf = pol._estimate(obs.astype(np.float64), None, np.ones(4, dtype=bool))
-    q = (xf / pol.qp.d) @ pol.qp.F.T
-    ref = np.array([ref_solve(pol.qp.H, qi)[0] for qi in q])
+    if rti:
+        H, q = linearised_qp(pol.qp, pol.residual, pol.model["Phi"], pol.model["Gam"], xf, np.zeros((4, 6)))
+    else:
+        H, q = np.broadcast_to(pol.qp.H, (4, 6, 6)), (xf / pol.qp.d) @ pol.qp.F.T
+    ref = np.array([ref_solve(Hi, qi)[0] for Hi, qi in zip(H, q, strict=True)])
     np.testing.assert_allclose(a[:, 0], ref, atol=1e-5)
     assert np.any(np.abs(ref) == 1.0)
     for _ in range(20):
