@@ -36,6 +36,7 @@ EPS_ABS = 1e-4
 EPS_REL = 1e-4
 LIFT_MAP = False  # the static lift map's residual in the predictions (baselines.lift_residual)
 RTI = True  # the lift curve linearised along the previous plan every step (baselines.rti)
+SCHEDULED = False  # the design for the environment's speed and airfoil area (else the nominal one, as lqg's)
 SQP_ITERATIONS = 1  # linearise-and-solve passes per step with rti (1: real-time iteration)
 
 
@@ -55,19 +56,37 @@ class MPCPolicy(LQGPolicy):
     def __init__(self, control_hz: float = TaskParams().control_hz, horizon: int = HORIZON,
                  effort_weight: float = EFFORT_WEIGHT, eps_abs: float = EPS_ABS, eps_rel: float = EPS_REL,
                  meas_noise_rel: float = MEAS_NOISE_REL, lift_map: bool = LIFT_MAP, rti: bool = RTI,
-                 sqp_iterations: int = SQP_ITERATIONS, timing: bool = False) -> None:
+                 sqp_iterations: int = SQP_ITERATIONS, scheduled: bool = SCHEDULED, timing: bool = False) -> None:
         super().__init__(control_hz=control_hz, effort_weight=effort_weight, meas_noise_rel=meas_noise_rel)
         self.horizon, self.eps_abs, self.eps_rel = int(horizon), float(eps_abs), float(eps_rel)
         self.lift_map, self.rti = bool(lift_map), bool(rti)
         if int(sqp_iterations) < 1:
             raise ValueError(f"mpc: sqp_iterations must be >= 1, got {sqp_iterations!r}")
         self.sqp_iterations = int(sqp_iterations)
+        self.scheduled = bool(scheduled)
         self.qp = causal_qp(self.control_hz, self.horizon, self.effort_weight, self.lift_map)
         self.residual = residual_model(self.control_hz) if (self.lift_map or self.rti) else None
         self.timing = bool(timing)
         self.solve_times: list[float] = []
         self.iterations: list[int] = []
         self._solvers: list[BoxQPSolver] = []
+
+    def check_config(self, config) -> None:
+        """lqg's rate check; with ``scheduled``, the design (model, gains, QP, residual) for the environment's
+        speed and airfoil area (the road's roughness stays the nominal design's: it is not known on a car)."""
+        super().check_config(config)
+        if not self.scheduled:
+            return
+        from baselines.lqg import design_model, kalman_gain, lqr_gain
+        from baselines.qp import condensed_qp
+
+        speed, area = float(config.task.speed_kmh), float(config.airfoil.area)
+        self.model = design_model(self.control_hz, speed, 3.5, area)
+        self.K = lqr_gain(self.model, self.effort_weight)
+        self.M, self.Rv = kalman_gain(self.model, self.meas_noise_rel)
+        self.qp = condensed_qp(self.model, self.horizon, self.effort_weight, self.lift_map)
+        self.residual = residual_model(self.control_hz, speed, area) if self.residual is not None else None
+        self._solvers = []
 
     def _solver(self, i: int) -> BoxQPSolver:
         """Car i's OSQP problem (set up once: its KKT factorisation is reused by every solve)."""

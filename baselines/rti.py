@@ -67,7 +67,9 @@ def linearised_qp(qp: CondensedQP, rm: ResidualModel, Phi: np.ndarray, Gam: np.n
     v = np.concatenate([chains, (guess * rm.amax)[:, :, None]], axis=2)  # (n, N, 5)
     a_mid = v @ rm.E_mid.T  # (n, N, M)
     w = (lift_residual_force_of(a_mid, rm.kv, rm.kind, rm.p) @ rm.G_res) / d  # (n, N, 13) scaled
-    J = (rm.G_res.T / d[:, None]) @ (residual_slope(rm, a_mid)[..., None] * rm.E_mid)  # (n, N, 13, 5)
+    M = rm.E_mid.shape[0]
+    K = ((rm.G_res.T / d[:, None])[:, :, None] * rm.E_mid[None, :, :]).transpose(1, 0, 2).reshape(M, nx * 5)
+    J = (residual_slope(rm, a_mid).reshape(n * N, M) @ K).reshape(n, N, nx, 5)  # d w / d [chain, command rad]
     Jc, Ju = J[..., :4] * dc, J[..., 4] * rm.amax  # on the scaled chain, on the normalised command
     e = w - (Jc @ (chains / dc)[..., None])[..., 0] - Ju * guess[..., None]  # (n, N, 13)
     B = qp.Gam + Ju  # (n, N, 13)

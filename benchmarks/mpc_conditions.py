@@ -45,15 +45,17 @@ def main(argv=None) -> None:
     p.add_argument("--duration-s", type=float, default=60.0)
     p.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS))
     p.add_argument("--rti", type=int, choices=[0, 1], default=None, help="override mpc's default (baselines.mpc.RTI)")
+    p.add_argument("--scheduled", type=int, choices=[0, 1], default=None,
+                   help="override mpc's default (baselines.mpc.SCHEDULED); also prints lqg designed for the condition")
     a = p.parse_args(argv)
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
-    extra = {} if a.rti is None else {"rti": bool(a.rti)}
+    extra = {k: bool(v) for k, v in (("rti", a.rti), ("scheduled", a.scheduled)) if v is not None}
     probe = MPCPolicy(**extra)
     print(f"seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s; mpc horizon {probe.horizon}, "
-          f"rho {probe.effort_weight:g}, rti {probe.rti}")
+          f"rho {probe.effort_weight:g}, rti {probe.rti}, scheduled {probe.scheduled}")
     print("| condition | lqg RH % | mpc RH % | mpc - lqg (paired) | mpc comfort % | mpc saturation | "
-          "solve us median | p99 | mpc wall s |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "solve us median | p99 | mpc wall s | lqg for the condition RH % | mpc - it (paired) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for cond in a.conditions:
         kw = {"duration_s": a.duration_s, **CONDITIONS[cond]}
         lqg = _rh(evaluate_policy(make_policy("lqg"), seeds, kw))
@@ -63,11 +65,17 @@ def main(argv=None) -> None:
         wall = time.perf_counter() - t0
         rh, ts = _rh(recs), np.array(pol.solve_times) * 1e6
         d = rh - lqg
+        own = ("", "")
+        if probe.scheduled:  # lqg designed for the same speed and area (the nominal roughness), paired
+            c = CONDITIONS[cond]
+            lo = _rh(evaluate_policy(make_policy("lqg", speed_kmh=c["speed_kmh"], airfoil_area=c["airfoil_area"]),
+                                     seeds, kw))
+            own = (f"{lo.mean():+.2f} ± {t_halfwidth(lo):.2f}", f"{(rh - lo).mean():+.3f} ± {t_halfwidth(rh - lo):.3f}")
         print(f"| {cond} | {lqg.mean():+.2f} ± {t_halfwidth(lqg):.2f} | {rh.mean():+.2f} ± {t_halfwidth(rh):.2f} | "
               f"{d.mean():+.3f} ± {t_halfwidth(d):.3f} | "
               f"{np.mean([r['comfort_improvement_pct'] for r in recs]):+.2f} | "
               f"{np.mean([r['alpha_saturation_fraction'] for r in recs]):.3f} | {np.median(ts):.0f} | "
-              f"{np.percentile(ts, 99):.0f} | {wall:.1f} |", flush=True)
+              f"{np.percentile(ts, 99):.0f} | {wall:.1f} | {own[0]} | {own[1]} |", flush=True)
 
 
 if __name__ == "__main__":
