@@ -10,11 +10,21 @@ The QP (:mod:`baselines.qp`: condensed, built once, the terminal weight the Ricc
 that the unconstrained solution is the LQR's move) is solved each control step by OSQP, one
 problem per car, warm-started from the previous step's plan shifted by one step.
 
+The lift curve is in the prediction by real-time iteration (``rti``, :mod:`baselines.rti`): every
+step the model is linearised along the previous plan shifted one step (the residual lift
+k_v (C_L - C_La a) at the predicted effective angles and its slope), so the QP knows that the
+lift flattens towards the stall angle; the Kalman filter's prediction adds the residual lift of
+the applied command (the filter's gain stays lqg's).  ``rti=False`` is the linear-lift MPC.
+
 Horizon, effort weight and tolerances (:data:`HORIZON`, :data:`EFFORT_WEIGHT`, :data:`EPS_ABS`,
-:data:`EPS_REL`) were chosen by ``benchmarks/mpc_sweep.py`` (``docs/baselines.md``).  Named
-choices: the lift is the linear C_La in the prediction (as lqg's design); the stop is on the
-command (the servo's 4 % overshoot past it is not constrained); the design is the nominal
-condition's at every grid condition (as lqg's).
+:data:`EPS_REL`) were chosen by ``benchmarks/mpc_sweep.py`` and the RTI sweep of
+``docs/references.md``.  Named choices: the effort weight is lqg's (the same cost); the stop is on
+the command (the servo's 4 % overshoot past it is not constrained); the design is scheduled on the
+vehicle speed and the airfoil area (``scheduled``, :meth:`MPCPolicy.check_config`: the speed is
+measured on every car, the area is the car's own hardware; the road's roughness is not used, it
+stays the nominal design's): without it, at 250 km/h and at S = 0.15 m^2 the nominal design's
+effective angles are off and the linearised lift misleads the QP (worse than lqg there,
+``docs/references.md``).  ``scheduled=False`` is lqg's nominal design at every condition.
 """
 
 from __future__ import annotations
@@ -36,7 +46,7 @@ EPS_ABS = 1e-4
 EPS_REL = 1e-4
 LIFT_MAP = False  # the static lift map's residual in the predictions (baselines.lift_residual)
 RTI = True  # the lift curve linearised along the previous plan every step (baselines.rti)
-SCHEDULED = False  # the design for the environment's speed and airfoil area (else the nominal one, as lqg's)
+SCHEDULED = True  # the design for the environment's speed and airfoil area (False: the nominal one, as lqg's)
 SQP_ITERATIONS = 1  # linearise-and-solve passes per step with rti (1: real-time iteration)
 
 
@@ -52,6 +62,7 @@ class MPCPolicy(LQGPolicy):
     """
 
     name = "mpc"
+    uses = ("tire_deflection", "<the vehicle speed and airfoil area: the design's schedule>")
 
     def __init__(self, control_hz: float = TaskParams().control_hz, horizon: int = HORIZON,
                  effort_weight: float = EFFORT_WEIGHT, eps_abs: float = EPS_ABS, eps_rel: float = EPS_REL,

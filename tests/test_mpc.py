@@ -246,3 +246,20 @@ def test_rti_qp_is_the_first_order_model_of_the_nonlinear_prediction(model):
                     - _nonlinear_cost(qp, rm, model, x0[1], guess[1] - h * e)) / (2 * h) for e in np.eye(N)])
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
     assert np.abs(H[1] - qp.H).max() > 1e-3 * np.abs(qp.H).max()  # the lift slope differs along the guess
+
+
+def test_scheduled_mpc_designs_for_the_environments_speed_and_area():
+    from aero_env.config import make_config
+    from baselines.mpc import MPCPolicy
+
+    pol = MPCPolicy()  # scheduled by default
+    nominal_H = pol.qp.H.copy()
+    pol.check_config(make_config(speed_kmh=250.0, airfoil_area=0.15, iri=5.0))
+    ref = design_model(200.0, 250.0, 3.5, 0.15)  # the roughness stays nominal
+    np.testing.assert_array_equal(pol.model["Phi"], ref["Phi"])
+    np.testing.assert_array_equal(pol.K, lqr_gain(ref, pol.effort_weight))
+    assert pol.residual.kv > 1.5 * MPCPolicy().residual.kv  # (250/200)^2 x 1.5
+    assert not np.allclose(pol.qp.H, nominal_H)
+    plain = MPCPolicy(scheduled=False)
+    plain.check_config(make_config(speed_kmh=250.0))
+    np.testing.assert_array_equal(plain.qp.H, nominal_H)  # unscheduled: lqg's nominal design
