@@ -413,8 +413,9 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("| `lqr-fullcar` | four airfoils (`AeroFullCar-v0`) | **full_state**: the design states incl. the road and "
       "its delay chains (unmeasurable) | exact ZOH design at `control_hz`, nominal condition | `lqg-fullcar`'s "
       "state feedback on the true states: the full-information bound of every preview, not realisable |")
-    a("| `mpc` | airfoil | sensors[0] `tire_deflection` (+ its applied command) | exact ZOH design at `control_hz` | "
-      "constrained MPC on lqg's Kalman estimate, OSQP every step (`docs/references.md`) |")
+    a("| `mpc` | airfoil | sensors[0] `tire_deflection` (+ its applied command) | exact ZOH design at `control_hz`, "
+      "for the environment's speed and airfoil area | constrained MPC on lqg's Kalman estimate, the lift curve "
+      "linearised along the plan every step (RTI), OSQP every step (`docs/references.md`) |")
     a("| `clairvoyant` | airfoil | **full_state** [0:13] and **the whole future road** (privileged) | idem, for the "
       "environment's condition | the non-causal ceiling: QPs over windows of the known road; not realisable "
       "(`docs/references.md`) |")
@@ -433,7 +434,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("")
     a("`mpc` and `clairvoyant` (issue 13): what each is, what it needs on a real car, and their numbers per grid "
       "condition are in `docs/references.md` (`benchmarks/mpc_sweep.py`, `benchmarks/mpc_timing.py`, "
-      "`benchmarks/clairvoyant_convergence.py`, leaderboard suite v3).")
+      "`benchmarks/mpc_conditions.py`, `benchmarks/mpc_full_car.py`, `benchmarks/clairvoyant_convergence.py`, "
+      "leaderboard suite v3).")
     a("")
     a("## Nominal table")
     a("")

@@ -263,3 +263,20 @@ def test_scheduled_mpc_designs_for_the_environments_speed_and_area():
     plain = MPCPolicy(scheduled=False)
     plain.check_config(make_config(speed_kmh=250.0))
     np.testing.assert_array_equal(plain.qp.H, nominal_H)  # unscheduled: lqg's nominal design
+
+
+def test_mpc_runs_at_every_corner_of_the_full_car():
+    """On AeroFullCar-v0 `mpc` is the quarter car's mpc at every corner (PerCorner), one solve per corner, car
+    and step, scheduled on the full car's speed."""
+    from aero_bench import registry
+    from aero_env import FULL_CAR_ENV_ID
+    from baselines.mpc import MPCPolicy
+
+    inner = MPCPolicy(timing=True)
+    pol = registry.for_env(inner, FULL_CAR_ENV_ID, "mpc")
+    assert pol.policy is inner and pol.env_id == FULL_CAR_ENV_ID
+    recs = evaluate_policy(pol, [1000, 1001], {"duration_s": 3.0, "speed_kmh": 250.0})
+    assert len(inner.solve_times) == 4 * 2 * 600
+    assert inner.model["Phi"] is design_model(200.0, 250.0, 3.5, 0.1)["Phi"]
+    for r in recs:
+        assert r["fl_road_holding_improvement_pct"] > 5.0 and r["rr_road_holding_improvement_pct"] > 5.0
