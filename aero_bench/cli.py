@@ -1,5 +1,5 @@
 """``aero-bench``: the command-line entry point (``evaluate``, ``leaderboard``, ``train``,
-``synthesize``, ``figures``).  ``main(argv)`` returns the exit code: 0, 2 for bad input (the
+``synthesize``, ``figures``, ``site``).  ``main(argv)`` returns the exit code: 0, 2 for bad input (the
 message names the option, field or file; outputs are checked for writability before any work
 starts), 130 when interrupted (SIGINT: one line saying how to resume, no traceback)."""
 
@@ -246,7 +246,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_train(sub)
     _add_leaderboard(sub)
     _add_baselines(sub)
+    _add_site(sub)
     return p
+
+
+def _add_site(sub) -> None:
+    """``aero-bench site``: options and work live in :mod:`aero_bench.site.command`."""
+    from aero_bench.site.command import add_arguments, run
+
+    st = sub.add_parser("site", help="build the static site (docs, reference, leaderboard, examples) into --out",
+                        formatter_class=_HelpFormatter)
+    add_arguments(st)
+    st.set_defaults(func=run)
 
 
 def _add_train(sub) -> None:
@@ -314,7 +325,9 @@ def check_outputs(args: argparse.Namespace) -> None:
 
         check_writable_dir(args.out if args.out is not None else default_out(args.quick),
                            "--out" if args.out is not None else "output directory (default of --out)")
-    elif cmd == "figures":
+        if args.publish is not None:
+            check_writable_dir(args.publish, "--publish")
+    elif cmd in ("figures", "site"):
         check_writable_dir(args.out, "--out")
     elif cmd == "train" and (args.run_dir or args.resume):
         check_writable_dir(args.resume or args.run_dir, "--resume" if args.resume else "--run-dir")

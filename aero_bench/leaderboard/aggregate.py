@@ -85,7 +85,7 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
     paired stratified bootstrap (the same resampled roads for both); its IQM is the IQM of the
     per-episode normalised improvements ``RH_{c,s}(policy) / mean RH(reference)``.  Otherwise
     the score is the raw suite-mean road-holding improvement in %.  A policy with a missing
-    road-holding record is left out.
+    road-holding record is left out.  ``headroom`` (a share, 1 = the best ranked policy): :func:`_add_headroom`.
     """
     notes = notes if notes is not None else []
     cids = [c.id for c in suite.conditions]
@@ -94,6 +94,7 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
                            "reference_policy": suite.reference_policy, "policies": {}}
     if suite.env_id != ENV_ID:
         out["env_id"] = suite.env_id  # the vehicle's environment: its policies are ranked (ranked())
+    rh_mats: dict[str, np.ndarray] = {}
     for p in policies:
         mats = {k: _matrix(records, p, k, cids, seeds) for k in METRICS}
         rh = mats["road_holding_improvement_pct"]
@@ -107,7 +108,25 @@ def aggregate(records: list[dict[str, Any]], suite: Suite, policies: Sequence[st
         s["conditions"] = _per_condition(mats, cids)
         s["env_id"] = next((r.get("env_id") for r in records if r.get("policy") == p and r.get("env_id")), ENV_ID)
         out["policies"][p] = s
+        rh_mats[p] = rh
+    _add_headroom(out, rh_mats)
     return out
+
+
+def _add_headroom(summary: dict[str, Any], rh_mats: dict[str, np.ndarray]) -> None:
+    """``headroom`` of every policy: its suite-mean road-holding improvement as a share of the best ranked
+    policy's (``summary["headroom_reference"]``; on the quarter car the full-state ``lqr``, an upper
+    reference that is not realisable), with a paired stratified bootstrap interval (the same resampled
+    roads for both).  Nothing is added when no ranked policy improves road holding on average."""
+    ranked_rh = {p: m for p, m in rh_mats.items() if p in ranked(summary)}
+    best = max(ranked_rh, key=lambda p: ranked_rh[p].mean(), default=None)
+    if best is None or not ranked_rh[best].mean() > 0:
+        return
+    summary["headroom_reference"] = best
+    for p, m in rh_mats.items():
+        summary["policies"][p]["headroom"] = stratified_bootstrap(
+            [m, ranked_rh[best]], lambda a, b: a.mean(axis=(-2, -1)) / b.mean(axis=(-2, -1)), n_boot=N_BOOT,
+            seed=4)
 
 
 def ranked(summary: dict[str, Any]) -> list[str]:

@@ -29,11 +29,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="evaluate only the --policy ones (plus passive and the reference policy)")
     p.add_argument("--no-cache", action="store_true", help="recompute everything (and overwrite the cache)")
     p.add_argument("--no-shipped", action="store_true", help="leave out the shipped agents")
+    p.add_argument("--publish", metavar="DIR",
+                   help="also copy the report, figures and summary JSON into DIR as leaderboard_v<N>.* "
+                        "(docs/results from the repository root: what `aero-bench site` reads)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the leaderboard for parsed ``args``; exit code 1 if some policy failed, else 0."""
     res = run_leaderboard(suite=args.suite, policies=args.policy or [], out=args.out, quick=args.quick,
                           trust_pickle=args.trust_pickle, only=args.only, use_cache=not args.no_cache,
-                          include_shipped=not args.no_shipped)
+                          include_shipped=not args.no_shipped, publish=args.publish)
     return 1 if res["stats"].failed else 0

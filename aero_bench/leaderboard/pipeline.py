@@ -17,6 +17,7 @@ from aero_bench.leaderboard.aggregate import aggregate
 from aero_bench.leaderboard.entries import Entry, resolve_policies, vehicle_entries
 from aero_bench.leaderboard.markdown import render_markdown, render_vehicles
 from aero_bench.leaderboard.paper import tables_label
+from aero_bench.leaderboard.publish import publish_outputs
 from aero_bench.leaderboard.report import provenance_record, write_outputs, write_vehicle_outputs
 from aero_bench.leaderboard.runner import RunStats, run_suite
 from aero_bench.leaderboard.suite import Suite, Vehicle, load_suite
@@ -80,7 +81,7 @@ def _merged(runs: Sequence[VehicleRun]) -> RunStats:
 def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Sequence[str] = (),
                     out: str | os.PathLike | None = None, quick: bool = False, trust_pickle: bool = False,
                     only: bool = False, use_cache: bool = True, include_shipped: bool = True,
-                    log: Callable[[str], None] = print) -> dict[str, Any]:
+                    publish: str | os.PathLike | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Resolve, run (with the cache), aggregate and write everything; return a result dict.
 
     Parameters
@@ -93,6 +94,9 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         Output directory (default :func:`default_out`, relative to the working directory).
     quick, trust_pickle, only, use_cache, include_shipped : bool
         See ``aero-bench leaderboard --help``.
+    publish : path, optional
+        Also copy the report, the figures and the summary (JSON) there under versioned names
+        (:mod:`.publish`; ``docs/results`` is where the site reads them).
     log : callable
         Receives every progress line.
 
@@ -131,6 +135,8 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         log("")
         log(printed)
         log(f"\nwrote {out_dir}/{written[0]} (per-policy {_tables(su)}), {', '.join(written[1:])}")
+        if publish is not None:
+            publish_outputs(out_dir, written, su, quick, publish, log=log)
         return {"summary": r.summary, "records": r.records, "stats": r.stats, "entries": entries, "markdown": md,
                 "out_dir": out_dir, "suite": su, "wall_s": wall, "notes": notes}
     runs = []
@@ -148,6 +154,8 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     log(printed)
     log(f"\nwrote {out_dir}/{written[0]} (per-policy {', '.join(_tables(v) for _, v in su.views())}), "
         f"{', '.join(written[1:])}")
+    if publish is not None:
+        publish_outputs(out_dir, written, su, quick, publish, log=log)
     return {"summary": {r.vehicle.id: r.summary for r in runs}, "records": records, "stats": stats,
             "entries": entries, "markdown": md, "out_dir": out_dir, "suite": su, "wall_s": wall,
             "notes": all_notes, "vehicles": {r.vehicle.id: r for r in runs}}
