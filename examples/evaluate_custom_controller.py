@@ -2,9 +2,10 @@
 
 A controller is any object with stable-baselines3's ``predict``; subclassing `aero_env.policy.Policy` declares
 what it reads (the sensors) and where it acts (`AeroQuarterCar-v0`).  This one is a proportional law on the
-tyre deflection, the paper's feedback variable (observation entry 0, in units of its passive RMS): a positive
-deflection (the tyre unloading) raises the angle, whose lift then pushes on the wheel.  `aero_env.evaluation.evaluate_policy`
-runs one episode per road seed, all seeds batched on the vector env, and returns the paper's metrics per seed.
+tyre deflection, the paper's feedback variable (observation entry 0, in units of its passive RMS), with gain
+2: of the gains -5, -2, -0.5, 0.5 and 2 tried on 3 roads of 10 s, 2 was the best (about +8 % road holding;
+the negative ones made it worse).  `aero_env.evaluation.evaluate_policy` runs one episode per road seed, all
+seeds batched on the vector env, and returns the paper's metrics per seed.
 
     python examples/evaluate_custom_controller.py --seeds 5 --duration-s 60
 """

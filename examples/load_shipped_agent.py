@@ -28,7 +28,8 @@ def main(argv=None):
     p.add_argument("--duration-s", type=float, default=20.0)
     args = p.parse_args(argv)
     agent = load_agent(args.agent)
-    print(f"{agent.name}: acts on {agent.env_id}, reads {agent.observation_set!r}, files sha256 {agent.files_sha256[:16]}")
+    print(f"{agent.name}: acts on {agent.env_id}, reads {agent.observation_set!r}, "
+          f"files sha256 {agent.files_sha256[:16]}")
 
     env = gym.make(agent.env_id, observation=agent.observation_set)
     obs, _ = env.reset(seed=1000)

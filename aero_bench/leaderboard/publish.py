@@ -6,12 +6,13 @@ every figure ``X.png`` becomes ``leaderboard_v<N>_X.png`` (N the suite's version
 ``_quick`` after it, so it never replaces the full run's files).  The JSON is the run's summary and
 provenance with every path made portable (relative to the repository or the working directory, else the
 file's name: the sha256 identifies an agent file), the names of the published files (``files``: the site,
-:mod:`aero_bench.site`, finds the figures next to it) and each vehicle's conditions and tables (``layout``).  The per-episode records stay in the run's
-directory.
+:mod:`aero_bench.site`, finds the figures next to it) and each vehicle's conditions and tables (``layout``).
+The per-episode records stay in the run's directory.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import re
@@ -23,8 +24,8 @@ from aero_env.provenance import atomic_write_bytes, atomic_write_json
 
 from aero_bench.leaderboard.suite import Suite
 
-#: The repository (or installed tree) root: published paths under it are written relative to it.
-ROOT = Path(__file__).resolve().parents[2]
+#: The packages whose files (the shipped agents) are published by their path inside the package tree.
+PACKAGES = ("agents", "aero_bench", "aero_env", "baselines")
 
 #: A published summary's file name: ``leaderboard_v<version>[_quick].json``.
 PUBLISHED_RE = re.compile(r"^leaderboard_v(\d+)(_quick)?\.json$")
@@ -35,14 +36,25 @@ def stem(suite: Suite, quick: bool) -> str:
     return f"leaderboard_v{suite.version}{'_quick' if quick else ''}"
 
 
+def _package_dirs() -> list[Path]:
+    """The directories holding :data:`PACKAGES` (a checkout's root, or site-packages)."""
+    out = []
+    for name in PACKAGES:
+        spec = importlib.util.find_spec(name)
+        if spec is not None and spec.submodule_search_locations:
+            out.append(Path(list(spec.submodule_search_locations)[0]).resolve().parent)
+    return out
+
+
 def portable_path(path: str | os.PathLike | None) -> str | None:
-    """``path`` relative to :data:`ROOT` or the working directory (POSIX separators), else its name."""
+    """``path`` relative to the working directory or, for a file of this distribution's packages (a shipped
+    agent), from its package's folder (``agents/zoo/ppo/policy.json``), POSIX separators; else its name."""
     if path is None:
         return None
     p = Path(path)
     if not p.is_absolute():
         return p.as_posix()
-    for base in (ROOT, Path.cwd()):
+    for base in (Path.cwd(), *_package_dirs()):
         try:
             return p.resolve().relative_to(base.resolve()).as_posix()
         except ValueError:

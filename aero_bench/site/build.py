@@ -64,13 +64,13 @@ class SiteMap:
 
 
 def find_repo(repo: str | os.PathLike | None) -> Path:
-    """The repository to build from: ``repo``, else the one holding this package, else the working directory."""
-    candidates = [Path(repo)] if repo is not None else [Path(__file__).resolve().parents[2], Path.cwd()]
-    for c in candidates:
-        if (c / "README.md").is_file() and (c / "docs").is_dir():
-            return c.resolve()
-    where = "--repo " + str(candidates[0]) if repo is not None else "this package's tree or the working directory"
-    raise SiteError(f"{where}: not a repository checkout (needs README.md and docs/); pass --repo DIR")
+    """The repository checkout to build from: ``repo``, else the working directory."""
+    c = Path(repo) if repo is not None else Path.cwd()
+    if (c / "README.md").is_file() and (c / "docs").is_dir():
+        return c.resolve()
+    where = f"--repo {c}" if repo is not None else f"the working directory ({c})"
+    raise SiteError(f"{where}: not a repository checkout (needs README.md and docs/); run from the repository "
+                    "root or pass --repo DIR")
 
 
 def _site_map(root: Path) -> SiteMap:
@@ -97,7 +97,8 @@ def _nav(sm: SiteMap, root: Path) -> list[NavItem]:
     nav += [NavItem(label, sm.pages[src]) for src, label in DOC_NAV if src in sm.pages]
     for src in sorted(sm.pages):
         if src.startswith("docs/") and src.count("/") == 1 and src not in known:
-            nav.append(NavItem(first_heading((root / src).read_text(encoding="utf-8")) or Path(src).stem, sm.pages[src]))
+            label = first_heading((root / src).read_text(encoding="utf-8")) or Path(src).stem
+            nav.append(NavItem(label, sm.pages[src]))
     if any(p.startswith("examples/") for p in sm.pages.values()):
         nav.append(NavItem("Examples", "examples/index.html"))
     if "CHANGELOG.md" in sm.pages:

@@ -11,8 +11,7 @@ DEFAULT_OUT = "results/site"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``site`` subcommand's options."""
     p.add_argument("--out", default=DEFAULT_OUT, help="output directory (open OUT/index.html)")
-    p.add_argument("--repo", help="the repository checkout to build from (default: the one holding this package, "
-                                  "else the working directory)")
+    p.add_argument("--repo", help="the repository checkout to build from (default: the working directory)")
     p.add_argument("--results", metavar="FILE",
                    help="a published leaderboard JSON (default: the latest docs/results/leaderboard_v<N>.json)")
 

@@ -113,7 +113,8 @@ def _tables(layout: dict[str, Any]) -> list[dict[str, Any]]:
     for t in layout["tables"]:
         label, vfmt = VARY_LABEL[t["vary"]]
         c0 = conds[t["conditions"][0]]
-        fixed = ", ".join(VARY_LABEL[f][0] + " " + VARY_LABEL[f][1].format(c0[f]) for f in VARY_FIELDS if f != t["vary"])
+        fixed = ", ".join(VARY_LABEL[f][0] + " " + VARY_LABEL[f][1].format(c0[f])
+                          for f in VARY_FIELDS if f != t["vary"])
         pt = t.get("paper_table")
         out.append({
             "id": t["id"], "paper_table": pt, "vary_label": label, "fixed": fixed,

@@ -81,12 +81,14 @@ def leaderboard_body(view: dict[str, Any], markdown_url: str | None, source: str
     return f"""<h1>Leaderboard</h1>
 <p>Suite <code>{_e(s["name"])}</code> version {_e(s["version"])}{"" if s["registered"] else " (UNREGISTERED)"}
 {" (--quick)" if s["quick"] else ""}: {s["n_seeds"]} road seeds ({s["seeds"][0]}..{s["seeds"][1]}) x
-{s["duration_s"]:g} s per condition at {s["control_hz"]:g} Hz; metric_convention <code>{_e(s["metric_convention"])}</code>:
+{s["duration_s"]:g} s per condition at {s["control_hz"]:g} Hz;
+metric_convention <code>{_e(s["metric_convention"])}</code>:
 {_e(s["convention_label"])}. Improvements (%) are against the passive car on the same roads (positive = better).
 Each vehicle is ranked and scored on its own.{report}</p>
 <p class="lead">Generated from <code>{_e(source)}</code> (suite sha256 <code>{_e(s["content_hash"][:16])}</code>, commit
 <code>{_e(run["commit"] or "unknown")}</code>, created {_e(run["created"])}, {_e(versions)}). A new
-<code>aero-bench leaderboard --publish docs/results</code> followed by <code>aero-bench site</code> shows the new numbers.</p>
+<code>aero-bench leaderboard --publish docs/results</code> followed by <code>aero-bench site</code> shows the new
+numbers.</p>
 <noscript><p>The tables of this page are drawn by its script; without JavaScript read the Markdown report
 linked above.</p></noscript>
 <ul class="lead">{cols}</ul>

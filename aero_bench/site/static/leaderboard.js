@@ -42,7 +42,7 @@
       if (x === null && y === null) { return 0; }
       if (x === null) { return 1; }
       if (y === null) { return -1; }
-      var c = typeof x === "string" ? x.localeCompare(y) : (x < y ? -1 : x > y ? 1 : 0);
+      var c = x < y ? -1 : x > y ? 1 : 0;
       return dir === "ascending" ? c : -c;
     });
     var h = "<thead><tr>" + heads.map(function (c) {
