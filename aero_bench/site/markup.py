@@ -20,7 +20,11 @@ _CODE_PATH_RE = re.compile(r"(?<!\">)<code>([\w./-]+\.\w+)</code>")
 
 
 def _renderer():
-    from markdown_it import MarkdownIt
+    try:
+        from markdown_it import MarkdownIt
+    except ImportError:
+        raise ImportError("aero-bench site needs markdown-it-py: "
+                          "pip install -c constraints.txt 'aero-env[docs]'") from None
 
     return MarkdownIt("commonmark", {"html": False}).enable(["table", "strikethrough"])
 
