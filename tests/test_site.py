@@ -127,6 +127,20 @@ def test_the_leaderboard_page_holds_the_published_numbers_and_the_papers(site):
     assert view["run"]["commit"] == data["provenance"]["commit"]
 
 
+def test_the_shipped_json_and_report_are_one_run(site):
+    """docs/results' published JSON and Markdown report come from the same run (neither edited by hand)."""
+    data = load_published(site["results"])
+    report = (site["results"].parent / data["files"]["markdown"]).read_text(encoding="utf-8")
+    for _, _, summary in vehicle_summaries(data):
+        for name, s in summary["policies"].items():
+            cells = [format_interval(s[k], f) for k, f in (("road_holding_improvement_pct", "{:+.2f}"),
+                                                             ("comfort_improvement_pct", "{:+.2f}"),
+                                                             ("power_rms_w", "{:.1f}"))]
+            assert " | ".join(cells) in report, f"{name}: {cells} not in the report"
+    for name in data["files"]["figures"].values():
+        assert (site["results"].parent / name).is_file()
+
+
 def test_the_reference_is_generated_from_the_docstrings(site):
     import inspect
 
