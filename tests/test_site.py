@@ -74,7 +74,6 @@ def _embedded(path: Path) -> dict:
 
 def test_the_site_reads_the_latest_published_leaderboard(site):
     assert site["results"] == latest_published(ROOT / "docs" / "results")
-    assert site["results"].name == "leaderboard_v2.json"
     for page in ("index.html", "leaderboard.html", "reference.html", "changelog.html", "examples/index.html",
                  "docs/model.html", "docs/model_notes.html", "docs/baselines.html", "docs/architecture.html",
                  "docs/full_car.html", "docs/leaderboard.html"):

@@ -47,7 +47,7 @@ def _vehicle_section(v: dict[str, Any], markdown_url: str | None) -> str:
                           ("score", "Score of every ranked policy with its 95 % bootstrap interval")):
         src = v["figures"].get(kind)
         if src:
-            figs.append(f'<figure><img src="{_e(src)}" alt="{_e(kind)} chart, {_e(v["env_id"])}" loading="lazy">'
+            figs.append(f'<figure><img src="{_e(src)}" alt="{_e(kind)} chart, {_e(v["env_id"])}">'
                         f"<figcaption>{_e(caption)}.</figcaption></figure>")
     unranked = any(r["rank"] is None for r in v["rows"])
     return f"""
