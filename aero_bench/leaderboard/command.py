@@ -29,11 +29,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="evaluate only the --policy ones (plus passive and the reference policy)")
     p.add_argument("--no-cache", action="store_true", help="recompute everything (and overwrite the cache)")
     p.add_argument("--no-shipped", action="store_true", help="leave out the shipped agents")
+    p.add_argument("--ray", action="store_true",
+                   help="run the (policy, condition) evaluations as Ray tasks: the same records and cache as the "
+                        "serial run (needs the 'scale' extra; docs/scale.md)")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --ray: join the Ray cluster at ADDR ('auto', HOST:6379, ray://HOST:10001); "
+                        "default: a local instance sized to this machine")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the leaderboard for parsed ``args``; exit code 1 if some policy failed, else 0."""
     res = run_leaderboard(suite=args.suite, policies=args.policy or [], out=args.out, quick=args.quick,
                           trust_pickle=args.trust_pickle, only=args.only, use_cache=not args.no_cache,
-                          include_shipped=not args.no_shipped)
+                          include_shipped=not args.no_shipped, ray=args.ray, address=args.address)
     return 1 if res["stats"].failed else 0

@@ -6,6 +6,7 @@ vehicle (:func:`markdown.render_vehicles`, :func:`report.write_vehicle_outputs`)
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -50,10 +51,12 @@ class VehicleRun:
 
 
 def _run_vehicle(vehicle: Vehicle, view: Suite, entries: Sequence[Entry], out_dir: Path, quick: bool,
-                 use_cache: bool, notes: list[str], log: Callable[[str], None]) -> VehicleRun:
-    """Run ``view`` (one vehicle) for the entries that run on it; its notes are appended to ``notes``."""
+                 use_cache: bool, notes: list[str], log: Callable[[str], None],
+                 runner: Callable = run_suite) -> VehicleRun:
+    """Run ``view`` (one vehicle) for the entries that run on it; its notes are appended to ``notes``.
+    ``runner``: :func:`run_suite` (serial) or the sharded one (``--ray``), same signature."""
     ventries = vehicle_entries(entries, vehicle.env_id, notes)
-    records, stats = run_suite(view, ventries, out_dir, quick=quick, use_cache=use_cache, log=log)
+    records, stats = runner(view, ventries, out_dir, quick=quick, use_cache=use_cache, log=log)
     for n in stats.recomputed:  # cache records that failed verification: said in the output
         log(f"  note: {n}")
     notes += stats.recomputed
@@ -74,13 +77,15 @@ def _merged(runs: Sequence[VehicleRun]) -> RunStats:
         out.failed.update({f"{p} on {r.vehicle.id}": e for p, e in r.stats.failed.items()})
         out.seconds.update({f"{p} on {r.vehicle.id}": t for p, t in r.stats.seconds.items()})
         out.recomputed += r.stats.recomputed
+        out.tasks += [{**t, "vehicle": r.vehicle.id} for t in r.stats.tasks]
     return out
 
 
 def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Sequence[str] = (),
                     out: str | os.PathLike | None = None, quick: bool = False, trust_pickle: bool = False,
                     only: bool = False, use_cache: bool = True, include_shipped: bool = True,
-                    log: Callable[[str], None] = print) -> dict[str, Any]:
+                    log: Callable[[str], None] = print, ray: bool = False,
+                    address: str | None = None) -> dict[str, Any]:
     """Resolve, run (with the cache), aggregate and write everything; return a result dict.
 
     Parameters
@@ -95,6 +100,11 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         See ``aero-bench leaderboard --help``.
     log : callable
         Receives every progress line.
+    ray : bool
+        Run the (policy, condition) evaluations as Ray tasks (:mod:`aero_bench.scale.shards`: the same
+        records and cache); needs the ``scale`` extra.
+    address : str, optional
+        With ``ray``: the cluster to join (default: a local instance sized to this machine).
 
     Returns
     -------
@@ -103,6 +113,12 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         ``wall_s``, ``notes``; for a suite of several vehicles also ``vehicles`` (id ->
         :class:`VehicleRun`), with ``summary`` then ``{vehicle id: summary}`` and ``stats`` merged.
     """
+    if address is not None and not ray:
+        raise ValueError(f"--address {address!r} joins a Ray cluster: it needs --ray")
+    if ray:
+        from aero_bench.scale.cluster import require_ray
+
+        require_ray("aero-bench leaderboard --ray")  # before any work
     t0 = time.perf_counter()
     su = suite if isinstance(suite, Suite) else load_suite(suite)
     out_dir = Path(out) if out is not None else default_out(quick, su)
@@ -121,9 +137,22 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         f"{what}{n_cond} conditions x {len(seeds)} seeds x {su.duration_s(quick):g} s -> {out_dir}")
     for n in notes:
         log(f"  note: {n}")
+    if not ray:
+        return _run_and_write(su, entries, out_dir, quick, use_cache, notes, log, t0, run_suite)
+    from aero_bench.scale.cluster import ray_session
+    from aero_bench.scale.shards import run_suite_ray
+
+    with ray_session(address, "aero-bench leaderboard --ray") as ray_mod:
+        return _run_and_write(su, entries, out_dir, quick, use_cache, notes, log, t0,
+                              functools.partial(run_suite_ray, ray=ray_mod))
+
+
+def _run_and_write(su: Suite, entries: Sequence[Entry], out_dir: Path, quick: bool, use_cache: bool,
+                   notes: list[str], log: Callable[[str], None], t0: float, runner: Callable) -> dict[str, Any]:
+    """Run every vehicle of ``su`` with ``runner``, aggregate and write (the result dict of :func:`run_leaderboard`)."""
     if not su.multi_vehicle:
         (vehicle, view), = su.views()
-        r = _run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, notes, log)
+        r = _run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, notes, log, runner)
         wall = time.perf_counter() - t0
         md, printed = render_markdown(r.summary, su, r.entries, quick, notes, r.stats, wall)
         prov = provenance_record(su, entries, quick, r.stats, notes, wall)
@@ -136,7 +165,7 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     runs = []
     for vehicle, view in su.views():
         log(f" {vehicle.id} ({vehicle.env_id}): {len(view.conditions)} conditions")
-        runs.append(_run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, [], log))
+        runs.append(_run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, [], log, runner))
     records = [{**rec, "vehicle": r.vehicle.id} for r in runs for rec in r.records]
     stats = _merged(runs)
     all_notes = notes + [f"{r.vehicle.id}: {n}" for r in runs for n in r.notes]

@@ -29,18 +29,19 @@ class RunStats:
     failed: dict[str, str] = field(default_factory=dict)  # policy -> error
     seconds: dict[str, float] = field(default_factory=dict)
     recomputed: list[str] = field(default_factory=list)  # cache records that failed verification, and why
+    tasks: list[dict[str, Any]] = field(default_factory=list)  # sharded runs: one row per task (its cost)
 
 
 @dataclass(frozen=True)
-class _Stamp:
+class Stamp:
     """Provenance added to every computed record."""
 
     commit: str | None
     fingerprint: str
 
 
-def _compute(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[int],
-             stamp: _Stamp) -> list[dict[str, Any]]:
+def compute_condition(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[int],
+                      stamp: Stamp) -> list[dict[str, Any]]:
     """Evaluate ``entry`` on ``cond`` for the ``missing`` seeds; records with their provenance."""
     new = evaluate_policy(entry.build(kw), missing, kw, policy_name=entry.name)
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -53,27 +54,70 @@ def _compute(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[in
     return new
 
 
-def _run_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, quick: bool, use_cache: bool,
-                   stamp: _Stamp, problems: list[str]) -> tuple[list[dict[str, Any]], bool]:
-    """(records of every suite seed for ``entry`` on ``cond``, whether anything was computed).
+@dataclass
+class Pending:
+    """One (policy, condition) of a run before its evaluation: what the cache holds and which seeds miss.
+
+    Attributes
+    ----------
+    entry, cond : Entry, Condition
+    kw : dict
+        The environment keywords of the evaluation.
+    path : Path
+        Its cache file.
+    have : dict
+        Verified cached records by ``str(seed)`` (empty when a record failed verification).
+    missing : list of int
+        The suite's seeds to compute, in the suite's order (one batch).
+    rewrite : bool
+        Whether the cache file must be written even when nothing is missing (a record failed verification).
+    """
+
+    entry: Entry
+    cond: Condition
+    kw: dict[str, Any]
+    path: Path
+    have: dict[str, dict[str, Any]]
+    missing: list[int]
+    rewrite: bool
+
+
+def plan_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, quick: bool, use_cache: bool,
+                   problems: list[str]) -> Pending:
+    """Read the cache of ``entry`` on ``cond``: the :class:`Pending` evaluation.
 
     When a cached record fails verification (:func:`read_cache`) every seed of the condition is
     recomputed, in one batch as in a clean run (a stochastic policy's draws depend on the batch),
     and why is appended to ``problems``.
     """
-    seeds = suite.seeds(quick)
     kw = suite.env_kwargs(cond, quick, entry.observation)
     path = cache_path(out_dir, entry, cond, kw)
     got = read_cache(path, entry, cond, kw) if use_cache else CacheRead()
     problems += [f"{p}: recomputed (all seeds of {entry.name} on {cond.id})" for p in got.problems]
     have = {} if got.problems else got.records
-    missing = [s for s in seeds if str(s) not in have]
-    if missing:
-        for r in _compute(entry, cond, kw, missing, stamp):
-            have[str(r["seed"])] = r
-    if missing or got.problems:
-        write_cache(path, entry, cond, kw, have)
-    return [with_derived({**_without_hash(have[str(s)]), "policy": entry.name}) for s in seeds], bool(missing)
+    missing = [s for s in suite.seeds(quick) if str(s) not in have]
+    return Pending(entry, cond, kw, path, have, missing, bool(got.problems))
+
+
+def store_condition(job: Pending, new: list[dict[str, Any]]) -> None:
+    """Merge the computed records ``new`` of ``job`` and write its cache file (when anything changed)."""
+    for r in new:
+        job.have[str(r["seed"])] = r
+    if job.missing or job.rewrite:
+        write_cache(job.path, job.entry, job.cond, job.kw, job.have)
+
+
+def condition_records(job: Pending, seeds: Sequence[int]) -> list[dict[str, Any]]:
+    """The records of every suite seed of a stored ``job`` (policy name, derived numbers, no hash)."""
+    return [with_derived({**_without_hash(job.have[str(s)]), "policy": job.entry.name}) for s in seeds]
+
+
+def _run_condition(entry: Entry, cond: Condition, suite: Suite, out_dir: Path, quick: bool, use_cache: bool,
+                   stamp: Stamp, problems: list[str]) -> tuple[list[dict[str, Any]], bool]:
+    """(records of every suite seed for ``entry`` on ``cond``, whether anything was computed)."""
+    job = plan_condition(entry, cond, suite, out_dir, quick, use_cache, problems)
+    store_condition(job, compute_condition(entry, cond, job.kw, job.missing, stamp) if job.missing else [])
+    return condition_records(job, suite.seeds(quick)), bool(job.missing)
 
 
 def _without_hash(record: dict[str, Any]) -> dict[str, Any]:
@@ -105,7 +149,7 @@ def run_suite(suite: Suite, entries: Sequence[Entry], out_dir: str | os.PathLike
     """
     out_dir = Path(out_dir)
     n_seeds = len(suite.seeds(quick))
-    stamp = _Stamp(git_commit(), code_fingerprint())
+    stamp = Stamp(git_commit(), code_fingerprint())
     records: list[dict[str, Any]] = []
     stats = RunStats()
     for entry in entries:
