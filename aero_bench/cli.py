@@ -1,4 +1,4 @@
-"""``aero-bench``: the command-line entry point (``evaluate``, ``leaderboard``, ``train``,
+"""``aero-bench``: the command-line entry point (``evaluate``, ``leaderboard``, ``train``, ``sweep``,
 ``synthesize``, ``figures``).  ``main(argv)`` returns the exit code: 0, 2 for bad input (the
 message names the option, field or file; outputs are checked for writability before any work
 starts), 130 when interrupted (SIGINT: one line saying how to resume, no traceback)."""
@@ -244,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "with policy.json)")
     ev.set_defaults(func=_evaluate)
     _add_train(sub)
+    _add_sweep(sub)
     _add_leaderboard(sub)
     _add_baselines(sub)
     return p
@@ -257,6 +258,16 @@ def _add_train(sub) -> None:
                         formatter_class=_HelpFormatter)
     add_arguments(tr)
     tr.set_defaults(func=run_cli)
+
+
+def _add_sweep(sub) -> None:
+    """``aero-bench sweep``: options and work live in :mod:`aero_bench.scale.sweep` (Ray is imported when it runs)."""
+    from aero_bench.scale.sweep import add_arguments, run_cli
+
+    sw = sub.add_parser("sweep", help="a hyperparameter sweep on Ray Tune: every trial an aero-bench train run "
+                                      "(needs the 'scale' extra; docs/scale.md)", formatter_class=_HelpFormatter)
+    add_arguments(sw)
+    sw.set_defaults(func=run_cli)
 
 
 def _add_leaderboard(sub) -> None:
@@ -318,6 +329,11 @@ def check_outputs(args: argparse.Namespace) -> None:
         check_writable_dir(args.out, "--out")
     elif cmd == "train" and (args.run_dir or args.resume):
         check_writable_dir(args.resume or args.run_dir, "--resume" if args.resume else "--run-dir")
+    elif cmd == "sweep":
+        from aero_bench.scale.sweep import default_out as sweep_out
+
+        check_writable_dir(args.out if args.out is not None else sweep_out(args.config),
+                           "--out" if args.out is not None else "output directory (default of --out)")
 
 
 def interrupted_message(args: argparse.Namespace | None, exc: KeyboardInterrupt, argv: Sequence[str]) -> str:
@@ -331,6 +347,10 @@ def interrupted_message(args: argparse.Namespace | None, exc: KeyboardInterrupt,
     if cmd == "leaderboard":
         return (f"aero-bench leaderboard: interrupted; finished (policy, condition) evaluations are cached: "
                 f"resume with the same command ({again})")
+    if cmd == "sweep":
+        again = again if "--resume" in argv else f"{again} --resume"
+        return (f"aero-bench sweep: interrupted; finished trials are kept and the others continue from their "
+                f"checkpoints: resume with {again}")
     if cmd == "train":
         return ("aero-bench train: interrupted; resume with aero-bench train --resume RUN_DIR "
                 "(the run directory printed at the start)")
@@ -343,6 +363,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = None
     try:
         args = build_parser().parse_args(argv)
+        args.argv = argv
         check_outputs(args)
         return args.func(args)
     except KeyboardInterrupt as exc:  # SIGINT: one line, no traceback

@@ -111,13 +111,19 @@ class TrainingMonitor(BaseCallback):
         The summary key the best model minimises: ``"J_RH"`` (default; the quarter car) or
         ``"corner_mean_J_RH"`` (the full car: mean over its corners; the curve then also has
         :data:`CORNER_COLUMNS`, and ``best.json`` both values).
+    on_eval : callable(num_timesteps, summary, best) -> str or None, optional
+        Called after each evaluation (and its curve row and best model are written) with the step,
+        the evaluation's summary and the best ``select_key`` value so far; a returned string stops
+        the run at the next step (with a checkpoint), the string the reason (``run.json``'s
+        status ``stopped (<reason>)``).  A sweep reports the curve to its scheduler here.
     """
 
     def __init__(self, run_dir: Path, evaluate: Callable, meta: Callable, eval_freq: int, checkpoint_freq: int,
                  keep_checkpoints: int, save_replay_buffer: bool, stop: StopFlag, wall_offset_s: float = 0.0,
                  max_seconds: float | None = None, best_j: float = math.inf,
                  curve: list[dict[str, Any]] | None = None, on_event: Callable[[str], None] | None = None,
-                 on_checkpoint: Callable[[int, float], None] | None = None, select_key: str = "J_RH") -> None:
+                 on_checkpoint: Callable[[int, float], None] | None = None, select_key: str = "J_RH",
+                 on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None) -> None:
         super().__init__(verbose=0)
         self.select_key = select_key
         self.columns = CURVE_COLUMNS if select_key == "J_RH" else CURVE_COLUMNS + CORNER_COLUMNS
@@ -135,6 +141,7 @@ class TrainingMonitor(BaseCallback):
         self.curve = list(curve or [])
         self.on_event = on_event or (lambda msg: None)
         self.on_checkpoint = on_checkpoint or (lambda n, wall: None)
+        self.on_eval = on_eval
         self.eval_s = 0.0
         self.t0 = time.perf_counter()
         self.last_eval_step = int(self.curve[-1]["timesteps"]) if self.curve else -1
@@ -205,6 +212,10 @@ class TrainingMonitor(BaseCallback):
                           f"{summ.get('corner_mean_road_holding_improvement_pct', nan):+.2f} %, comfort "
                           f"{summ.get('corner_mean_comfort_improvement_pct', nan):+.2f} %; front-left J_RH "
                           f"{summ.get('J_RH', nan):.4f}, RH {rh:+.2f} %), best {self.best_j:.4f}")
+        if self.on_eval is not None:
+            reason = self.on_eval(n, summ, self.best_j)
+            if reason:
+                self.stop.request(reason)
         return row
 
     def save_best(self, j: float, summ: dict[str, Any]) -> None:

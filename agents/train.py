@@ -26,7 +26,7 @@ the normalisation statistics, the replay buffer (off-policy) and the training ro
 streams continue.
 
 ``run.json``'s ``status``: ``running`` while a session trains; ``completed``, ``stopped (time
-budget)``, ``interrupted`` (SIGINT/SIGTERM, also during the setup before training starts: a
+budget)`` (or ``stopped (<reason>)`` when ``train(on_eval=)`` asks for a stop), ``interrupted`` (SIGINT/SIGTERM, also during the setup before training starts: a
 checkpoint is written when a model exists), ``aborted`` (a second signal: no final
 checkpoint), ``failed`` (an error, in the session's ``error``).  Each session records its
 ``pid`` and ``host``, and while it runs a daemon thread refreshes its ``heartbeat`` (UTC ISO
@@ -556,7 +556,7 @@ def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bo
     if remaining <= 0:
         rec.event(f"the run already has {n} of {plan.cfg.n_timesteps} steps; nothing to do")
     elif stop.reason is not None:
-        status = "interrupted" if stop.reason.startswith("SIG") else "stopped (time budget)"
+        status = "interrupted" if stop.reason.startswith("SIG") else f"stopped ({stop.reason})"
         rec.event(f"{stop.reason}: stopping at step {n}")
     elif monitor.last_eval_step != n:
         monitor.evaluate_now()  # the curve's last point, and a last chance for the best model
@@ -568,10 +568,13 @@ def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bo
 def train(algo: str | None = None, config: str | Path | None = None, seed: int | None = None,
           timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
           progress_bar: bool = True, max_minutes: float | None = None, argv: Sequence[str] | None = None,
-          log: Callable[[str], None] | None = None, heartbeat_interval_s: float = HEARTBEAT_INTERVAL_S) -> TrainResult:
+          log: Callable[[str], None] | None = None, heartbeat_interval_s: float = HEARTBEAT_INTERVAL_S,
+          on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None) -> TrainResult:
     """Train (or resume) one agent; see the module docstring.  Errors in the inputs raise
     :class:`agents.config.ConfigError` (a ValueError) before anything trains.  ``heartbeat_interval_s``:
-    seconds between heartbeats in ``run.json`` (tests use a short one)."""
+    seconds between heartbeats in ``run.json`` (tests use a short one).  ``on_eval``: called after each
+    evaluation (:class:`agents.callbacks.TrainingMonitor`'s ``on_eval``: a returned reason stops the run,
+    status ``stopped (<reason>)``)."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     if _positive(heartbeat_interval_s) is None:
         raise ValueError(f"heartbeat_interval_s must be a positive number, got {heartbeat_interval_s!r}")
@@ -582,10 +585,11 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
     torch.set_num_threads(plan.cfg.run.torch_threads)
     rec = RunRecord.open(plan, sys.argv if argv is None else argv, log, float(heartbeat_interval_s))
     with rec.heartbeat():
-        return _train_session(plan, rec, progress_bar, max_minutes)
+        return _train_session(plan, rec, progress_bar, max_minutes, on_eval)
 
 
-def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minutes: float | None) -> TrainResult:
+def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minutes: float | None,
+                   on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None) -> TrainResult:
     """The session of :func:`train` once ``run.json`` says it runs: set up, learn, record the outcome."""
     from agents.algos import OFF_POLICY
     from agents.callbacks import StopFlag, TrainingMonitor
@@ -615,7 +619,7 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
         wall_offset_s=progress.wall_offset, max_seconds=None if max_minutes is None else 60.0 * max_minutes,
         best_j=progress.best_j, curve=list(progress.curve), on_event=rec.event,
         on_checkpoint=lambda n, wall: rec.update("running", n, wall, progress.wall_offset, monitor.eval_s),
-        select_key=selection_metric(cfg),
+        select_key=selection_metric(cfg), on_eval=on_eval,
     )
     try:
         status = _learn(plan, model, monitor, stop, rec, progress_bar)
