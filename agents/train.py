@@ -26,11 +26,11 @@ the normalisation statistics, the replay buffer (off-policy) and the training ro
 streams continue.
 
 ``run.json``'s ``status``: ``running`` while a session trains; ``completed``, ``stopped (time
-budget)`` (or ``stopped (<reason>)`` when ``train(on_eval=)`` asks for a stop), ``interrupted`` (SIGINT/SIGTERM, also during the setup before training starts: a
-checkpoint is written when a model exists), ``aborted`` (a second signal: no final
-checkpoint), ``failed`` (an error, in the session's ``error``).  Each session records its
-``pid`` and ``host``, and while it runs a daemon thread refreshes its ``heartbeat`` (UTC ISO
-time) and ``heartbeat_s`` (epoch seconds) every ``heartbeat_interval_s`` (recorded;
+budget)`` (or ``stopped (<reason>)`` when ``train(on_eval=)`` asks for a stop), ``interrupted``
+(SIGINT/SIGTERM, also during the setup before training starts: a checkpoint is written when a model
+exists), ``aborted`` (a second signal: no final checkpoint), ``failed`` (an error, in the session's
+``error``).  Each session records its ``pid`` and ``host``, and while it runs a daemon thread
+refreshes its ``heartbeat`` (UTC ISO time) and ``heartbeat_s`` (epoch seconds) every ``heartbeat_interval_s`` (recorded;
 :data:`HEARTBEAT_INTERVAL_S` = 30 s by default) with an atomic rewrite of ``run.json``.  A run that
 says ``running`` although its process is gone (killed with SIGKILL, a power cut, a lost cluster
 node) is *stale* (:func:`effective_status`): ``stale (process gone)`` at once when the session ran

@@ -157,8 +157,9 @@ def _dimension(source: str, key: Any, spec: Any) -> Dimension:
         if schedule and not all(_positive_number(v) for v in vals):
             raise _err(source, f"{where}.{kind}", f"a linear schedule needs positive numbers, got {vals!r}")
         return Dimension(key, kind, tuple(vals), schedule)
-    ok = isinstance(vals, list) and len(vals) == 2 and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in vals) and vals[0] < vals[1]
+    numbers = isinstance(vals, list) and len(vals) == 2 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in vals)
+    ok = numbers and vals[0] < vals[1]
     if not ok or (kind == "loguniform" and vals[0] <= 0):
         raise _err(source, f"{where}.{kind}", f"expected [lo, hi] with lo < hi{' and lo > 0' * (kind == 'loguniform')},"
                                               f" got {vals!r}")

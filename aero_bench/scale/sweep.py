@@ -88,7 +88,8 @@ def _check_resume(out: Path, config: str | None, num_samples: int | None, timest
 
     state_path = out / STATE_FILE
     if not state_path.is_file():
-        raise ValueError(f"--resume: no {STATE_FILE} in {str(out)!r} (not a sweep directory; start it without --resume)")
+        raise ValueError(f"--resume: no {STATE_FILE} in {str(out)!r} (not a sweep directory; "
+                         "start it without --resume)")
     state = json.loads(state_path.read_text(encoding="utf-8"))
     if config is not None and hashlib.sha256(Path(config).read_bytes()).hexdigest() != state["sha256"]:
         raise ValueError(f"--config {config!r} is not the sweep file of {str(out)!r} (its copy: {out / 'sweep.yml'}); "
