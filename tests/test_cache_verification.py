@@ -82,8 +82,9 @@ CORRUPTIONS = {
                       "seed 1000001: content hash mismatch"),
     "non-utf8": (lambda p: p.write_bytes(b"\xff\xfe" + p.read_bytes()), "not UTF-8"),
     "truncated": (lambda p: p.write_bytes(p.read_bytes()[: p.stat().st_size // 2]), "malformed JSON"),
-    "old-format": (lambda p: p.write_text(p.read_text().replace('"cache_format": 3', '"cache_format": 2')),
-                   "cache format 2"),
+    "old-format": (lambda p: p.write_text(p.read_text().replace(f'"cache_format": {cache.CACHE_FORMAT}',
+                                                                '"cache_format": 3')),
+                   "cache format 3"),
 }
 
 

@@ -73,7 +73,8 @@ def test_ray_leaderboard_equals_the_serial_run_and_resumes_from_the_cache(tmp_pa
     for f in victims:
         f.unlink()
     again = _cli(suite, tmp_path / "ray", "--ray")
-    assert f"ray: {len(victims)} (policy, condition) tasks, {len(kept)} served from the cache" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert f"ray: {len(victims)} (policy, condition) tasks, {len(kept)} served from the cache" in said
     assert all(f.read_bytes() == b for f, b in kept.items())  # served, not rewritten
     assert _results(again) == _results(serial)
     # and the serial run continues the sharded run's cache without computing anything

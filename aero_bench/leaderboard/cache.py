@@ -26,8 +26,9 @@ from aero_bench.leaderboard.entries import Entry
 from aero_bench.leaderboard.suite import Condition
 
 #: 2: every record carries its content hash ``record_sha256``; 3: ``power_rms_w`` over every physics
-#: sample (not the control instants).  Files of an older format are recomputed.
-CACHE_FORMAT = 3
+#: sample (not the control instants); 4: evaluations with one BLAS thread (``runner.BLAS_THREADS``: the
+#: full car's numbers depended on the thread count).  Files of an older format are recomputed.
+CACHE_FORMAT = 4
 HASH_KEY = "record_sha256"
 #: Numbers every record must hold, finite (what the leaderboard aggregates and reports).
 REQUIRED_NUMBERS = ("J_RH", "J_C", "road_holding_improvement_pct", "comfort_improvement_pct", "power_rms_w",

@@ -32,6 +32,13 @@ class RunStats:
     tasks: list[dict[str, Any]] = field(default_factory=list)  # sharded runs: one row per task (its cost)
 
 
+#: BLAS threads of an evaluation.  The full car's numbers depend on OpenBLAS's thread count (its model
+#: build and products: the front-left J_RH of ``lqg-per-corner`` moved by ~1e-4 between 1 and 2 threads),
+#: and that count is the machine's core count by default but 1 in a Ray worker; one thread everywhere
+#: makes a leaderboard record the same on every machine and in both the serial and the sharded run.
+BLAS_THREADS = 1
+
+
 @dataclass(frozen=True)
 class Stamp:
     """Provenance added to every computed record."""
@@ -42,8 +49,12 @@ class Stamp:
 
 def compute_condition(entry: Entry, cond: Condition, kw: dict[str, Any], missing: list[int],
                       stamp: Stamp) -> list[dict[str, Any]]:
-    """Evaluate ``entry`` on ``cond`` for the ``missing`` seeds; records with their provenance."""
-    new = evaluate_policy(entry.build(kw), missing, kw, policy_name=entry.name)
+    """Evaluate ``entry`` on ``cond`` for the ``missing`` seeds (building the policy and the environment with
+    :data:`BLAS_THREADS` BLAS threads); records with their provenance."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+        new = evaluate_policy(entry.build(kw), missing, kw, policy_name=entry.name)
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     for r in new:
         r.update({"condition_id": cond.id, "policy_id": entry.policy_id, "policy_kind": entry.kind,
