@@ -23,8 +23,11 @@ from typing import Any
 from aero_env.provenance import atomic_write_json, atomic_write_text
 
 from aero_bench.scale.space import Configuration, SweepSpec, Trial
+from aero_bench.scale.trial import EARLY_STOP_REASON
 
 EARLY_STOP_SUFFIX = ".early_stop.json"
+#: ``run.json``'s status of a run that stopped itself when Tune ended its trial (:mod:`aero_bench.scale.trial`).
+EARLY_STOP_STATUS = f"stopped ({EARLY_STOP_REASON})"
 
 
 @dataclass(frozen=True)
@@ -56,14 +59,15 @@ def trial_outcome(trials_dir: Path, trial: Trial, select_key: str) -> TrialOutco
     if not (rd / "run.json").is_file():
         return TrialOutcome(trial.id, "not started", 0, None, 0.0)
     record = json.loads((rd / "run.json").read_text(encoding="utf-8"))
-    status = effective_status(record)
+    status, steps = effective_status(record), int(record.get("num_timesteps", 0))
     stop = early_stop_file(trials_dir, trial.id)
-    if status != "completed" and stop.is_file():
-        status = json.loads(stop.read_text(encoding="utf-8"))["status"]
+    if status != "completed" and stop.is_file():  # the scheduler ended the trial (and maybe its process)
+        marker = json.loads(stop.read_text(encoding="utf-8"))
+        status, steps = marker["status"], max(steps, int(marker["timesteps"]))
+    elif status == EARLY_STOP_STATUS:  # the run stopped itself at the scheduler's word; no marker yet
+        status = "stopped early (scheduler)"
     best = ck.read_pointer(rd, "best")
     value = None if best is None else best.get(select_key, best.get("J_RH"))
-    steps = int(best["num_timesteps"]) if best is not None and status.startswith("stopped early") else 0
-    steps = max(int(record.get("num_timesteps", 0)), steps)
     return TrialOutcome(trial.id, status, steps, None if value is None else float(value),
                         float(record.get("wall_s", 0.0)))
 

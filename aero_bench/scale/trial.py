@@ -20,6 +20,9 @@ from typing import Any
 
 #: Ray Tune's time attribute: environment steps.
 TIME_ATTR = "timesteps"
+#: The stop reason of a trial Tune ends (``run.json``: ``stopped (early stopping)``), when the run gets to
+#: record it before its process is ended.
+EARLY_STOP_REASON = "early stopping"
 
 
 def metric_name(select_key: str) -> str:
@@ -47,7 +50,7 @@ def _prepare(run_dir: Path) -> Path | None:
 
 def run_trial(spec: dict[str, Any]) -> None:
     """Train (or resume) the trial ``spec`` (the driver's :func:`aero_bench.scale.sweep.trial_spec`) and
-    report its evaluations to Ray Tune; raises when the run does not complete."""
+    report its evaluations to Ray Tune; raises when the run neither completes nor stops at the scheduler's word."""
     from ray import tune
 
     from agents.train import train
@@ -61,8 +64,8 @@ def run_trial(spec: dict[str, Any]) -> None:
             return None
         try:
             tune.report({TIME_ATTR: n, metric: best, spec["select_key"]: float(summary[spec["select_key"]])})
-        except SystemExit:  # Tune ends the trial (its scheduler's decision)
-            return "early stopping"
+        except SystemExit:  # Tune ends the trial (its scheduler's decision): stop with a checkpoint
+            return EARLY_STOP_REASON
         return None
 
     with open(run_dir.parent / f"{run_dir.name}.log", "a", encoding="utf-8") as log_file:
@@ -74,6 +77,6 @@ def run_trial(spec: dict[str, Any]) -> None:
                         progress_bar=False, argv=spec["argv"], log=log, on_eval=on_eval)
         else:
             res = train(resume=resume, progress_bar=False, argv=spec["argv"], log=log, on_eval=on_eval)
-    if res.status != "completed":
+    if res.status not in ("completed", f"stopped ({EARLY_STOP_REASON})"):
         print(f"trial {spec['id']}: {res.status}", file=sys.stderr)
         raise RuntimeError(f"trial {spec['id']}: {res.status} at step {res.num_timesteps}")
