@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STANDALONE_DOCS = ["docs/model.md", "docs/model_notes.md", "docs/baselines.md", "docs/architecture.md"]
+STANDALONE_DOCS = ["docs/model.md", "docs/model_notes.md", "docs/baselines.md", "docs/architecture.md", "docs/scale.md"]
 # a repository path: known top-level directory, then path characters, ending in a file extension
 PATH_RE = re.compile(r"\b((?:aero_env|aero_bench|agents|baselines|benchmarks|configs|docs|tests|zoo)/[\w./-]*\.\w+)")
 LINK_RE = re.compile(r"\]\(([^)#\s]+\.\w+)\)")  # markdown links and images, relative to the page
