@@ -32,10 +32,11 @@ class RunStats:
     tasks: list[dict[str, Any]] = field(default_factory=list)  # sharded runs: one row per task (its cost)
 
 
-#: BLAS threads of an evaluation.  The full car's numbers depend on OpenBLAS's thread count (its model
-#: build and products: the front-left J_RH of ``lqg-per-corner`` moved by ~1e-4 between 1 and 2 threads),
-#: and that count is the machine's core count by default but 1 in a Ray worker; one thread everywhere
-#: makes a leaderboard record the same on every machine and in both the serial and the sharded run.
+#: BLAS threads of an evaluation.  The full car's model build depends on OpenBLAS's thread count (the
+#: same road seed gives another realisation with 1 thread than with 2: ``AeroFullCar-v0``'s observations
+#: differ from the first steps; the quarter car's do not), and that count is the machine's core count by
+#: default but 1 in a Ray worker; one thread everywhere makes a leaderboard record the same on every
+#: machine and in both the serial and the sharded run.
 BLAS_THREADS = 1
 
 
