@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 from types import ModuleType
 
 #: The extra that installs Ray (``pyproject.toml``; the version is pinned in ``constraints.txt``).
@@ -42,15 +41,19 @@ def require_ray(what: str, tune: bool = False) -> ModuleType:
     return ray
 
 
-def _package_root() -> str:
-    """The directory holding the ``aero_bench`` package (a source checkout or site-packages)."""
-    return str(Path(__file__).resolve().parent.parent.parent)
+def _import_root() -> str:
+    """The ``sys.path`` entry the driver imports ``aero_bench`` from (a source checkout or site-packages):
+    an import path for the workers, so that they run the driver's code and not another installed copy."""
+    import aero_bench
+
+    return os.path.dirname(os.path.dirname(os.path.abspath(aero_bench.__file__)))
 
 
 def local_init_kwargs() -> dict:
     """``ray.init`` keywords of the local instance: this machine's CPUs, a small object store, no dashboard,
-    and the package's directory on the workers' ``PYTHONPATH`` (a source checkout runs without an install)."""
-    path = os.pathsep.join(p for p in (_package_root(), os.environ.get("PYTHONPATH", "")) if p)
+    and the driver's import root first on the workers' ``PYTHONPATH`` (a source checkout runs without an
+    install, and a worker never imports another installed copy of the package)."""
+    path = os.pathsep.join(p for p in (_import_root(), os.environ.get("PYTHONPATH", "")) if p)
     return {"address": "local", "num_cpus": os.cpu_count() or 1, "object_store_memory": LOCAL_OBJECT_STORE_BYTES,
             "include_dashboard": False, "log_to_driver": False,
             "runtime_env": {"env_vars": {"PYTHONPATH": path}}}
