@@ -201,3 +201,16 @@ def test_without_ray_the_commands_say_how_to_install_it(tmp_path, monkeypatch, c
     err = capsys.readouterr().err
     assert 'pip install -c constraints.txt -e ".[scale]"' in err and "needs Ray" in err
     assert not (tmp_path / "runs").exists() and not (tmp_path / "lb").exists()  # nothing written
+
+
+@pytest.mark.parametrize("name, algo, n_configs, steps", [("ppo_nominal", "ppo", 8, 2_000_000),
+                                                          ("sac_nominal", "sac", 6, 1_000_000)])
+def test_shipped_sweeps_validate(name, algo, n_configs, steps):
+    from aero_bench.scale.space import configurations, load_sweep, trials
+
+    spec = load_sweep(ROOT / "configs" / "sweeps" / f"{name}.yml")
+    configs = configurations(spec)
+    assert spec.algo == algo and len(configs) == n_configs and len(trials(configs, spec.seeds)) == 3 * n_configs
+    for c in configs:  # the nominal condition, the shipped config's environment
+        assert c.cfg.n_timesteps == steps and c.cfg.env_kwargs["speed_kmh"] == 200.0
+        assert c.cfg.env_kwargs["iri"] == 3.5 and c.cfg.env_kwargs["airfoil_area"] == 0.1

@@ -1,7 +1,8 @@
 """The leaderboard: every policy on one fixed, versioned suite, with honest statistics.
 
 ``aero-bench leaderboard [--suite FILE|v1|v2] [--policy NAME_OR_PATH ...] [--out DIR] [--quick]
-[--trust-pickle] [--only] [--no-cache] [--no-shipped]`` (see ``docs/leaderboard.md``).
+[--trust-pickle] [--only] [--no-cache] [--no-shipped] [--ray [--address ADDR]]`` (see ``docs/leaderboard.md``;
+``--ray``: the evaluations as Ray tasks, :mod:`aero_bench.scale.shards`, ``docs/scale.md``).
 
 One module per step:
 

@@ -109,8 +109,8 @@ def plan_sweep(config: str | None, num_samples: int | None = None, timesteps: in
     """Validate every input of :func:`run_sweep` (the file, every configuration, every seed, the output)."""
     from agents.seeds import check_train_seed
 
-    if config is None and not resume:
-        raise ValueError("sweep needs --config FILE (or --resume --out DIR)")
+    if config is None and (not resume or out is None):
+        raise ValueError("sweep needs --config FILE (or --resume with --out DIR)")
     for name, v in (("--num-samples", num_samples), ("--timesteps", timesteps), ("--max-trials", max_trials)):
         if v is not None and v < 1:
             raise ValueError(f"{name} must be >= 1, got {v}")
