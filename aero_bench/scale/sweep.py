@@ -188,9 +188,17 @@ def _scheduler(plan: SweepPlan, tune):
 
         return ASHAScheduler(time_attr=TIME_ATTR, metric=metric, mode="min", max_t=max_t, grace_period=grace,
                              reduction_factor=spec.reduction_factor)
-    from ray.tune.schedulers import MedianStoppingRule
+    from ray.tune.schedulers import MedianStoppingRule, TrialScheduler
 
-    return MedianStoppingRule(time_attr=TIME_ATTR, metric=metric, mode="min", grace_period=grace)
+    class _MedianStopping(MedianStoppingRule):
+        """Tune's median stopping rule without its time sharing: with too few other trials to compare, it
+        pauses a trial once when others wait, and a paused function trial restarts from its last
+        checkpoint (steps done again); here it continues."""
+
+        def _on_insufficient_samples(self, tune_controller, trial, time):
+            return TrialScheduler.CONTINUE
+
+    return _MedianStopping(time_attr=TIME_ATTR, metric=metric, mode="min", grace_period=grace)
 
 
 def _callback(plan: SweepPlan, tune, log: Callable[[str], None]):
@@ -233,7 +241,9 @@ def _run_tune(plan: SweepPlan, todo: list[Trial], argv: Sequence[str], address: 
             tune.with_resources(_trainable, {"cpu": 1}),
             param_space={"trial": tune.grid_search([trial_spec(plan, t, argv) for t in todo])},
             tune_config=tune.TuneConfig(
-                scheduler=scheduler, num_samples=1, reuse_actors=True,
+                # a worker process runs trial after trial (no new imports) unless a scheduler may end
+                # trials: Tune ends a stopped trial's process, and reusing it would race that stop
+                scheduler=scheduler, num_samples=1, reuse_actors=scheduler is None,
                 trial_name_creator=lambda tr: tr.config["trial"]["id"],
                 trial_dirname_creator=lambda tr: tr.config["trial"]["id"]),
             run_config=tune.RunConfig(storage_path=str(tune_dir), name=session, verbose=0,
