@@ -33,11 +33,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--publish", metavar="DIR",
                    help="also copy the report, figures and summary JSON into DIR as leaderboard_v<N>.* "
                         "(docs/results from the repository root: what `aero-bench site` reads)")
+    p.add_argument("--ray", action="store_true",
+                   help="run the (policy, condition) evaluations as Ray tasks: the same records and cache as the "
+                        "serial run (needs the 'scale' extra; docs/scale.md)")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --ray: join the Ray cluster at ADDR ('auto', HOST:6379, ray://HOST:10001); "
+                        "default: a local instance sized to this machine")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the leaderboard for parsed ``args``; exit code 1 if some policy failed, else 0."""
     res = run_leaderboard(suite=args.suite, policies=args.policy or [], out=args.out, quick=args.quick,
                           trust_pickle=args.trust_pickle, only=args.only, use_cache=not args.no_cache,
-                          include_shipped=not args.no_shipped, publish=args.publish)
+                          include_shipped=not args.no_shipped, publish=args.publish, ray=args.ray,
+                          address=args.address)
     return 1 if res["stats"].failed else 0
