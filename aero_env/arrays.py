@@ -1,7 +1,9 @@
-"""Cache-line-aligned arrays and a batch-size-independent product for the batch core."""
+"""Cache-line-aligned arrays and a batch-size-independent product for the batch core; one BLAS thread
+for model builds."""
 
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -45,3 +47,16 @@ def physical_memory_bytes() -> int:
         return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
     except (AttributeError, OSError, ValueError):
         return 1 << 50
+
+
+def one_blas_thread(fn):
+    """``fn`` run with one BLAS thread (threadpoolctl): for model builds whose LAPACK results (eigenvectors,
+    matrix exponentials) otherwise change at round-off with the BLAS thread count, i.e. with the machine's
+    cores and with ``OPENBLAS_NUM_THREADS``, and with them the numbers a seed gives."""
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return fn(*args, **kwargs)
+    return wrapped

@@ -214,14 +214,30 @@ def van_loan_covariance(A: np.ndarray, g: np.ndarray, intensity: float, T: float
     return 0.5 * (Qd + Qd.T)
 
 
-def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13) -> np.ndarray:
-    """L (n, r) with L L^T = Q up to eigenvalues below ``rel_tol`` times the largest."""
+def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13, canonical: bool = False) -> np.ndarray:
+    """L (n, r) with L L^T = Q up to eigenvalues below ``rel_tol`` times the largest.
+
+    ``canonical``: each column's sign such that its projection on the fixed direction
+    ``canonical_direction`` is positive, so that the factor does not depend on the sign LAPACK happens to
+    give an eigenvector (which may change with the BLAS thread count or build): the same seed then gives
+    the same road on any machine.  (Off for the quarter car, whose published realisations predate it.)
+    """
     w, V = np.linalg.eigh(Q)
     keep = w > rel_tol * max(w.max(), 0.0)
     if not keep.any():
         return np.zeros((Q.shape[0], 1))
     order = np.argsort(w[keep])[::-1]
-    return V[:, keep][:, order] * np.sqrt(w[keep][order])
+    L = V[:, keep][:, order] * np.sqrt(w[keep][order])
+    if canonical:
+        L *= np.where(canonical_direction(L.shape[0]) @ L < 0.0, -1.0, 1.0)
+    return L
+
+
+def canonical_direction(n: int) -> np.ndarray:
+    """The direction (n,) that fixes a canonical factor's signs: 1 / sqrt(i + 2), positive and with no two
+    entries equal or opposite (a column with two equal and opposite entries, such as a mirror pair of
+    states, still has a non-zero projection)."""
+    return 1.0 / np.sqrt(np.arange(n) + 2.0)
 
 
 def _mask(n: int, blk: slice) -> np.ndarray:

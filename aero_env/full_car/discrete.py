@@ -17,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from aero_env.arrays import one_blas_thread
 import scipy.linalg
 
 from aero_env.dynamics import chain_midpoint_maps, covariance_factor, van_loan_covariance, zoh
@@ -160,11 +162,23 @@ def _sub_step_responses(cp: FullCarPlant, h: float, substeps: int, t: np.ndarray
     return powers[substeps], Bu, G_res
 
 
-def _noise_covariance(cp: FullCarPlant, road_pole: float, T: float, t: np.ndarray) -> np.ndarray:
-    """Van Loan covariance of the noise response over T for sigma = 1 (one term per noise; balanced)."""
+def _noise_covariances(cp: FullCarPlant, road_pole: float, T: float, t: np.ndarray) -> list[np.ndarray]:
+    """Van Loan covariance of each road white noise's response over T for sigma = 1 (balanced)."""
     Ab = cp.A / t[:, None] * t[None, :]
-    Qb = sum(van_loan_covariance(Ab, cp.b_noise[:, k] / t, 2.0 * road_pole, T) for k in range(cp.b_noise.shape[1]))
-    return Qb * np.outer(t, t)
+    return [van_loan_covariance(Ab, cp.b_noise[:, k] / t, 2.0 * road_pole, T) * np.outer(t, t)
+            for k in range(cp.b_noise.shape[1])]
+
+
+def per_input_factor(covariances: list[np.ndarray], width: int | None = None, rel_tol: float = 1e-13) -> np.ndarray:
+    """[L_1 ... L_q] with L_k L_k^T = Q_k (``covariance_factor``, canonical signs), each ``width`` columns
+    if given (:func:`noise_factor_of_rank`): a factor of sum_k Q_k that, unlike one of the sum, is
+    unique up to round-off.  The two tracks' noises are mirror images, so the sum's eigenvalues come in
+    pairs and its eigenvectors are any rotation within each pair: LAPACK's choice changes with the BLAS
+    thread count, and with it the road a seed gives."""
+    parts = [covariance_factor(Q, rel_tol, canonical=True) for Q in covariances]
+    if width is not None:
+        parts = [noise_factor_of_rank(L, width) for L in parts]
+    return np.concatenate(parts, axis=1)
 
 
 def _midpoint_maps(airfoil, servo, speed_mps: float, h: float, substeps: int):
@@ -250,6 +264,7 @@ def passive_mean_squares(cp: FullCarPlant, rows: np.ndarray, road_pole: float, s
     return np.array([passive_output_covariance(cp, r, road_pole, sigma)[0, 0] for r in np.atleast_2d(rows)])
 
 
+@one_blas_thread
 def build_full_car_discrete_model(
     car: FullCarParams,
     road: TwoTrackRoadParams,
@@ -267,8 +282,7 @@ def build_full_car_discrete_model(
     h = control_dt / substeps
     t = balancing(cp.A)
     Ad, Bu, G_res = _sub_step_responses(cp, h, substeps, t)
-    L = noise_factor_of_rank(covariance_factor(_noise_covariance(cp, a_t, control_dt, t)),
-                             NOISE_RANK_PER_INPUT * cp.b_noise.shape[1])
+    L = per_input_factor(_noise_covariances(cp, a_t, control_dt, t), NOISE_RANK_PER_INPUT)
     _structural_zeros(cp, Ad, Bu, G_res, L)
     C = cp.C_out
     rh = np.array([C[OUTPUT_NAMES.index(f"{c}_road_holding_signal")] for c in CORNERS])

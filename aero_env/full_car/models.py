@@ -16,8 +16,9 @@ import functools
 
 import numpy as np
 
-from aero_env.dynamics import covariance_factor
-from aero_env.full_car.discrete import build_full_car_discrete_model, reduced_lyapunov
+from aero_env.arrays import one_blas_thread
+
+from aero_env.full_car.discrete import build_full_car_discrete_model, per_input_factor, reduced_lyapunov
 from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
 from aero_env.full_car.plant import BODY_SENSORS, OUTPUT_NAMES, continuous_full_car_plant
 from aero_env.observation import SENSOR_NAMES
@@ -42,13 +43,15 @@ def cached_full_car_streaming_model(car, road, airfoil, servo, speed_mps, alpha_
 
 
 @functools.lru_cache(maxsize=128)
+@one_blas_thread
 def full_car_stationary_factor(car, road, airfoil, servo, speed_mps, alpha_r) -> np.ndarray:
     """L (n, r), L L^T the passive full car's stationary state covariance for sigma = 1 m (Lyapunov on
     the states the road noise reaches; the airfoil chains at rest)."""
     cp = continuous_full_car_plant(car, road, airfoil, servo, speed_mps, alpha_r)
     n = cp.A.shape[0]
-    P = reduced_lyapunov(cp.A, cp.b_noise, np.eye(n), 2.0 * alpha_r * speed_mps)
-    return covariance_factor(P, rel_tol=1e-12)
+    # one factor per road white noise (discrete.per_input_factor: unique, unlike a factor of the sum)
+    return per_input_factor([reduced_lyapunov(cp.A, cp.b_noise[:, [k]], np.eye(n), 2.0 * alpha_r * speed_mps)
+                             for k in range(cp.b_noise.shape[1])], rel_tol=1e-12)
 
 
 def observation_names() -> tuple[str, ...]:
