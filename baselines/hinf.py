@@ -130,6 +130,11 @@ class HinfDesign:
     w2: Callable[[dict[str, float]], Any]
     w1_text: str
     w2_text: str
+    #: optional comfort weight W3 on T_c = H2CL / H2OL (:func:`comfort_ratio`); None: mixed sensitivity only
+    w3: Callable[[dict[str, float]], Any] | None = None
+    w3_text: str = ""
+    #: the stored controller is the central one at gamma_margin x the smallest admissible gamma
+    gamma_margin: float = 1.02
 
 
 def _w1_paper(p: dict[str, float]):
@@ -185,6 +190,28 @@ def _w2_wheelhop(p: dict[str, float]):
     return _w2_shelf(p) * (s + wl) / (s + wl / p["low_boost"])
 
 
+def _w3_comfort(p: dict[str, float]):
+    """Comfort weight of ``hinf-comfort`` on T_c = H2CL / H2OL.
+
+    comfort_gain (lift s + wa)/(s + wa) (step s + wb)/(s + wb) B6(s), wa = 2 pi lift_hz, wb = 2 pi step_hz,
+    B6 the 6th-order Butterworth low-pass at ``comfort_band_hz``: ``comfort_gain`` at s = 0 (where
+    T_c = 1 for every controller), ``lift`` times more from ``lift_hz`` up (so that the bound
+    gamma / |W3| on |T_c| is about 1 through the band), ``step`` times more again from ``step_hz``
+    (keeps the 8-20 Hz part of the band, where the sharp roll-off would otherwise let |T_c| rise, under
+    1), rolled off steeply above the 0-20 Hz comfort band: |T_c| > 1 must go somewhere (a 1/w^2-weighted
+    Bode integral, ``docs/baselines.md``), and above 20 Hz it costs no comfort.
+    """
+    import control
+    import scipy.signal
+
+    s = control.tf("s")
+    wa = 2.0 * math.pi * p["lift_hz"]
+    wb = 2.0 * math.pi * p["step_hz"]
+    num, den = scipy.signal.butter(6, 2.0 * math.pi * p["comfort_band_hz"], analog=True)
+    band = control.tf(num, den)
+    return p["comfort_gain"] * (p["lift"] * s + wa) / (s + wa) * (p["step"] * s + wb) / (s + wb) * band
+
+
 DESIGNS: dict[str, HinfDesign] = {
     "hinf-paper": HinfDesign(
         name="hinf-paper",
@@ -208,6 +235,23 @@ DESIGNS: dict[str, HinfDesign] = {
         w2_text="effort_gain (s + wl)/(s + wl/low_boost) (s^2/wa^2 + sqrt2 s/wa + 1)/(s^2/wb^2 + sqrt2 s/wb + 1), "
                 "wl = 2 pi low_hz, wa = 2 pi rolloff_hz, wb = wa 10^(rise_decades/2)",
     ),
+    "hinf-comfort": HinfDesign(
+        name="hinf-comfort",
+        description="hinf-wheelhop's two weights plus a comfort weight W3 on T_c = H2CL / H2OL "
+                    "(Fig. 7: |H2CL| <= |H2OL| over 0-20 Hz)",
+        params={"peak": 0.05, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.3, "low_hz": 9.0,
+                "low_boost": 1.0, "rolloff_hz": 100.0, "rise_decades": 1.0,
+                "comfort_gain": 1.0, "lift": 1.3, "lift_hz": 0.02, "step": 1.06, "step_hz": 8.0,
+                "comfort_band_hz": 26.0},
+        gamma_margin=1.0,
+        w1=_w1_bandpass,
+        w2=_w2_wheelhop,
+        w3=_w3_comfort,
+        w1_text="as hinf-wheelhop",
+        w2_text="as hinf-wheelhop",
+        w3_text="comfort_gain (lift s + wa)/(s + wa) (step s + wb)/(s + wb) B6(s), wa = 2 pi lift_hz, "
+                "wb = 2 pi step_hz, B6 the 6th-order Butterworth low-pass at comfort_band_hz",
+    ),
 }
 
 
@@ -227,6 +271,58 @@ def _scaled_plant(cond: DesignCondition):
     return control.ss(A, B * a_max, C / Z_UNIT, D * a_max / Z_UNIT)
 
 
+def comfort_plant_ss(cond: DesignCondition | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of G3: alpha_command [rad] -> z_def - F_lift / k_t [m] (the states of :func:`plant_ss`).
+
+    The chassis only feels the wheel, and the wheel feels the sum of the tyre force -k_t z_def and the
+    lift F, so the closed loop's chassis acceleration over the open loop's (eq. 16 over H2OL) is
+
+        T_c = H2CL / H2OL = 1 - G3 R S,   G3 = (k_v / k_t) A(s) H1OL(s)
+
+    (k_v = 1/2 rho V^2 S_a): the transfer from the command to the tyre deflection the same wheel force
+    would cause if it came from the road.  :func:`comfort_ratio` evaluates T_c.
+    """
+    cond = cond or DesignCondition()
+    lp = linear_plant(cond.car, cond.airfoil, cond.servo, cond.speed_mps, alpha_r=None)
+    sub = lp.subsystem(["alpha_command"], ["tire_deflection", "lift"])
+    kt = cond.car.tire_stiffness
+    C = sub.C[0:1] - sub.C[1:2] / kt
+    D = sub.D[0:1] - sub.D[1:2] / kt
+    return sub.A, sub.B, C, D
+
+
+def comfort_augmented_plant(cond: DesignCondition, w1, w2, w3):
+    """Generalised plant of || [W1 S; W2 R S; W3 T_c] ||_inf (python-control state space, synthesis units).
+
+    Inputs [w, u], outputs [z1, z2, z3, y]: e = w - G u, y = e, z1 = W1 e, z2 = W2 u,
+    z3 = W3 (w - G3 u); with u = R e this is z1 = W1 S w, z2 = W2 R S w, z3 = W3 (1 - G3 R S) w
+    = W3 T_c w.  ``augw`` builds the first two rows the same way; it has no row for T_c.
+    """
+    import control
+
+    A, B, C, D = plant_ss(cond)
+    _, _, C3, D3 = comfort_plant_ss(cond)
+    assert np.allclose(D, 0.0) and np.allclose(D3, 0.0)  # strictly proper (servo): no direct terms
+    a_max = cond.airfoil.stall_angle
+    B = B * a_max
+    Cg, Cg3 = C / Z_UNIT, C3 / Z_UNIT
+    w1, w2, w3 = (control.ss(w) for w in (w1, w2, w3))
+    sizes = [A.shape[0], w1.nstates, w2.nstates, w3.nstates]
+    edges = np.cumsum([0] + sizes)
+    ig, i1, i2, i3 = (slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True))
+    n = int(edges[-1])
+    Ap, Bp, Cp, Dp = np.zeros((n, n)), np.zeros((n, 2)), np.zeros((4, n)), np.zeros((4, 2))
+    Ap[ig, ig], Bp[ig, 1:2] = A, B
+    Ap[i1, i1], Ap[i1, ig], Bp[i1, 0:1] = w1.A, -w1.B @ Cg, w1.B
+    Ap[i2, i2], Bp[i2, 1:2] = w2.A, w2.B
+    Ap[i3, i3], Ap[i3, ig], Bp[i3, 0:1] = w3.A, -w3.B @ Cg3, w3.B
+    Cp[0, i1], Cp[0, ig], Dp[0, 0] = w1.C[0], -(w1.D @ Cg)[0], w1.D[0, 0]
+    Cp[1, i2], Dp[1, 1] = w2.C[0], w2.D[0, 0]
+    Cp[2, i3], Cp[2, ig], Dp[2, 0] = w3.C[0], -(w3.D @ Cg3)[0], w3.D[0, 0]
+    Cp[3, ig], Dp[3, 0] = -Cg[0], 1.0
+    return control.ss(Ap, Bp, Cp, Dp)
+
+
 def synthesize(
     name: str, params: dict[str, float] | None = None, cond: DesignCondition | None = None
 ) -> dict[str, Any]:
@@ -238,8 +334,9 @@ def synthesize(
         ``A, B, C, D``: the continuous controller R(s) in SI (input z_def [m], output
         alpha [rad]; the command is ``-R z_def``); ``gamma`` (achieved weighted norm),
         ``gamma_min`` (smallest admissible gamma of the bisection),
-        ``norm_W1S``, ``norm_W2KS`` and ``norm_stack`` (H-inf norms of the weighted closed
-        loop, from a dense frequency grid), ``order``, ``params``, ``design``.
+        ``norm_W1S``, ``norm_W2KS`` (``norm_W3Tc`` for a design with a comfort weight) and
+        ``norm_stack`` (H-inf norms of the weighted closed loop, from a dense frequency grid),
+        ``order``, ``params``, ``design``.
     """
     import control
 
@@ -251,10 +348,13 @@ def synthesize(
             raise KeyError(f"design {name!r} has no parameter(s) {unknown}; known: {sorted(p)}")
         p.update(params)
     cond = cond or DesignCondition()
-    G = _scaled_plant(cond)
     w1 = control.ss(design.w1(p))
     w2 = control.ss(design.w2(p))
-    K, gamma, gamma_min = _gamma_iteration(control.augw(G, w1, w2, None))
+    if design.w3 is None:
+        P = control.augw(_scaled_plant(cond), w1, w2, None)
+    else:
+        P = comfort_augmented_plant(cond, w1, w2, design.w3(p))
+    K, gamma, gamma_min = _gamma_iteration(P, margin=design.gamma_margin)
     a_max = cond.airfoil.stall_angle
     # back to SI: u [rad] = a_max * u_n, y_n = z_def / Z_UNIT
     Ak, Bk, Ck, Dk = (np.asarray(m, dtype=float) for m in (K.A, K.B, K.C, K.D))
@@ -276,7 +376,7 @@ def _weighted_peak(cl, freq_hz: np.ndarray) -> float:
     return float(np.sqrt((r**2).sum(axis=0)).max())
 
 
-def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
+def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1, margin: float = GAMMA_MARGIN):
     """Bisection on gamma with slycot ``sb10fd`` (central suboptimal controller).
 
     ``mixsyn``/``hinfsyn`` call ``sb10ad``, whose own gamma iteration mis-reports gamma on
@@ -284,8 +384,9 @@ def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
     mode): e.g. it returned gamma = 0.058 for a loop whose weighted norm is 2.0.  So a gamma
     is accepted only if ``sb10fd`` returns a controller, the closed loop (``P.lft(K)``) is
     stable and its weighted H-inf norm on a dense grid is <= gamma.  The stored controller is
-    the one at ``GAMMA_MARGIN`` times the smallest accepted gamma (near-optimal central
-    controllers are badly conditioned).
+    the one at ``margin`` (default ``GAMMA_MARGIN``) times the smallest accepted gamma
+    (near-optimal central controllers are badly conditioned; ``hinf-comfort`` uses 1, the upper end
+    of the final bracket, because its comfort bound has no slack to give).
 
     Returns (K, gamma, gamma_min) with gamma the achieved norm of the returned controller.
     """
@@ -321,7 +422,7 @@ def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
             lo = mid
         else:
             hi = mid
-    out = attempt(GAMMA_MARGIN * hi)
+    out = attempt(margin * hi)
     if out is None:
         out = attempt(hi)
     K, norm = out
@@ -348,17 +449,28 @@ def _tf_response(sys, freq_hz: np.ndarray) -> np.ndarray:
     return np.asarray(sys(2j * math.pi * np.asarray(freq_hz))).reshape(-1)
 
 
-def plant_response(freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
-    """P(j 2 pi f) = G1 A [m/rad]."""
-    A, B, C, D = plant_ss(cond)
+def _ss_response(A, B, C, D, freq_hz: np.ndarray) -> np.ndarray:
     s = 2j * math.pi * np.asarray(freq_hz, dtype=float)
     eye = np.eye(A.shape[0])
     return np.array([(C @ np.linalg.solve(si * eye - A, B))[0, 0] + D[0, 0] for si in s])
 
 
+def plant_response(freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
+    """P(j 2 pi f) = G1 A [m/rad]."""
+    return _ss_response(*plant_ss(cond), freq_hz)
+
+
+def comfort_ratio(K: dict[str, Any], freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
+    """T_c(j 2 pi f) = H2CL / H2OL = 1 - G3 R S of the continuous loop (:func:`comfort_plant_ss`)."""
+    R = controller_response(K, freq_hz)
+    S = 1.0 / (1.0 + plant_response(freq_hz, cond) * R)
+    return 1.0 - _ss_response(*comfort_plant_ss(cond), freq_hz) * R * S
+
+
 def weighted_norms(name: str, K: dict[str, Any], params: dict[str, float] | None = None,
                    cond: DesignCondition | None = None) -> dict[str, float]:
-    """||W1 S||_inf, ||W2 K S||_inf and the stacked norm (dense grid 1e-3..1e3 Hz)."""
+    """||W1 S||_inf, ||W2 K S||_inf (||W3 T_c||_inf with a comfort weight) and the stacked norm
+    (dense grid 1e-3..1e3 Hz)."""
     design = DESIGNS[name]
     p = dict(design.params if params is None else params)
     cond = cond or DesignCondition()
@@ -372,13 +484,15 @@ def weighted_norms(name: str, K: dict[str, Any], params: dict[str, float] | None
     w2 = _tf_response(design.w2(p), f)
     a = np.abs(w1 * S)
     b = np.abs(w2 * KS_n)
-    return {
-        "norm_W1S": float(a.max()),
-        "norm_W2KS": float(b.max()),
-        "norm_stack": float(np.sqrt(a**2 + b**2).max()),
-        "peak_S": float(np.abs(S).max()),
-        "peak_S_hz": float(f[np.abs(S).argmax()]),
-    }
+    out = {"norm_W1S": float(a.max()), "norm_W2KS": float(b.max())}
+    stack = a**2 + b**2
+    if design.w3 is not None:
+        c = np.abs(_tf_response(design.w3(p), f) * comfort_ratio(K, f, cond))
+        out["norm_W3Tc"] = float(c.max())
+        stack = stack + c**2
+    out.update(norm_stack=float(np.sqrt(stack).max()), peak_S=float(np.abs(S).max()),
+               peak_S_hz=float(f[np.abs(S).argmax()]))
+    return out
 
 
 def closed_loop_poles(K: dict[str, Any], cond: DesignCondition | None = None) -> np.ndarray:
@@ -396,6 +510,9 @@ def closed_loop_poles(K: dict[str, Any], cond: DesignCondition | None = None) ->
 # storage
 
 
+_OPTIONAL_FIGURES = ("norm_W3Tc",)  # stored only for the designs that have them
+
+
 def data_path(name: str) -> Path:
     return DATA_DIR / f"hinf_{name.replace('hinf-', '')}.npz"
 
@@ -405,12 +522,13 @@ def save_controller(res: dict[str, Any], path: str | os.PathLike | None = None) 
     path.parent.mkdir(parents=True, exist_ok=True)
     keys = sorted(res["params"])
     tmp = path.with_suffix(".tmp.npz")
+    extra = {k: res[k] for k in _OPTIONAL_FIGURES if k in res}
     np.savez(
         tmp, A=res["A"], B=res["B"], C=res["C"], D=res["D"], gamma=res["gamma"], gamma_min=res["gamma_min"],
         norm_W1S=res["norm_W1S"], norm_W2KS=res["norm_W2KS"], norm_stack=res["norm_stack"],
         peak_S=res["peak_S"], peak_S_hz=res["peak_S_hz"],
         param_names=np.array(keys), param_values=np.array([res["params"][k] for k in keys]),
-        design=np.array(res["design"]),
+        design=np.array(res["design"]), **extra,
     )
     os.replace(tmp, path)
     return path
@@ -427,6 +545,9 @@ def load_controller(name: str, path: str | os.PathLike | None = None) -> dict[st
         res = {k: np.array(z[k]) for k in ("A", "B", "C", "D")}
         for k in ("gamma", "gamma_min", "norm_W1S", "norm_W2KS", "norm_stack", "peak_S", "peak_S_hz"):
             res[k] = float(z[k])
+        for k in _OPTIONAL_FIGURES:
+            if k in z.files:
+                res[k] = float(z[k])
         res["params"] = {str(k): float(v) for k, v in zip(z["param_names"], z["param_values"], strict=True)}
         res["design"] = str(z["design"])
     res["order"] = res["A"].shape[0]
@@ -528,6 +649,13 @@ class HinfWheelhopPolicy(HinfPolicy):
 
     name = "hinf-wheelhop"
     design_name = "hinf-wheelhop"
+
+
+class HinfComfortPolicy(HinfPolicy):
+    """``hinf-comfort``: the wheel-hop attenuation with the comfort requirement |H2CL| <= |H2OL| (Fig. 7)."""
+
+    name = "hinf-comfort"
+    design_name = "hinf-comfort"
 
 
 # ---------------------------------------------------------------------------------------

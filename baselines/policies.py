@@ -115,6 +115,7 @@ class _LazyPolicyClass:
 for _name, _module, _attr in (
     ("hinf-paper", "baselines.hinf", "HinfPaperPolicy"),
     ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
+    ("hinf-comfort", "baselines.hinf", "HinfComfortPolicy"),
     ("lqr", "baselines.lqg", "LQRPolicy"),
     ("lqg", "baselines.lqg", "LQGPolicy"),
     ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),

@@ -17,7 +17,7 @@ from baselines import analysis, hinf, lqg
 from baselines.policies import known_policies, make_policy
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "baselines.md"
-LINEAR = ("hinf-paper", "hinf-wheelhop", "lqr", "lqg")
+LINEAR = ("hinf-paper", "hinf-wheelhop", "hinf-comfort", "lqr", "lqg")
 NOMINAL_SEEDS = list(range(1000, 1005))
 
 
@@ -172,8 +172,9 @@ def test_unsaturated_simulation_matches_linear_theory(name):
     assert s["alpha_saturation_fraction"] < 1e-3
     assert abs(s["J_RH"] - pred["J_RH"]) < 4 * s["J_RH_ci95"] + 0.002, (s["J_RH"], s["J_RH_ci95"], pred)
     assert abs(s["J_C"] - pred["J_C"]) < 4 * s["J_C_ci95"] + 0.004, (s["J_C"], s["J_C_ci95"], pred)
-    # and the controller does something: linear theory predicts better road holding
-    assert pred["J_RH"] < 0.9
+    # and the controller does something: linear theory predicts better road holding (hinf-comfort's
+    # comfort bound leaves it ~5 %, docs/baselines.md)
+    assert pred["J_RH"] < (0.96 if name == "hinf-comfort" else 0.9)
 
 
 # ---------------------------------------------------------------------------------------- nominal
