@@ -44,7 +44,7 @@ RATES = (100.0, 200.0, 500.0, 1000.0)
 LQ_SWEEP = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1, 0.3)
 FULL_CAR_SEEDS = 10  # the full car's table: road seeds first_seed .. first_seed + 9 (as docs/full_car.md)
 CORNERS = ("fl", "fr", "rl", "rr")
-NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "lqr", "lqg",
+NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "hinf-comfort", "lqr", "lqg",
                     "damper-passive", "sky-hook", "ground-hook")
 
 
@@ -371,6 +371,85 @@ def _row(name: str, s: dict[str, float], extra: str = "") -> str:
             f"| {s['alpha_saturation_fraction']:.3f} |{extra}")
 
 
+def _tradeoff_rows(tr: dict[str, Any]) -> list[str]:
+    L = ["| W3 family | comfort gain | gamma | RH % | comfort % | saturation | linear loop RH %, comfort % |",
+         "|---|---|---|---|---|---|---|"]
+    for fam, rows in tr["curve"].items():
+        for r in rows:
+            s, lin = r["nominal"], r["linear"]
+            L.append(f"| {fam} | {r['gain']:g} | {r['K']['gamma']:.4f} | {s['road_holding_improvement_pct']:+.2f} "
+                     f"| {s['comfort_improvement_pct']:+.2f} | {s['alpha_saturation_fraction']:.2f} "
+                     f"| {100 * (1 - lin['J_RH']):+.2f}, {100 * (1 - lin['J_C']):+.2f} |")
+    return L
+
+
+def comfort_section(tr: dict[str, Any], cmd_seeds: str) -> list[str]:
+    """The ``hinf-comfort`` section: T_c, the Bode integral, the trade-off curve, the pick, Tables V-VII."""
+    from baselines import comfort_tradeoff as ct
+    from baselines import hinf
+
+    best, fam = tr["best"], ct.SHIPPED_FAMILY
+    rh_at_c, c_at_rh = ct.paper_point_position(tr["curve"][fam])
+    wh = tr["marks"]["hinf-wheelhop"]
+    p_rh, p_c = ct.PAPER_POINT
+    L = ["### `hinf-comfort`: the comfort requirement of Fig. 7 (issue 13)", "",
+         "The chassis feels only the wheel, and the wheel feels the sum of the tyre force -k_t z_def and the lift, so "
+         "the closed loop's chassis acceleration over the open loop's is T_c = H2CL / H2OL = 1 - G3 R S with "
+         "G3 = (k_v / k_t) A(s) H1OL(s) (`baselines/hinf.py`: `comfort_plant_ss`, `comfort_ratio`; "
+         "`tests/test_hinf_comfort.py` checks it against eq. (16) divided by H2OL). A comfort-weighted design adds a "
+         "third row W3 T_c to the mixed-sensitivity stack (`comfort_augmented_plant`, the same slycot `sb10fd` "
+         "bisection) on `hinf-wheelhop`'s W1 and W2.", "",
+         "Fig. 7's requirement read literally, |H2CL| <= |H2OL| over all of 0-20 Hz, cannot be bought in the time "
+         "domain: T_c(0) = 1 for every controller and T_c - 1 has a double zero at s = 0 (H1OL ~ s^2), so by "
+         "Poisson's integral int log|T_c(j w)| / w^2 dw >= 0: attenuation in the band, where the 1/w^2 weight is "
+         "large, must be paid for by amplification elsewhere, and only above 20 Hz is it free. Paying there takes "
+         "angle commands above the 10 Hz servo, which saturate: the flat-weight family below (the literal reading, "
+         "W3 flat on T_c over 0-20 Hz, `_w3_flat`) saturates about half of the time and more in simulation and "
+         "loses comfort at every gain. J_C (H2 reading) is the integral of "
+         "|H2CL|^2 = |T_c|^2 |H2OL|^2 over 0-20 Hz, so what it asks for is small |H2CL| where |H2OL| is large, not "
+         "|T_c| <= 1 everywhere: the shipped family weights the closed loop's chassis acceleration itself, "
+         f"W3 = {hinf.DESIGNS['hinf-comfort'].w3_text} (`_w3_accel`), i.e. the ceiling "
+         "|H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|), loose below the 3 Hz corner (the body mode, where this "
+         "actuator moves T_c little and the integral bites hardest).", "",
+         "**Trade-off curve** (`python -m baselines.comfort_tradeoff " + cmd_seeds + " --figure "
+         "docs/figures/fig_hinf_comfort_tradeoff.png`; also run by `aero-bench figures`): each design synthesised and "
+         "run in the simulation (saturation included) at the nominal condition, road seeds as above; the last "
+         "column is the continuous loop without saturation (eqs. 15-16, `analysis.continuous_hinf_indices`):", ""]
+    L += _tradeoff_rows(tr)
+    L += ["", f"`hinf-wheelhop` (no comfort row) on the same roads: {wh[0]:+.2f} % / {wh[1]:+.2f} %.", "",
+          "![trade-off](figures/fig_hinf_comfort_tradeoff.png)", ""]
+    if best is None:
+        L += ["No design of the sweep keeps comfort >= 0 at all seven grid conditions.", ""]
+        return L
+    K, s = best["K"], best["grid"]["nominal"]
+    f = np.linspace(1e-3, 20.0, 40001)
+    tc = np.abs(hinf.comfort_ratio(K, f))
+    tc_max, tc_hz = float(tc.max()), float(f[tc.argmax()])
+    L += [f"**The pick** (`comfort_tradeoff.pick`: every design with comfort >= 0 at nominal run on the seven "
+          "conditions of Tables V-VII, the conditions of leaderboard suite v1; the best nominal road holding with "
+          f"comfort >= 0 at all seven): family {best['family']!r}, comfort_gain {best['gain']:g}, gamma "
+          f"{K['gamma']:.4f}, order {K['order']}: {s['road_holding_improvement_pct']:+.2f} % road holding, "
+          f"{s['comfort_improvement_pct']:+.2f} % comfort, saturated {100 * s['alpha_saturation_fraction']:.0f} % "
+          "of the time at nominal. It is the stored `hinf-comfort` (`baselines/data/hinf_comfort.npz`, "
+          "`aero-bench synthesize --check`). What it satisfies in the frequency domain (`tests/test_hinf_comfort.py`): "
+          "the weighted bound |W3 T_c| <= gamma, i.e. |H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|) at every "
+          f"frequency (so |H2CL| <= sqrt2 gamma / comfort_gain = {math.sqrt(2) * K['gamma'] / best['gain']:.3f} "
+          "from 3 Hz up); it does **not** satisfy Fig. 7's |H2CL| <= |H2OL| over all of 0-20 Hz "
+          f"(max |T_c| on 0-20 Hz: {tc_max:.3f} at {tc_hz:.1f} Hz).", "",
+          f"**Where the paper's point lies**: (+{p_rh:.2f} %, +{p_c:.2f} %) is above the curve: at the paper's comfort "
+          f"the best road holding of the shipped family is {rh_at_c:+.2f} %, at the paper's road holding its best "
+          f"comfort is {c_at_rh:+.2f} %. The linear loops (last column) lie below it too: without saturation the same "
+          "designs give more road holding and no more comfort, so it is not the +-15 deg stop that keeps the point "
+          "out of reach but the plant: the lift acts on the wheel and the chassis feels the wheel's total force, so "
+          "T_c = 1 - G3 R S stays near 1 wherever the loop is active (the Bode integral above), and the 10 Hz "
+          "servo cannot pay above 20 Hz. With this plant and servo the paper's (+7.41, +1.71) is not reachable by "
+          "these designs; the paper does not say how its comfort gain arises, nor report its saturation.",
+          "", "Tables V-VII layout (`hinf-comfort`, the pick above; paper = its H-infinity controller):", ""]
+    L += ct.tables_markdown(best["grid"])
+    L += [""]
+    return L
+
+
 def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     from baselines import hinf, lqg
 
@@ -470,7 +549,7 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
         a(f"- **{n}**: {d.description}. W1 = {d.w1_text}; W2 = {d.w2_text}. Parameters: "
           + ", ".join(f"{k} = {v:g}" for k, v in sorted(K["params"].items())) + ".")
     a("")
-    a("Why two designs (`docs/model_notes.md` §5): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
+    a("Why two of them (`docs/model_notes.md` §5): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
       "with a dip to 0.86 near 7 Hz, so ||W_s S|| <= 1 is met by R = 0. `hinf-paper` reads it as the bound "
       "|S| <= |W_s| (W1 = 1/W_s, its pole at s = 0 moved to -1e-6 rad/s) with the smallest effort weight that keeps "
       "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain "
@@ -483,6 +562,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "gain 0.15-1, roll-off 10-100 Hz, low-frequency corner 2-9 Hz). Discretised with Tustin (bilinear, no "
       "prewarping) at the env's rate; no anti-windup (as in the paper).")
     a("")
+    if "tradeoff" in ctx:
+        L.extend(comfort_section(ctx["tradeoff"], cmd_seeds))
     a("![Fig. 6](figures/fig6_H1_open_closed.png) ![Fig. 7](figures/fig7_H2_open_closed.png)")
     a("")
     a("![sensitivity](figures/fig_hinf_sensitivity.png)")
@@ -625,7 +706,13 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
         linear_check[n] = (analysis.predicted_indices(make_policy(n)), evaluate(n, sd, {**base, "iri": iri}))
     log("linear check")
 
+    from baselines import comfort_tradeoff
+
+    tradeoff = comfort_tradeoff.run(sd, duration_s, fig_dir / "fig_hinf_comfort_tradeoff.png", log=log)
+    log("hinf-comfort trade-off")
+
     ctx = {"seeds": sd, "duration_s": duration_s, "controllers": controllers, "hinf_lin": hinf_lin,
+           "tradeoff": tradeoff,
            "nominal": nominal, "plane": plane, "rates": rates, "lq_sweep": lq_sweep, "linear_check": linear_check,
            "full_car": full_car,
            "lin_iri": lin_iri, "lin_iri_paper": lin_iri_paper,

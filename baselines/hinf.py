@@ -16,7 +16,7 @@ with python-control's ``augw`` (the plant ``mixsyn`` would build) and slycot's `
 (central controller at a given gamma) inside a gamma bisection (:func:`_gamma_iteration`):
 ``mixsyn``/``hinfsyn`` use ``sb10ad``, whose own gamma search mis-reports gamma on this plant.
 
-Two designs (``DESIGNS``):
+Three designs (``DESIGNS``):
 
 ``hinf-paper``
     The most faithful non-degenerate reading of eqs. (13)-(14).  As printed, ||W_s S|| <= 1 is
@@ -35,6 +35,14 @@ Two designs (``DESIGNS``):
     actuator band and rising 40 dB/decade above 100 Hz, so that R rolls off and the angle is
     not saturated most of the time.  Weights tuned for the best time-domain J_RH at the
     nominal condition under saturation with J_C no worse than +1 point (``docs/baselines.md``).
+
+``hinf-comfort``
+    ``hinf-wheelhop``'s weights plus a third row W3 T_c, T_c = H2CL / H2OL = 1 - G3 R S (the chassis
+    acceleration of the closed loop over the open loop's, :func:`comfort_ratio`), in a generalised plant
+    built here (:func:`comfort_augmented_plant`; ``augw`` has no such row).  W3 = comfort_gain H2OL HP
+    (:func:`_w3_accel`): a ceiling on |H2CL| above hp_hz = 3 Hz; comfort_gain is the point of the
+    trade-off curve of ``baselines/comfort_tradeoff.py`` with comfort >= 0 at every condition of the
+    paper's grid and the best road holding (``docs/baselines.md``).
 
 Units inside the synthesis: measurement in ``Z_UNIT`` (1 mm) and command in units of the
 stall angle (full-scale action), so the weights are dimensionless; the stored controller is
@@ -190,16 +198,15 @@ def _w2_wheelhop(p: dict[str, float]):
     return _w2_shelf(p) * (s + wl) / (s + wl / p["low_boost"])
 
 
-def _w3_comfort(p: dict[str, float]):
-    """Comfort weight of ``hinf-comfort`` on T_c = H2CL / H2OL.
+def _w3_flat(p: dict[str, float]):
+    """Flat comfort weight on T_c = H2CL / H2OL over the whole 0-20 Hz band (the trade-off's "flat" family).
 
     comfort_gain (lift s + wa)/(s + wa) (step s + wb)/(s + wb) B6(s), wa = 2 pi lift_hz, wb = 2 pi step_hz,
     B6 the 6th-order Butterworth low-pass at ``comfort_band_hz``: ``comfort_gain`` at s = 0 (where
-    T_c = 1 for every controller), ``lift`` times more from ``lift_hz`` up (so that the bound
-    gamma / |W3| on |T_c| is about 1 through the band), ``step`` times more again from ``step_hz``
-    (keeps the 8-20 Hz part of the band, where the sharp roll-off would otherwise let |T_c| rise, under
-    1), rolled off steeply above the 0-20 Hz comfort band: |T_c| > 1 must go somewhere (a 1/w^2-weighted
-    Bode integral, ``docs/baselines.md``), and above 20 Hz it costs no comfort.
+    T_c = 1 for every controller), ``lift`` times more from ``lift_hz`` up, ``step`` times more again
+    from ``step_hz``, rolled off steeply above the 0-20 Hz comfort band (Fig. 7's |H2CL| <= |H2OL| read
+    literally).  |T_c| > 1 must go somewhere (a 1/w^2-weighted Bode integral, ``docs/baselines.md``), and
+    only above 20 Hz is it free; paying there needs commands above the 10 Hz servo, which saturate.
     """
     import control
     import scipy.signal
@@ -211,6 +218,32 @@ def _w3_comfort(p: dict[str, float]):
     band = control.tf(num, den)
     return p["comfort_gain"] * (p["lift"] * s + wa) / (s + wa) * (p["step"] * s + wb) / (s + wb) * band
 
+
+def _w3_accel(p: dict[str, float]):
+    """Comfort weight of ``hinf-comfort``: the passive chassis-acceleration response above a corner.
+
+    comfort_gain H2OL(s) s^2 / (s^2 + sqrt2 wh s + wh^2), wh = 2 pi hp_hz, H2OL of eq. (3) at the design
+    condition.  On T_c = H2CL / H2OL this weights the closed loop's own chassis acceleration,
+    |W3 T_c| = comfort_gain |HP| |H2CL|, so ||W3 T_c|| <= gamma is the bound
+    |H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|): a ceiling on the chassis-acceleration transmissibility,
+    loose below ``hp_hz`` (the body mode, where no airfoil command at this authority moves |T_c| much and the
+    1/w^2 Bode integral bites hardest) and flat above it, where J_C's integrand |H2|^2 is what the
+    airfoil can change.  H2OL ~ 1/s^3 above the wheel hop, so the weight is band-limited by the physics.
+    """
+    import control
+
+    s = control.tf("s")
+    cond = DesignCondition()
+    h2 = paper_transfer_functions(cond.car, cond.airfoil, cond.speed_mps)["H2OL"]
+    wh = 2.0 * math.pi * p["hp_hz"]
+    return p["comfort_gain"] * h2 * s**2 / (s**2 + math.sqrt(2.0) * wh * s + wh**2)
+
+
+#: the weights' parameters of ``hinf-wheelhop`` (``hinf-comfort`` and the trade-off families start from them)
+WHEELHOP_PARAMS: dict[str, float] = {"peak": 1.0, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.4, "low_hz": 9.0,
+                                     "low_boost": 100.0, "rolloff_hz": 100.0, "rise_decades": 1.0}
+#: ``hinf-comfort``'s comfort gain: the point of the trade-off curve picked by ``baselines.comfort_tradeoff``
+COMFORT_GAIN = 1.8
 
 DESIGNS: dict[str, HinfDesign] = {
     "hinf-paper": HinfDesign(
@@ -227,8 +260,7 @@ DESIGNS: dict[str, HinfDesign] = {
         name="hinf-wheelhop",
         description="W1 band-pass on S at the wheel hop; W2 effort weight: boosted below the body-mode band, "
                     "flat in the actuator band, rising above it",
-        params={"peak": 1.0, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.4, "low_hz": 9.0,
-                "low_boost": 100.0, "rolloff_hz": 100.0, "rise_decades": 1.0},
+        params=dict(WHEELHOP_PARAMS),
         w1=_w1_bandpass,
         w2=_w2_wheelhop,
         w1_text="peak 2 zeta w0 s / (s^2 + 2 zeta w0 s + w0^2), w0 = 2 pi center_hz",
@@ -237,20 +269,16 @@ DESIGNS: dict[str, HinfDesign] = {
     ),
     "hinf-comfort": HinfDesign(
         name="hinf-comfort",
-        description="hinf-wheelhop's two weights plus a comfort weight W3 on T_c = H2CL / H2OL "
-                    "(Fig. 7: |H2CL| <= |H2OL| over 0-20 Hz)",
-        params={"peak": 0.05, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.3, "low_hz": 9.0,
-                "low_boost": 1.0, "rolloff_hz": 100.0, "rise_decades": 1.0,
-                "comfort_gain": 1.0, "lift": 1.3, "lift_hz": 0.02, "step": 1.06, "step_hz": 8.0,
-                "comfort_band_hz": 26.0},
-        gamma_margin=1.0,
+        description="hinf-wheelhop's two weights plus a comfort weight W3 = comfort_gain H2OL HP on "
+                    "T_c = H2CL / H2OL (a ceiling on |H2CL| above hp_hz); comfort_gain chosen on the "
+                    "trade-off curve (baselines/comfort_tradeoff.py)",
+        params={**WHEELHOP_PARAMS, "comfort_gain": COMFORT_GAIN, "hp_hz": 3.0},
         w1=_w1_bandpass,
         w2=_w2_wheelhop,
-        w3=_w3_comfort,
+        w3=_w3_accel,
         w1_text="as hinf-wheelhop",
         w2_text="as hinf-wheelhop",
-        w3_text="comfort_gain (lift s + wa)/(s + wa) (step s + wb)/(s + wb) B6(s), wa = 2 pi lift_hz, "
-                "wb = 2 pi step_hz, B6 the 6th-order Butterworth low-pass at comfort_band_hz",
+        w3_text="comfort_gain H2OL(s) s^2 / (s^2 + sqrt2 wh s + wh^2), wh = 2 pi hp_hz, H2OL of eq. (3)",
     ),
 }
 
@@ -323,8 +351,17 @@ def comfort_augmented_plant(cond: DesignCondition, w1, w2, w3):
     return control.ss(Ap, Bp, Cp, Dp)
 
 
+def design_of(name: str | HinfDesign) -> HinfDesign:
+    """The registered design ``name`` (a :class:`HinfDesign` passes through: the trade-off's variants)."""
+    if isinstance(name, HinfDesign):
+        return name
+    if name not in DESIGNS:
+        raise KeyError(f"unknown H-infinity design {name!r}; known: {known_designs()}")
+    return DESIGNS[name]
+
+
 def synthesize(
-    name: str, params: dict[str, float] | None = None, cond: DesignCondition | None = None
+    name: str | HinfDesign, params: dict[str, float] | None = None, cond: DesignCondition | None = None
 ) -> dict[str, Any]:
     """Synthesise design ``name`` (needs slycot); return the controller and its figures.
 
@@ -340,7 +377,8 @@ def synthesize(
     """
     import control
 
-    design = DESIGNS[name]
+    design = design_of(name)
+    name = design.name
     p = dict(design.params)
     if params:
         unknown = sorted(set(params) - set(p))
@@ -363,7 +401,7 @@ def synthesize(
     Dk = Dk * a_max / Z_UNIT
     res = {"A": Ak, "B": Bk, "C": Ck, "D": Dk, "gamma": gamma, "gamma_min": gamma_min,
            "order": Ak.shape[0], "params": p, "design": name}
-    res.update(weighted_norms(name, res, p, cond))
+    res.update(weighted_norms(design, res, p, cond))
     return res
 
 
@@ -467,11 +505,11 @@ def comfort_ratio(K: dict[str, Any], freq_hz: np.ndarray, cond: DesignCondition 
     return 1.0 - _ss_response(*comfort_plant_ss(cond), freq_hz) * R * S
 
 
-def weighted_norms(name: str, K: dict[str, Any], params: dict[str, float] | None = None,
+def weighted_norms(name: str | HinfDesign, K: dict[str, Any], params: dict[str, float] | None = None,
                    cond: DesignCondition | None = None) -> dict[str, float]:
     """||W1 S||_inf, ||W2 K S||_inf (||W3 T_c||_inf with a comfort weight) and the stacked norm
     (dense grid 1e-3..1e3 Hz)."""
-    design = DESIGNS[name]
+    design = design_of(name)
     p = dict(design.params if params is None else params)
     cond = cond or DesignCondition()
     f = _freq_grid()
