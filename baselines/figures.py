@@ -439,11 +439,12 @@ def comfort_section(tr: dict[str, Any], cmd_seeds: str) -> list[str]:
           f"**Where the paper's point lies**: (+{p_rh:.2f} %, +{p_c:.2f} %) is above the curve: at the paper's comfort "
           f"the best road holding of the shipped family is {rh_at_c:+.2f} %, at the paper's road holding its best "
           f"comfort is {c_at_rh:+.2f} %. The linear loops (last column) lie below it too: without saturation the same "
-          "designs give more road holding and no more comfort, so it is not the +-15 deg stop that keeps the point "
-          "out of reach but the plant: the lift acts on the wheel and the chassis feels the wheel's total force, so "
-          "T_c = 1 - G3 R S stays near 1 wherever the loop is active (the Bode integral above), and the 10 Hz "
-          "servo cannot pay above 20 Hz. With this plant and servo the paper's (+7.41, +1.71) is not reachable by "
-          "these designs; the paper does not say how its comfort gain arises, nor report its saturation.",
+          "designs give more road holding and less comfort than in the simulation, so it is not the +-15 deg stop "
+          "that keeps the point out of reach but the plant: the lift acts on the wheel and the chassis feels the "
+          "wheel's total force, so T_c = 1 - G3 R S stays near 1 wherever the loop is active (the Bode integral "
+          "above), and the 10 Hz servo cannot pay above 20 Hz. With this plant and servo the paper's (+7.41, "
+          "+1.71) is not reachable by these designs; the paper does not say how its comfort gain arises, nor "
+          "report its saturation.",
           "", "Tables V-VII layout (`hinf-comfort`, the pick above; paper = its H-infinity controller):", ""]
     L += ct.tables_markdown(best["grid"])
     L += [""]
