@@ -260,6 +260,7 @@ class FullStateLQRPolicy(Policy):
     the nominal condition at ``control_hz``."""
 
     name = "lqr-fullcar"
+    realisable = False  # reads the road and its delay chains
     env_id = FULL_CAR_ENV_ID
     observation_set = "full_state"
     rate_specific = True
