@@ -162,9 +162,9 @@ def test_suite_v3_is_v2_plus_the_references_and_v1_v2_do_not_run_them():
     assert [v.conditions for v in v3.vehicles] == [v.conditions for v in v2.vehicles]
     assert lb.load_suite("v1").references == v2.references == ()
     names = [e.name for e in resolve_policies(include_shipped=False, references=v2.references)]
-    assert "mpc" not in names and "clairvoyant" not in names and "lqr" in names
+    assert "mpc" not in names and "clairvoyant" not in names and "hinf-comfort" not in names and "lqr" in names
     names3 = {e.name: e for e in resolve_policies(include_shipped=False, references=v3.references)}
-    assert {"mpc", "clairvoyant"} <= set(names3)
+    assert {"mpc", "clairvoyant", "hinf-comfort"} <= set(names3)
     assert not names3["clairvoyant"].realisable and not names3["lqr"].realisable and names3["mpc"].realisable
 
 
