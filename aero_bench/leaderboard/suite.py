@@ -45,7 +45,7 @@ DEFAULT_SUITE: Traversable = SUITES_DIR / "suite_v1.yml"
 SUITE_HASHES: dict[int, str] = {
     1: "2fd8baaf8d9df80690c4df8d4b92c4b595f242f9b9e14d14077569e3936aa408",
     2: "a8115e0a33b5565366394b48e5226c9b9413a24b9f18c7bf7b856ba8f7b97084",
-    3: "e233f349ebca1b0a1ab6f50c3643a87cff840834cd567e8f8b615cd6da13a1d6",
+    3: "30c200eb450d9b86f95e8bbe4e41a3f208fbd3bb07e7f31cb3c6447804d980db",
 }
 
 SUITE_KEYS = ("version", "name", "description", "env", "seeds", "quick", "reference_policy", "conditions", "tables",

@@ -1,7 +1,8 @@
 # Leaderboard suite, version 3: suite v2 (the paper's grid on the quarter car, Tables V-VII, and on the
 # full car, Tables II-IV) plus the references of issue 13: `mpc` (constrained MPC on lqg's Kalman
-# estimate, OSQP every step) and `clairvoyant` (the non-causal ceiling: the realised road known in
-# advance), listed under `references` (baselines.policies.SUITE_OPT_IN: suites v1 and v2 do not run them).
+# estimate, OSQP every step), `clairvoyant` (the non-causal ceiling: the realised road known in
+# advance) and `hinf-comfort` (the H-infinity design that keeps comfort), listed under `references`
+# (baselines.policies.SUITE_OPT_IN: suites v1 and v2 do not run them).
 #
 # Versioned and fixed, as suite_v1.yml: aero_bench/leaderboard/suite.py records the sha256 of its
 # content (canonical JSON of the parsed YAML, `description` and comments excluded) in SUITE_HASHES and
@@ -70,4 +71,4 @@ vehicles:
       - {id: area,      paper_table: IV,  vary: airfoil_area, conditions: [s005, nominal, s015]}
 
 # Opt-in references this suite runs (baselines.policies.SUITE_OPT_IN).
-references: [mpc, clairvoyant]
+references: [mpc, clairvoyant, hinf-comfort]
