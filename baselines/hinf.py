@@ -16,7 +16,7 @@ with python-control's ``augw`` (the plant ``mixsyn`` would build) and slycot's `
 (central controller at a given gamma) inside a gamma bisection (:func:`_gamma_iteration`):
 ``mixsyn``/``hinfsyn`` use ``sb10ad``, whose own gamma search mis-reports gamma on this plant.
 
-Two designs (``DESIGNS``):
+Three designs (``DESIGNS``):
 
 ``hinf-paper``
     The most faithful non-degenerate reading of eqs. (13)-(14).  As printed, ||W_s S|| <= 1 is
@@ -35,6 +35,14 @@ Two designs (``DESIGNS``):
     actuator band and rising 40 dB/decade above 100 Hz, so that R rolls off and the angle is
     not saturated most of the time.  Weights tuned for the best time-domain J_RH at the
     nominal condition under saturation with J_C no worse than +1 point (``docs/baselines.md``).
+
+``hinf-comfort``
+    ``hinf-wheelhop``'s weights plus a third row W3 T_c, T_c = H2CL / H2OL = 1 - G3 R S (the chassis
+    acceleration of the closed loop over the open loop's, :func:`comfort_ratio`), in a generalised plant
+    built here (:func:`comfort_augmented_plant`; ``augw`` has no such row).  W3 = comfort_gain H2OL HP
+    (:func:`_w3_accel`): a ceiling on |H2CL| above hp_hz = 3 Hz; comfort_gain is the point of the
+    trade-off curve of ``baselines/comfort_tradeoff.py`` with comfort >= 0 at every condition of the
+    paper's grid and the best road holding (``docs/baselines.md``).
 
 Units inside the synthesis: measurement in ``Z_UNIT`` (1 mm) and command in units of the
 stall angle (full-scale action), so the weights are dimensionless; the stored controller is
@@ -130,6 +138,11 @@ class HinfDesign:
     w2: Callable[[dict[str, float]], Any]
     w1_text: str
     w2_text: str
+    #: optional comfort weight W3 on T_c = H2CL / H2OL (:func:`comfort_ratio`); None: mixed sensitivity only
+    w3: Callable[[dict[str, float]], Any] | None = None
+    w3_text: str = ""
+    #: the stored controller is the central one at gamma_margin x the smallest admissible gamma
+    gamma_margin: float = 1.02
 
 
 def _w1_paper(p: dict[str, float]):
@@ -185,6 +198,53 @@ def _w2_wheelhop(p: dict[str, float]):
     return _w2_shelf(p) * (s + wl) / (s + wl / p["low_boost"])
 
 
+def _w3_flat(p: dict[str, float]):
+    """Flat comfort weight on T_c = H2CL / H2OL over the whole 0-20 Hz band (the trade-off's "flat" family).
+
+    comfort_gain (lift s + wa)/(s + wa) (step s + wb)/(s + wb) B6(s), wa = 2 pi lift_hz, wb = 2 pi step_hz,
+    B6 the 6th-order Butterworth low-pass at ``comfort_band_hz``: ``comfort_gain`` at s = 0 (where
+    T_c = 1 for every controller), ``lift`` times more from ``lift_hz`` up, ``step`` times more again
+    from ``step_hz``, rolled off steeply above the 0-20 Hz comfort band (Fig. 7's |H2CL| <= |H2OL| read
+    literally).  |T_c| > 1 must go somewhere (a 1/w^2-weighted Bode integral, ``docs/baselines.md``), and
+    only above 20 Hz is it free; paying there needs commands above the 10 Hz servo, which saturate.
+    """
+    import control
+    import scipy.signal
+
+    s = control.tf("s")
+    wa = 2.0 * math.pi * p["lift_hz"]
+    wb = 2.0 * math.pi * p["step_hz"]
+    num, den = scipy.signal.butter(6, 2.0 * math.pi * p["comfort_band_hz"], analog=True)
+    band = control.tf(num, den)
+    return p["comfort_gain"] * (p["lift"] * s + wa) / (s + wa) * (p["step"] * s + wb) / (s + wb) * band
+
+
+def _w3_accel(p: dict[str, float]):
+    """Comfort weight of ``hinf-comfort``: the passive chassis-acceleration response above a corner.
+
+    comfort_gain H2OL(s) s^2 / (s^2 + sqrt2 wh s + wh^2), wh = 2 pi hp_hz, H2OL of eq. (3) at the design
+    condition.  On T_c = H2CL / H2OL this weights the closed loop's own chassis acceleration,
+    |W3 T_c| = comfort_gain |HP| |H2CL|, so ||W3 T_c|| <= gamma is the bound
+    |H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|): a ceiling on the chassis-acceleration transmissibility,
+    loose below ``hp_hz`` (the body mode, where no airfoil command at this authority moves |T_c| much and the
+    1/w^2 Bode integral bites hardest) and flat above it, where J_C's integrand |H2|^2 is what the
+    airfoil can change.  H2OL ~ 1/s^3 above the wheel hop, so the weight is band-limited by the physics.
+    """
+    import control
+
+    s = control.tf("s")
+    cond = DesignCondition()
+    h2 = paper_transfer_functions(cond.car, cond.airfoil, cond.speed_mps)["H2OL"]
+    wh = 2.0 * math.pi * p["hp_hz"]
+    return p["comfort_gain"] * h2 * s**2 / (s**2 + math.sqrt(2.0) * wh * s + wh**2)
+
+
+#: the weights' parameters of ``hinf-wheelhop`` (``hinf-comfort`` and the trade-off families start from them)
+WHEELHOP_PARAMS: dict[str, float] = {"peak": 1.0, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.4, "low_hz": 9.0,
+                                     "low_boost": 100.0, "rolloff_hz": 100.0, "rise_decades": 1.0}
+#: ``hinf-comfort``'s comfort gain: the point of the trade-off curve picked by ``baselines.comfort_tradeoff``
+COMFORT_GAIN = 1.8
+
 DESIGNS: dict[str, HinfDesign] = {
     "hinf-paper": HinfDesign(
         name="hinf-paper",
@@ -200,13 +260,25 @@ DESIGNS: dict[str, HinfDesign] = {
         name="hinf-wheelhop",
         description="W1 band-pass on S at the wheel hop; W2 effort weight: boosted below the body-mode band, "
                     "flat in the actuator band, rising above it",
-        params={"peak": 1.0, "center_hz": 12.5, "zeta": 0.6, "effort_gain": 0.4, "low_hz": 9.0,
-                "low_boost": 100.0, "rolloff_hz": 100.0, "rise_decades": 1.0},
+        params=dict(WHEELHOP_PARAMS),
         w1=_w1_bandpass,
         w2=_w2_wheelhop,
         w1_text="peak 2 zeta w0 s / (s^2 + 2 zeta w0 s + w0^2), w0 = 2 pi center_hz",
         w2_text="effort_gain (s + wl)/(s + wl/low_boost) (s^2/wa^2 + sqrt2 s/wa + 1)/(s^2/wb^2 + sqrt2 s/wb + 1), "
                 "wl = 2 pi low_hz, wa = 2 pi rolloff_hz, wb = wa 10^(rise_decades/2)",
+    ),
+    "hinf-comfort": HinfDesign(
+        name="hinf-comfort",
+        description="hinf-wheelhop's two weights plus a comfort weight W3 = comfort_gain H2OL HP on "
+                    "T_c = H2CL / H2OL (a ceiling on |H2CL| above hp_hz); comfort_gain chosen on the "
+                    "trade-off curve (baselines/comfort_tradeoff.py)",
+        params={**WHEELHOP_PARAMS, "comfort_gain": COMFORT_GAIN, "hp_hz": 3.0},
+        w1=_w1_bandpass,
+        w2=_w2_wheelhop,
+        w3=_w3_accel,
+        w1_text="as hinf-wheelhop",
+        w2_text="as hinf-wheelhop",
+        w3_text="comfort_gain H2OL(s) s^2 / (s^2 + sqrt2 wh s + wh^2), wh = 2 pi hp_hz, H2OL of eq. (3)",
     ),
 }
 
@@ -227,8 +299,69 @@ def _scaled_plant(cond: DesignCondition):
     return control.ss(A, B * a_max, C / Z_UNIT, D * a_max / Z_UNIT)
 
 
+def comfort_plant_ss(cond: DesignCondition | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C, D) of G3: alpha_command [rad] -> z_def - F_lift / k_t [m] (the states of :func:`plant_ss`).
+
+    The chassis only feels the wheel, and the wheel feels the sum of the tyre force -k_t z_def and the
+    lift F, so the closed loop's chassis acceleration over the open loop's (eq. 16 over H2OL) is
+
+        T_c = H2CL / H2OL = 1 - G3 R S,   G3 = (k_v / k_t) A(s) H1OL(s)
+
+    (k_v = 1/2 rho V^2 S_a): the transfer from the command to the tyre deflection the same wheel force
+    would cause if it came from the road.  :func:`comfort_ratio` evaluates T_c.
+    """
+    cond = cond or DesignCondition()
+    lp = linear_plant(cond.car, cond.airfoil, cond.servo, cond.speed_mps, alpha_r=None)
+    sub = lp.subsystem(["alpha_command"], ["tire_deflection", "lift"])
+    kt = cond.car.tire_stiffness
+    C = sub.C[0:1] - sub.C[1:2] / kt
+    D = sub.D[0:1] - sub.D[1:2] / kt
+    return sub.A, sub.B, C, D
+
+
+def comfort_augmented_plant(cond: DesignCondition, w1, w2, w3):
+    """Generalised plant of || [W1 S; W2 R S; W3 T_c] ||_inf (python-control state space, synthesis units).
+
+    Inputs [w, u], outputs [z1, z2, z3, y]: e = w - G u, y = e, z1 = W1 e, z2 = W2 u,
+    z3 = W3 (w - G3 u); with u = R e this is z1 = W1 S w, z2 = W2 R S w, z3 = W3 (1 - G3 R S) w
+    = W3 T_c w.  ``augw`` builds the first two rows the same way; it has no row for T_c.
+    """
+    import control
+
+    A, B, C, D = plant_ss(cond)
+    _, _, C3, D3 = comfort_plant_ss(cond)
+    assert np.allclose(D, 0.0) and np.allclose(D3, 0.0)  # strictly proper (servo): no direct terms
+    a_max = cond.airfoil.stall_angle
+    B = B * a_max
+    Cg, Cg3 = C / Z_UNIT, C3 / Z_UNIT
+    w1, w2, w3 = (control.ss(w) for w in (w1, w2, w3))
+    sizes = [A.shape[0], w1.nstates, w2.nstates, w3.nstates]
+    edges = np.cumsum([0] + sizes)
+    ig, i1, i2, i3 = (slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True))
+    n = int(edges[-1])
+    Ap, Bp, Cp, Dp = np.zeros((n, n)), np.zeros((n, 2)), np.zeros((4, n)), np.zeros((4, 2))
+    Ap[ig, ig], Bp[ig, 1:2] = A, B
+    Ap[i1, i1], Ap[i1, ig], Bp[i1, 0:1] = w1.A, -w1.B @ Cg, w1.B
+    Ap[i2, i2], Bp[i2, 1:2] = w2.A, w2.B
+    Ap[i3, i3], Ap[i3, ig], Bp[i3, 0:1] = w3.A, -w3.B @ Cg3, w3.B
+    Cp[0, i1], Cp[0, ig], Dp[0, 0] = w1.C[0], -(w1.D @ Cg)[0], w1.D[0, 0]
+    Cp[1, i2], Dp[1, 1] = w2.C[0], w2.D[0, 0]
+    Cp[2, i3], Cp[2, ig], Dp[2, 0] = w3.C[0], -(w3.D @ Cg3)[0], w3.D[0, 0]
+    Cp[3, ig], Dp[3, 0] = -Cg[0], 1.0
+    return control.ss(Ap, Bp, Cp, Dp)
+
+
+def design_of(name: str | HinfDesign) -> HinfDesign:
+    """The registered design ``name`` (a :class:`HinfDesign` passes through: the trade-off's variants)."""
+    if isinstance(name, HinfDesign):
+        return name
+    if name not in DESIGNS:
+        raise KeyError(f"unknown H-infinity design {name!r}; known: {known_designs()}")
+    return DESIGNS[name]
+
+
 def synthesize(
-    name: str, params: dict[str, float] | None = None, cond: DesignCondition | None = None
+    name: str | HinfDesign, params: dict[str, float] | None = None, cond: DesignCondition | None = None
 ) -> dict[str, Any]:
     """Synthesise design ``name`` (needs slycot); return the controller and its figures.
 
@@ -238,12 +371,14 @@ def synthesize(
         ``A, B, C, D``: the continuous controller R(s) in SI (input z_def [m], output
         alpha [rad]; the command is ``-R z_def``); ``gamma`` (achieved weighted norm),
         ``gamma_min`` (smallest admissible gamma of the bisection),
-        ``norm_W1S``, ``norm_W2KS`` and ``norm_stack`` (H-inf norms of the weighted closed
-        loop, from a dense frequency grid), ``order``, ``params``, ``design``.
+        ``norm_W1S``, ``norm_W2KS`` (``norm_W3Tc`` for a design with a comfort weight) and
+        ``norm_stack`` (H-inf norms of the weighted closed loop, from a dense frequency grid),
+        ``order``, ``params``, ``design``.
     """
     import control
 
-    design = DESIGNS[name]
+    design = design_of(name)
+    name = design.name
     p = dict(design.params)
     if params:
         unknown = sorted(set(params) - set(p))
@@ -251,10 +386,13 @@ def synthesize(
             raise KeyError(f"design {name!r} has no parameter(s) {unknown}; known: {sorted(p)}")
         p.update(params)
     cond = cond or DesignCondition()
-    G = _scaled_plant(cond)
     w1 = control.ss(design.w1(p))
     w2 = control.ss(design.w2(p))
-    K, gamma, gamma_min = _gamma_iteration(control.augw(G, w1, w2, None))
+    if design.w3 is None:
+        P = control.augw(_scaled_plant(cond), w1, w2, None)
+    else:
+        P = comfort_augmented_plant(cond, w1, w2, design.w3(p))
+    K, gamma, gamma_min = _gamma_iteration(P, margin=design.gamma_margin)
     a_max = cond.airfoil.stall_angle
     # back to SI: u [rad] = a_max * u_n, y_n = z_def / Z_UNIT
     Ak, Bk, Ck, Dk = (np.asarray(m, dtype=float) for m in (K.A, K.B, K.C, K.D))
@@ -263,7 +401,7 @@ def synthesize(
     Dk = Dk * a_max / Z_UNIT
     res = {"A": Ak, "B": Bk, "C": Ck, "D": Dk, "gamma": gamma, "gamma_min": gamma_min,
            "order": Ak.shape[0], "params": p, "design": name}
-    res.update(weighted_norms(name, res, p, cond))
+    res.update(weighted_norms(design, res, p, cond))
     return res
 
 
@@ -276,7 +414,7 @@ def _weighted_peak(cl, freq_hz: np.ndarray) -> float:
     return float(np.sqrt((r**2).sum(axis=0)).max())
 
 
-def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
+def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1, margin: float = GAMMA_MARGIN):
     """Bisection on gamma with slycot ``sb10fd`` (central suboptimal controller).
 
     ``mixsyn``/``hinfsyn`` call ``sb10ad``, whose own gamma iteration mis-reports gamma on
@@ -284,8 +422,9 @@ def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
     mode): e.g. it returned gamma = 0.058 for a loop whose weighted norm is 2.0.  So a gamma
     is accepted only if ``sb10fd`` returns a controller, the closed loop (``P.lft(K)``) is
     stable and its weighted H-inf norm on a dense grid is <= gamma.  The stored controller is
-    the one at ``GAMMA_MARGIN`` times the smallest accepted gamma (near-optimal central
-    controllers are badly conditioned).
+    the one at ``margin`` (default ``GAMMA_MARGIN``) times the smallest accepted gamma
+    (near-optimal central controllers are badly conditioned; ``hinf-comfort`` uses 1, the upper end
+    of the final bracket, because its comfort bound has no slack to give).
 
     Returns (K, gamma, gamma_min) with gamma the achieved norm of the returned controller.
     """
@@ -321,7 +460,7 @@ def _gamma_iteration(P, nmeas: int = 1, ncon: int = 1):
             lo = mid
         else:
             hi = mid
-    out = attempt(GAMMA_MARGIN * hi)
+    out = attempt(margin * hi)
     if out is None:
         out = attempt(hi)
     K, norm = out
@@ -348,18 +487,29 @@ def _tf_response(sys, freq_hz: np.ndarray) -> np.ndarray:
     return np.asarray(sys(2j * math.pi * np.asarray(freq_hz))).reshape(-1)
 
 
-def plant_response(freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
-    """P(j 2 pi f) = G1 A [m/rad]."""
-    A, B, C, D = plant_ss(cond)
+def _ss_response(A, B, C, D, freq_hz: np.ndarray) -> np.ndarray:
     s = 2j * math.pi * np.asarray(freq_hz, dtype=float)
     eye = np.eye(A.shape[0])
     return np.array([(C @ np.linalg.solve(si * eye - A, B))[0, 0] + D[0, 0] for si in s])
 
 
-def weighted_norms(name: str, K: dict[str, Any], params: dict[str, float] | None = None,
+def plant_response(freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
+    """P(j 2 pi f) = G1 A [m/rad]."""
+    return _ss_response(*plant_ss(cond), freq_hz)
+
+
+def comfort_ratio(K: dict[str, Any], freq_hz: np.ndarray, cond: DesignCondition | None = None) -> np.ndarray:
+    """T_c(j 2 pi f) = H2CL / H2OL = 1 - G3 R S of the continuous loop (:func:`comfort_plant_ss`)."""
+    R = controller_response(K, freq_hz)
+    S = 1.0 / (1.0 + plant_response(freq_hz, cond) * R)
+    return 1.0 - _ss_response(*comfort_plant_ss(cond), freq_hz) * R * S
+
+
+def weighted_norms(name: str | HinfDesign, K: dict[str, Any], params: dict[str, float] | None = None,
                    cond: DesignCondition | None = None) -> dict[str, float]:
-    """||W1 S||_inf, ||W2 K S||_inf and the stacked norm (dense grid 1e-3..1e3 Hz)."""
-    design = DESIGNS[name]
+    """||W1 S||_inf, ||W2 K S||_inf (||W3 T_c||_inf with a comfort weight) and the stacked norm
+    (dense grid 1e-3..1e3 Hz)."""
+    design = design_of(name)
     p = dict(design.params if params is None else params)
     cond = cond or DesignCondition()
     f = _freq_grid()
@@ -372,13 +522,15 @@ def weighted_norms(name: str, K: dict[str, Any], params: dict[str, float] | None
     w2 = _tf_response(design.w2(p), f)
     a = np.abs(w1 * S)
     b = np.abs(w2 * KS_n)
-    return {
-        "norm_W1S": float(a.max()),
-        "norm_W2KS": float(b.max()),
-        "norm_stack": float(np.sqrt(a**2 + b**2).max()),
-        "peak_S": float(np.abs(S).max()),
-        "peak_S_hz": float(f[np.abs(S).argmax()]),
-    }
+    out = {"norm_W1S": float(a.max()), "norm_W2KS": float(b.max())}
+    stack = a**2 + b**2
+    if design.w3 is not None:
+        c = np.abs(_tf_response(design.w3(p), f) * comfort_ratio(K, f, cond))
+        out["norm_W3Tc"] = float(c.max())
+        stack = stack + c**2
+    out.update(norm_stack=float(np.sqrt(stack).max()), peak_S=float(np.abs(S).max()),
+               peak_S_hz=float(f[np.abs(S).argmax()]))
+    return out
 
 
 def closed_loop_poles(K: dict[str, Any], cond: DesignCondition | None = None) -> np.ndarray:
@@ -396,6 +548,9 @@ def closed_loop_poles(K: dict[str, Any], cond: DesignCondition | None = None) ->
 # storage
 
 
+_OPTIONAL_FIGURES = ("norm_W3Tc",)  # stored only for the designs that have them
+
+
 def data_path(name: str) -> Path:
     return DATA_DIR / f"hinf_{name.replace('hinf-', '')}.npz"
 
@@ -405,12 +560,13 @@ def save_controller(res: dict[str, Any], path: str | os.PathLike | None = None) 
     path.parent.mkdir(parents=True, exist_ok=True)
     keys = sorted(res["params"])
     tmp = path.with_suffix(".tmp.npz")
+    extra = {k: res[k] for k in _OPTIONAL_FIGURES if k in res}
     np.savez(
         tmp, A=res["A"], B=res["B"], C=res["C"], D=res["D"], gamma=res["gamma"], gamma_min=res["gamma_min"],
         norm_W1S=res["norm_W1S"], norm_W2KS=res["norm_W2KS"], norm_stack=res["norm_stack"],
         peak_S=res["peak_S"], peak_S_hz=res["peak_S_hz"],
         param_names=np.array(keys), param_values=np.array([res["params"][k] for k in keys]),
-        design=np.array(res["design"]),
+        design=np.array(res["design"]), **extra,
     )
     os.replace(tmp, path)
     return path
@@ -427,6 +583,9 @@ def load_controller(name: str, path: str | os.PathLike | None = None) -> dict[st
         res = {k: np.array(z[k]) for k in ("A", "B", "C", "D")}
         for k in ("gamma", "gamma_min", "norm_W1S", "norm_W2KS", "norm_stack", "peak_S", "peak_S_hz"):
             res[k] = float(z[k])
+        for k in _OPTIONAL_FIGURES:
+            if k in z.files:
+                res[k] = float(z[k])
         res["params"] = {str(k): float(v) for k, v in zip(z["param_names"], z["param_values"], strict=True)}
         res["design"] = str(z["design"])
     res["order"] = res["A"].shape[0]
@@ -528,6 +687,13 @@ class HinfWheelhopPolicy(HinfPolicy):
 
     name = "hinf-wheelhop"
     design_name = "hinf-wheelhop"
+
+
+class HinfComfortPolicy(HinfPolicy):
+    """``hinf-comfort``: the wheel-hop attenuation with the comfort requirement |H2CL| <= |H2OL| (Fig. 7)."""
+
+    name = "hinf-comfort"
+    design_name = "hinf-comfort"
 
 
 # ---------------------------------------------------------------------------------------

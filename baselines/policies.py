@@ -115,6 +115,7 @@ class _LazyPolicyClass:
 for _name, _module, _attr in (
     ("hinf-paper", "baselines.hinf", "HinfPaperPolicy"),
     ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
+    ("hinf-comfort", "baselines.hinf", "HinfComfortPolicy"),
     ("lqr", "baselines.lqg", "LQRPolicy"),
     ("lqg", "baselines.lqg", "LQGPolicy"),
     ("mpc", "baselines.mpc", "MPCPolicy"),
@@ -132,8 +133,8 @@ for _name, _module, _attr in (
 
 #: References a leaderboard suite runs only when it lists them (its ``references``: suite v3) or when asked for
 #: by name (``--policy``): their cost (an OSQP solve per car and step) and, for the clairvoyant, its privilege
-#: keep them out of the suites that predate them (suites v1 and v2 stay as they were).
-SUITE_OPT_IN = ("mpc", "clairvoyant")
+#: keep them out of the suites that predate them (suites v1 and v2 stay as they were; so for ``hinf-comfort``).
+SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort")
 
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
 #: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.

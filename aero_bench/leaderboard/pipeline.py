@@ -6,6 +6,7 @@ vehicle (:func:`markdown.render_vehicles`, :func:`report.write_vehicle_outputs`)
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -17,6 +18,7 @@ from aero_bench.leaderboard.aggregate import aggregate
 from aero_bench.leaderboard.entries import Entry, resolve_policies, vehicle_entries
 from aero_bench.leaderboard.markdown import render_markdown, render_vehicles
 from aero_bench.leaderboard.paper import tables_label
+from aero_bench.leaderboard.publish import publish_outputs
 from aero_bench.leaderboard.report import provenance_record, write_outputs, write_vehicle_outputs
 from aero_bench.leaderboard.runner import RunStats, run_suite
 from aero_bench.leaderboard.suite import Suite, Vehicle, load_suite
@@ -50,10 +52,12 @@ class VehicleRun:
 
 
 def _run_vehicle(vehicle: Vehicle, view: Suite, entries: Sequence[Entry], out_dir: Path, quick: bool,
-                 use_cache: bool, notes: list[str], log: Callable[[str], None]) -> VehicleRun:
-    """Run ``view`` (one vehicle) for the entries that run on it; its notes are appended to ``notes``."""
+                 use_cache: bool, notes: list[str], log: Callable[[str], None],
+                 runner: Callable = run_suite) -> VehicleRun:
+    """Run ``view`` (one vehicle) for the entries that run on it; its notes are appended to ``notes``.
+    ``runner``: :func:`run_suite` (serial) or the sharded one (``--ray``), same signature."""
     ventries = vehicle_entries(entries, vehicle.env_id, notes)
-    records, stats = run_suite(view, ventries, out_dir, quick=quick, use_cache=use_cache, log=log)
+    records, stats = runner(view, ventries, out_dir, quick=quick, use_cache=use_cache, log=log)
     for n in stats.recomputed:  # cache records that failed verification: said in the output
         log(f"  note: {n}")
     notes += stats.recomputed
@@ -75,13 +79,15 @@ def _merged(runs: Sequence[VehicleRun]) -> RunStats:
         out.failed.update({f"{p} on {r.vehicle.id}": e for p, e in r.stats.failed.items()})
         out.seconds.update({f"{p} on {r.vehicle.id}": t for p, t in r.stats.seconds.items()})
         out.recomputed += r.stats.recomputed
+        out.tasks += [{**t, "vehicle": r.vehicle.id} for t in r.stats.tasks]
     return out
 
 
 def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Sequence[str] = (),
                     out: str | os.PathLike | None = None, quick: bool = False, trust_pickle: bool = False,
                     only: bool = False, use_cache: bool = True, include_shipped: bool = True,
-                    log: Callable[[str], None] = print) -> dict[str, Any]:
+                    publish: str | os.PathLike | None = None, log: Callable[[str], None] = print,
+                    ray: bool = False, address: str | None = None) -> dict[str, Any]:
     """Resolve, run (with the cache), aggregate and write everything; return a result dict.
 
     Parameters
@@ -94,8 +100,16 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         Output directory (default :func:`default_out`, relative to the working directory).
     quick, trust_pickle, only, use_cache, include_shipped : bool
         See ``aero-bench leaderboard --help``.
+    publish : path, optional
+        Also copy the report, the figures and the summary (JSON) there under versioned names
+        (:mod:`.publish`; ``docs/results`` is where the site reads them).
     log : callable
         Receives every progress line.
+    ray : bool
+        Run the (policy, condition) evaluations as Ray tasks (:mod:`aero_bench.scale.shards`: the same
+        records and cache); needs the ``scale`` extra.
+    address : str, optional
+        With ``ray``: the cluster to join (default: a local instance sized to this machine).
 
     Returns
     -------
@@ -104,6 +118,12 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         ``wall_s``, ``notes``; for a suite of several vehicles also ``vehicles`` (id ->
         :class:`VehicleRun`), with ``summary`` then ``{vehicle id: summary}`` and ``stats`` merged.
     """
+    if address is not None and not ray:
+        raise ValueError(f"--address {address!r} joins a Ray cluster: it needs --ray")
+    if ray:
+        from aero_bench.scale.cluster import require_ray
+
+        require_ray("aero-bench leaderboard --ray")  # before any work
     t0 = time.perf_counter()
     su = suite if isinstance(suite, Suite) else load_suite(suite)
     out_dir = Path(out) if out is not None else default_out(quick, su)
@@ -123,9 +143,24 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         f"{what}{n_cond} conditions x {len(seeds)} seeds x {su.duration_s(quick):g} s -> {out_dir}")
     for n in notes:
         log(f"  note: {n}")
+    if not ray:
+        return _run_and_write(su, entries, out_dir, quick, use_cache, notes, log, t0, run_suite, publish)
+    from aero_bench.scale.cluster import ray_session
+    from aero_bench.scale.shards import run_suite_ray
+
+    with ray_session(address, "aero-bench leaderboard --ray") as ray_mod:
+        return _run_and_write(su, entries, out_dir, quick, use_cache, notes, log, t0,
+                              functools.partial(run_suite_ray, ray=ray_mod), publish)
+
+
+def _run_and_write(su: Suite, entries: Sequence[Entry], out_dir: Path, quick: bool, use_cache: bool,
+                   notes: list[str], log: Callable[[str], None], t0: float, runner: Callable,
+                   publish: str | os.PathLike | None = None) -> dict[str, Any]:
+    """Run every vehicle of ``su`` with ``runner``, aggregate and write, and publish to ``publish`` if given
+    (the result dict of :func:`run_leaderboard`)."""
     if not su.multi_vehicle:
         (vehicle, view), = su.views()
-        r = _run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, notes, log)
+        r = _run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, notes, log, runner)
         wall = time.perf_counter() - t0
         md, printed = render_markdown(r.summary, su, r.entries, quick, notes, r.stats, wall)
         prov = provenance_record(su, entries, quick, r.stats, notes, wall)
@@ -133,12 +168,14 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
         log("")
         log(printed)
         log(f"\nwrote {out_dir}/{written[0]} (per-policy {_tables(su)}), {', '.join(written[1:])}")
+        if publish is not None:
+            publish_outputs(out_dir, written, su, quick, publish, log=log)
         return {"summary": r.summary, "records": r.records, "stats": r.stats, "entries": entries, "markdown": md,
                 "out_dir": out_dir, "suite": su, "wall_s": wall, "notes": notes}
     runs = []
     for vehicle, view in su.views():
         log(f" {vehicle.id} ({vehicle.env_id}): {len(view.conditions)} conditions")
-        runs.append(_run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, [], log))
+        runs.append(_run_vehicle(vehicle, view, entries, out_dir, quick, use_cache, [], log, runner))
     records = [{**rec, "vehicle": r.vehicle.id} for r in runs for rec in r.records]
     stats = _merged(runs)
     all_notes = notes + [f"{r.vehicle.id}: {n}" for r in runs for n in r.notes]
@@ -150,6 +187,8 @@ def run_leaderboard(suite: str | os.PathLike | Suite | None = None, policies: Se
     log(printed)
     log(f"\nwrote {out_dir}/{written[0]} (per-policy {', '.join(_tables(v) for _, v in su.views())}), "
         f"{', '.join(written[1:])}")
+    if publish is not None:
+        publish_outputs(out_dir, written, su, quick, publish, log=log)
     return {"summary": {r.vehicle.id: r.summary for r in runs}, "records": records, "stats": stats,
             "entries": entries, "markdown": md, "out_dir": out_dir, "suite": su, "wall_s": wall,
             "notes": all_notes, "vehicles": {r.vehicle.id: r for r in runs}}
