@@ -192,6 +192,8 @@ class PerCorner(PolicyWrapper):
         Number of corners (4).
     """
 
+    env_id = "AeroFullCar-v0"  # (a class attribute too: the registry reads it without building the policy)
+
     def __init__(self, policy: Any, corners: int = 4) -> None:
         from aero_env.observation import SENSOR_NAMES
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from aero_env import ENV_ID
 from aero_env.provenance import atomic_write_json
 
 from aero_bench.leaderboard.entries import Entry
@@ -51,8 +52,10 @@ def env_key(env_kwargs: dict[str, Any]) -> str:
 
 
 def cache_path(out_dir: str | Path, entry: Entry, cond: Condition, env_kwargs: dict[str, Any]) -> Path:
-    """``OUT/cache/<policy id>/<condition id>-<env key>.json``."""
-    return Path(out_dir) / "cache" / entry.policy_id / f"{cond.id}-{env_key(env_kwargs)}.json"
+    """``OUT/cache/<policy id>/<condition id>-<env key>.json`` (the key of another vehicle's runs also holds
+    its environment id: a policy that runs on both vehicles has a file for each)."""
+    key = env_kwargs if entry.env_id == ENV_ID else {**env_kwargs, "env_id": entry.env_id}
+    return Path(out_dir) / "cache" / entry.policy_id / f"{cond.id}-{env_key(key)}.json"
 
 
 def record_hash(record: dict[str, Any]) -> str:
