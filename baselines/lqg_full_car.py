@@ -36,6 +36,7 @@ Rate-specific like the quarter car's ``lqg``: designed for ``control_hz`` and re
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any
 
@@ -256,8 +257,9 @@ class FullStateLQRPolicy(Policy):
     """``lqr-fullcar``: ``lqg``'s state feedback a = -K x on the simulator's true design states
     (``observation="full_state"``: the road, both tracks and the rear wheels' delay chains known exactly,
     i.e. the rear road of the next wheelbase).  Not realisable (the road is not measured): the
-    full-information bound of every preview (``docs/baselines.md``, "Wheelbase preview").  Designed for
-    the nominal condition at ``control_hz``."""
+    full-information bound of every preview (``docs/baselines.md``, "Wheelbase preview").  Designed at
+    ``control_hz`` for the environment's own condition (its speed sets the delay chains' order), like
+    ``lqg-fullcar``."""
 
     name = "lqr-fullcar"
     realisable = False  # reads the road and its delay chains
@@ -266,17 +268,22 @@ class FullStateLQRPolicy(Policy):
     rate_specific = True
 
     def __init__(self, control_hz: float = TaskParams().control_hz, effort_weight: float = EFFORT_WEIGHT) -> None:
+        self.control_hz = float(control_hz)
+        self.effort_weight = float(effort_weight)
+        self._use(_nominal_config(control_hz=self.control_hz))
+
+    def _use(self, cfg) -> None:
         from aero_env.full_car.models import full_state_names, full_state_scales
 
-        self.control_hz = float(control_hz)
-        cfg = _nominal_config(control_hz=self.control_hz)
-        g = design(condition_key(cfg), float(effort_weight))
+        g = design(condition_key(cfg), self.effort_weight)
         dm = g["dm"]
-        names = full_state_names(cfg.full_car, cfg.two_track)
+        # the environment's layout at this speed: its delay chains have the design model's Pade order
+        road = dataclasses.replace(cfg.two_track, pade_order=dm["model"].pade_order)
+        names = full_state_names(cfg.full_car, road)
         if tuple(names[i] for i in dm["states"]) != dm["state_names"]:
             raise AssertionError("the full_state observation's order is not the design model's")
         self.idx = dm["states"]
-        self.scale = np.asarray(full_state_scales(cfg.full_car, cfg.two_track))[self.idx]
+        self.scale = np.asarray(full_state_scales(cfg.full_car, road))[self.idx]
         self.K = g["K"]
 
     def check_config(self, config) -> None:
@@ -286,6 +293,7 @@ class FullStateLQRPolicy(Policy):
         if abs(hz - self.control_hz) > 1e-9 * self.control_hz:
             raise ValueError(f"policy {self.name!r} was designed for control_hz={self.control_hz:g}, the "
                              f"environment runs at control_hz={hz:g}")
+        self._use(config)  # the design of the environment's own model (cached per configuration)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         x = np.asarray(observation, dtype=np.float64)[..., self.idx] * self.scale

@@ -12,6 +12,7 @@ the quarter car's chain scales), for studies.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -74,6 +75,10 @@ def observation_scales() -> np.ndarray:
 
 
 def _nominal_plant(car: FullCarParams, road: TwoTrackRoadParams):
+    """The plant at the nominal condition with ``road``'s delay chains (the state layout of any speed): a
+    batch's fixed Pade order is chosen for its own speeds and may miss the delay tolerance at the nominal
+    delay, which the names and the observation scales do not need (the largest tolerance is allowed)."""
+    road = dataclasses.replace(road, delay_tolerance=0.1)
     return continuous_full_car_plant(car, road, AirfoilParams(), ServoParams(), 200.0 / 3.6, 0.15)
 
 
