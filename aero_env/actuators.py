@@ -134,11 +134,10 @@ class DamperActuator(Actuator):
 
 class FullCarAirfoil(AirfoilActuator):
     """An airfoil at every corner of the full car (``AeroFullCar-v0``, :mod:`aero_env.full_car`): the
-    collapsed scheme with four commands, on the numpy backend (the numba kernel is the one-corner
-    model's fast path)."""
+    collapsed scheme with four commands, on the block-sparse numba kernel generated from the model's
+    sparsity (:mod:`aero_env.kernels.sparse_step`) or the numpy backend."""
 
     env_id = "AeroFullCar-v0"
-    backends = ("numpy",)
     corners = ("fl", "fr", "rl", "rr")
 
     def __init__(self, config: EnvConfig) -> None:

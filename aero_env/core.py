@@ -307,9 +307,10 @@ class QuarterCarBatch:
             kn.ensure_compiled()
         self._step_fn = stepper.step_function(self.backend, self.threads, self.n, self.table,
                                               getattr(self, "_step_fn", None))
-        slots = stepper.scratch_slots(self.backend, self._step_fn, self.n)
-        if getattr(self, "_W", None) is None or self._W.shape[0] != slots:
-            self._W = aligned_zeros((slots, kl.W_ROWS * kl.CHUNK))
+        slots = stepper.scratch_slots(self.backend, self._step_fn, self.n, self.table)
+        size = stepper.scratch_size(self.table)
+        if getattr(self, "_W", None) is None or self._W.shape != (slots, size):
+            self._W = aligned_zeros((slots, size))
         self._bind()
 
     def _bind(self) -> None:

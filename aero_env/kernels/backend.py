@@ -104,7 +104,7 @@ class AdaptiveStep:
     def __init__(self, serial, parallel, probe: int = 50, max_probe: int = 1600) -> None:
         import time
 
-        self._kernels = (serial, parallel)
+        self._kernels = self.kernels = (serial, parallel)
         self._clock = time.perf_counter
         self.min_probe = probe
         self.max_probe = max_probe

@@ -20,7 +20,8 @@ from numba.core import caching
 DEPENDENCIES = (
     "aero_env.airfoil", "aero_env.elementwise", "aero_env.rng", "aero_env.reward", "aero_env.observation",
     "aero_env.dynamics", "aero_env.kernels.layout", "aero_env.kernels.fmath", "aero_env.kernels.jit",
-    "aero_env.kernels.epilogue", "aero_env.kernels.numba_step",
+    "aero_env.kernels.epilogue", "aero_env.kernels.numba_step", "aero_env.kernels.sparsity",
+    "aero_env.kernels.sparse_step",
 )
 _KERNEL_DIR = os.path.dirname(os.path.abspath(__file__))
 
