@@ -138,10 +138,11 @@ class AeroQuarterCarEnv(gym.Env):
         d = len(self.observation_names)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (d,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (self._corners,), np.float32)
+        self._action_shape = self.action_space.shape
         self._renderer = None
         self._last_command = 0.0
         # hot-path constants
-        self._act_row = self.core.F[self.core.action_row]
+        self._bind_views()
         self._obs_dim = d
         self._max_steps = self.core.max_steps
         self._needs_reset = True  # (before the first reset and after truncation)
@@ -152,7 +153,21 @@ class AeroQuarterCarEnv(gym.Env):
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-        self._act_row = self.core.F[self.core.action_row]  # views do not survive pickling
+        self._bind_views()  # views do not survive pickling
+
+    def _bind_views(self) -> None:
+        """Views of the core's rows the step reads and writes: the action(s); with several corners every
+        corner's tyre deflection and command of the last step (what ``info`` reports; the kernel stores
+        them, ``store_outputs``)."""
+        core = self.core
+        self._act_row = core.F[core.action_row]
+        if self._corners > 1:
+            td = [core.S + c * len(OUT) + OUT["tire_deflection"] for c in range(self._corners)]
+            step = td[1] - td[0]
+            self._acts = core.F[core.action_rows, 0]
+            self._td_view = core.F[td[0]:td[-1] + 1:step, 0]
+            cmd = core._ab + core.aux.cmd
+            self._cmd_view = core.F[cmd:cmd + self._corners, 0]
 
     @property
     def condition(self) -> dict[str, Any]:
@@ -171,9 +186,14 @@ class AeroQuarterCarEnv(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise ResetNeeded("AeroQuarterCarEnv: call reset() before step() (first, and after an episode ends)")
-        if self._corners > 1:
-            a = check_action(action, self._corners)
-            self.core.F[self.core.action_rows, 0] = a
+        if self._corners > 1:  # fast path: a finite float array of the action space's shape (gym.make, SB3)
+            if type(action) is np.ndarray and action.shape == self._action_shape and \
+                    math.isfinite(sum(action.tolist())):  # (a NaN or an infinity makes the sum non-finite)
+                self._acts[:] = action
+                a = action
+            else:
+                a = check_action(action, self._corners)
+                self._acts[:] = a
         # fast path: a one-element array (what gym.make's wrappers and SB3 pass)
         elif type(action) is np.ndarray and action.size == 1:
             a = action.item()
@@ -187,7 +207,7 @@ class AeroQuarterCarEnv(gym.Env):
         core = self.core
         reward, road, comfort, effort, tdef, command, steps = core.kfn(*core.kargs, obs)
         if self._corners > 1:  # (the kernel reports the first corner's; info gives every corner's)
-            tdef, command = self._corner_values()
+            tdef, command = self._td_view.copy(), self._cmd_view.copy()
         self._last_command = command
         terms = {"road_holding": road}
         if self._term_flags[0]:
@@ -204,12 +224,6 @@ class AeroQuarterCarEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs[0], reward, False, truncated, info
-
-    def _corner_values(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every corner's tyre deflection [m] and angle command [rad] of the last step."""
-        y = self.core.outputs()[0]
-        td = [c * len(OUT) + OUT["tire_deflection"] for c in range(self._corners)]
-        return y[td], self.core.command[0].copy()
 
     # ------------------------------------------------------------------ rendering
     def _frame(self) -> dict[str, Any]:

@@ -209,18 +209,49 @@ def _product_cars(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k
 
 
 @rjit
-def _product_one(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k):
-    """The same product for the one car in lane ``k``: a block's 8 rows in one vector."""
-    for b in range(nb):
+def _block_one(mtab, um, vbase, meta, ocols, p0, p1, Uv, Acc, k):
+    """Acc[0:8] = one block's rows for the car in lane ``k``."""
+    for i in range(BLOCK):
+        Acc[U(i)] = 0.0
+    for jj in range(p0, p1):
+        v = Uv[U(meta[U(ocols + jj)] * SC + k)]
+        base = vbase + jj * BLOCK
         for i in range(BLOCK):
+            Acc[U(i)] += mtab[um, U(base + i)] * v
+
+
+@rjit
+def _product_one(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k):
+    """The same product for the one car in lane ``k``: a block's 8 rows in one vector, two blocks at a
+    time (two independent chains of multiply-adds; each entry's sum is unchanged)."""
+    for b in range(0, nb - 1, 2):
+        p0, p1, p2 = meta[U(optr + b)], meta[U(optr + b + 1)], meta[U(optr + b + 2)]
+        for i in range(2 * BLOCK):
             Acc[U(i)] = 0.0
-        p0 = meta[U(optr + b)]
-        p1 = meta[U(optr + b + 1)]
-        for jj in range(p0, p1):
+        n = min(p1 - p0, p2 - p1)
+        for t in range(n):
+            v = Uv[U(meta[U(ocols + p0 + t)] * SC + k)]
+            w = Uv[U(meta[U(ocols + p1 + t)] * SC + k)]
+            ba = vbase + (p0 + t) * BLOCK
+            bb = vbase + (p1 + t) * BLOCK
+            for i in range(BLOCK):
+                Acc[U(i)] += mtab[um, U(ba + i)] * v
+                Acc[U(BLOCK + i)] += mtab[um, U(bb + i)] * w
+        for jj in range(p0 + n, p1):
             v = Uv[U(meta[U(ocols + jj)] * SC + k)]
             base = vbase + jj * BLOCK
             for i in range(BLOCK):
                 Acc[U(i)] += mtab[um, U(base + i)] * v
+        for jj in range(p1 + n, p2):
+            w = Uv[U(meta[U(ocols + jj)] * SC + k)]
+            base = vbase + jj * BLOCK
+            for i in range(BLOCK):
+                Acc[U(BLOCK + i)] += mtab[um, U(base + i)] * w
+        for i in range(2 * BLOCK):
+            Out[U(meta[U(orows + b * BLOCK + i)] * SC + k)] = Acc[U(i)]
+    if nb % 2 == 1:
+        b = nb - 1
+        _block_one(mtab, um, vbase, meta, ocols, meta[U(optr + b)], meta[U(optr + b + 1)], Uv, Acc, k)
         for i in range(BLOCK):
             Out[U(meta[U(orows + b * BLOCK + i)] * SC + k)] = Acc[U(i)]
 
@@ -497,9 +528,13 @@ def _load(mtab, meta, F, W, ws, lo, n):
     wv = W[ws]
     ab = meta[M_ABASE]
     C = meta[H_C]
-    for r in range(meta[M_S]):
-        for k in range(n):
-            wv[U(r * SC + k)] = F[U(r), U(lo + k)]
+    if n == 1:  # (one loop, not one loop per row: the single env)
+        for r in range(meta[M_S]):
+            wv[U(r * SC)] = F[U(r), U(lo)]
+    else:
+        for r in range(meta[M_S]):
+            for k in range(n):
+                wv[U(r * SC + k)] = F[U(r), U(lo + k)]
     wa = meta[H_W_ACT]
     for c in range(C):
         for k in range(n):
@@ -525,15 +560,24 @@ def _store(meta, F, W, ws, obs, lo, n):
     C = meta[H_C]
     ab = meta[M_ABASE]
     wx = meta[H_W_XN]
-    for r in range(S):
-        for k in range(n):
-            F[U(r), U(lo + k)] = wv[U((wx + r) * SC + k)]
-    if meta[M_STORE_Y] != 0:
-        yb = meta[M_YBASE]
-        wy = meta[H_W_Y]
-        for q in range(meta[M_P]):
+    yb = meta[M_YBASE]
+    wy = meta[H_W_Y]
+    store_y = meta[M_STORE_Y] != 0
+    if n == 1:  # (one loop, not one loop per row: the single env)
+        for r in range(S):
+            F[U(r), U(lo)] = wv[U((wx + r) * SC)]
+        if store_y:
+            for q in range(meta[M_P]):
+                F[U(yb + q), U(lo)] = wv[U((wy + q) * SC)]
+    else:
+        for r in range(S):
             for k in range(n):
-                F[U(yb + q), U(lo + k)] = wv[U((wy + q) * SC + k)]
+                F[U(r), U(lo + k)] = wv[U((wx + r) * SC + k)]
+        if store_y:
+            for q in range(meta[M_P]):
+                for k in range(n):
+                    F[U(yb + q), U(lo + k)] = wv[U((wy + q) * SC + k)]
+    if store_y:
         for c in range(C):
             for k in range(n):
                 F[U(ab + meta[H_A_CMD] + c), U(lo + k)] = wv[U((S + c) * SC + k)]

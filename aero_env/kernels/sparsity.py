@@ -15,7 +15,7 @@ observation, reward terms), whose inputs are found by name (:data:`CORNER_SIGNAL
 Each product is stored as **row blocks** (:class:`BlockPattern`): the rows are sorted by their
 support and cut into blocks of :data:`BLOCK` rows; a block lists the union of its rows' columns in
 ascending order, with a dense ``(columns, BLOCK)`` coefficient array (zeros where a row lacks the
-column).  Every entry of the product is then the same sum, ``acc = 0; acc += a[r, j] * v[j]`` over
+column).  Every entry of either product is then the same sum, ``acc = 0; acc += a[r, j] * v[j]`` over
 the block's columns in ascending order (fused multiply-adds), whichever way the kernel vectorises
 it: over the cars of a chunk (the vector env) or over the rows of a block (one car: the single
 env).  So a vector env reproduces single envs bit for bit.  The pattern is the union over the
@@ -202,11 +202,10 @@ def pack_sparse(lay: kl.Layout, meta0: np.ndarray, models: list, scales: np.ndar
     n_rows = r
     # the block rows (relative to the product's first output row): padding writes to the padding row
     a_rows = np.where(pa.rows >= 0, pa.rows, w["PAD_A"] - w["XN"])
-    y_rows = np.where(py.rows >= 0, py.rows, w["PAD_Y"] - w["Y"])
     put(H_O_AROWS, a_rows)
     put(H_O_APTR, pa.ptr)
     put(H_O_ACOLS, pa.cols)
-    put(H_O_YROWS, y_rows)
+    put(H_O_YROWS, np.where(py.rows >= 0, py.rows, w["PAD_Y"] - w["Y"]))
     put(H_O_YPTR, py.ptr)
     put(H_O_YCOLS, py.cols)
     put(H_O_CHAIN, np.asarray(m0.chain_states, dtype=np.int64))
