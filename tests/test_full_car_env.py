@@ -86,12 +86,19 @@ def test_mean_reward_estimates_minus_the_mean_corner_j_rh():
     assert abs(mean + 1.0) < 4 * sem + 0.01, (mean, sem)
 
 
-def test_vector_env_equals_single_envs_bit_for_bit():
-    n, steps = 3, 120
+BACKENDS = ["numpy"] + (["numba"] if aero_env.kernels.HAVE_NUMBA else [])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_vector_env_equals_single_envs_bit_for_bit(backend):
+    # numba: 19 cars are a full chunk of the block-sparse kernel (SIMD over cars) and a part one; each
+    # single env is a chunk of one car (SIMD over a block's rows): the same sums in the same order
+    n, steps = (19 if backend == "numba" else 3), 120
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1.5, 1.5, (steps, n, 4)).astype(np.float32)
     venv = gym.make_vec(aero_env.FULL_CAR_ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                        duration_s=0.5, metrics="welch")  # (the single env's metrics)
+                        duration_s=0.5, metrics="welch", backend=backend)  # (the single env's metrics)
+    assert venv.unwrapped.core.table.kernel == ("sparse" if backend == "numba" else "none")
     vobs0, _ = venv.reset(seed=5)
     vobs, vrew, infos = [vobs0], [], []
     for t in range(steps):
@@ -100,7 +107,7 @@ def test_vector_env_equals_single_envs_bit_for_bit():
         vrew.append(r)
         infos.append(info)
     for i in range(n):
-        env = gym.make(aero_env.FULL_CAR_ENV_ID, duration_s=0.5)
+        env = gym.make(aero_env.FULL_CAR_ENV_ID, duration_s=0.5, backend=backend)
         o0, _ = env.reset(seed=5 + i)
         np.testing.assert_array_equal(o0, vobs[0][i])
         for t in range(100):  # the 100-step episode (NEXT_STEP autoreset follows)
@@ -110,6 +117,25 @@ def test_vector_env_equals_single_envs_bit_for_bit():
         end = infos[99]["metrics"]
         for k in ("J_RH", "fr_J_RH", "rr_J_C", "rl_power_rms_w", "roll_accel_rms"):
             assert info["metrics"][k] == end[k][i]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_single_env_info_reports_every_corner(backend):
+    from aero_env.dynamics import OUT
+
+    env = gym.make(aero_env.FULL_CAR_ENV_ID, duration_s=0.5, backend=backend)
+    env.reset(seed=1)
+    core = env.unwrapped.core
+    for a in (np.array([0.3, -0.5, 1.7, -2.0], np.float32), [0.1, 0.2, 0.3, 0.4], np.zeros((1, 4))):
+        _, _, _, _, info = env.step(a)  # (the fast path, a list, another shape: the checked path)
+        y = core.outputs()[0]
+        td = [c * len(OUT) + OUT["tire_deflection"] for c in range(4)]
+        np.testing.assert_array_equal(info["tire_deflection_m"], y[td])
+        want = np.clip(np.asarray(a, dtype=float).reshape(-1), -1, 1) * core.alpha_max
+        np.testing.assert_array_equal(info["alpha_command_rad"], want)
+    for bad in (np.array([0.0, np.nan, 0.0, 0.0], np.float32), np.array([np.inf, 0, 0, 0], np.float32)):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(bad)
 
 
 def test_bad_configurations_are_refused_naming_the_keyword():

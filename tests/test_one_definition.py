@@ -419,13 +419,14 @@ VARIANTS = {
 
 
 @functools.cache
-def _episode(backend: str, variant: str | None) -> dict[str, np.ndarray]:
+def _episode(backend: str, variant: str | None, env_id: str = ENV_ID) -> dict[str, np.ndarray]:
     """One seeded 1 s episode with fixed pseudo-random actions in +-1.5 (saturating)."""
     kw = dict(VARIANTS[variant][0]) if variant else {}
-    env = gym.make(ENV_ID, backend=backend, duration_s=STEPS / 200.0, **kw)
+    env = gym.make(env_id, backend=backend, duration_s=STEPS / 200.0, **kw)
     assert env.unwrapped.core.backend == backend
     obs, _ = env.reset(seed=3)
-    actions = np.random.default_rng(7).uniform(-1.5, 1.5, (STEPS, 1)).astype(np.float32)
+    corners = env.action_space.shape[0]
+    actions = np.random.default_rng(7).uniform(-1.5, 1.5, (STEPS, corners)).astype(np.float32)
     rewards, observations = [], [obs]
     for a in actions:
         obs, r, _, truncated, info = env.step(a)
@@ -443,9 +444,9 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-def _check_follows(backend: str, variant: str):
+def _check_follows(backend: str, variant: str, env_id: str = ENV_ID):
     _, changes, keeps = VARIANTS[variant]
-    got, base = _episode(backend, variant), _episode(backend, None)
+    got, base = _episode(backend, variant, env_id), _episode(backend, None, env_id)
     for key in changes:
         assert not _same(got[key], base[key]), f"{variant} does not change the {key} on {backend}"
     for key in keeps:
@@ -467,6 +468,28 @@ def test_numba_backend_follows_public_parameter_like_numpy(variant):
     their scale, observations to float32 resolution, metrics to 1e-9."""
     _check_follows("numba", variant)
     a, b = _episode("numba", variant), _episode("numpy", variant)
+    assert np.abs(a["rewards"] - b["rewards"]).max() <= 1e-9 * np.abs(b["rewards"]).max()
+    np.testing.assert_allclose(a["obs"], b["obs"], rtol=2.0**-22, atol=1e-12)
+    np.testing.assert_allclose(a["metrics"], b["metrics"], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_full_car_numpy_backend_follows_public_parameter(variant):
+    """The full car (four corners, the numpy backend): each parameter reaches what it drives, only that."""
+    _check_follows("numpy", variant, aero_env.FULL_CAR_ENV_ID)
+
+
+@NUMBA
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_full_car_numba_backend_follows_public_parameter_like_numpy(variant):
+    """The full car on the block-sparse kernel (``kernels.sparse_step``, generated from the model's
+    sparsity) follows each parameter as the numpy backend does, and the two agree: rewards to 1e-9 relative
+    to their scale, observations to float32 resolution, metrics to 1e-9.  Not bit for bit: the kernel fuses
+    multiply-adds and sums each state's transition over its inputs in one pass (``kernels.sparsity``),
+    numpy sums the products block by block; measured: states 3e-13 relative, metrics 4e-13."""
+    fc = aero_env.FULL_CAR_ENV_ID
+    _check_follows("numba", variant, fc)
+    a, b = _episode("numba", variant, fc), _episode("numpy", variant, fc)
     assert np.abs(a["rewards"] - b["rewards"]).max() <= 1e-9 * np.abs(b["rewards"]).max()
     np.testing.assert_allclose(a["obs"], b["obs"], rtol=2.0**-22, atol=1e-12)
     np.testing.assert_allclose(a["metrics"], b["metrics"], rtol=1e-9, atol=1e-12)
