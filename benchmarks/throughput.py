@@ -1,4 +1,5 @@
-"""Steps per second of AeroQuarterCar-v0 (single env via gym.make, native vector env) beside CartPole.
+"""Steps per second of AeroQuarterCar-v0 or AeroFullCar-v0 (single env via gym.make, native vector env) beside
+CartPole.
 
 Usage: python benchmarks/throughput.py [--steps N] [--vector-steps N] [--num-envs 1 64 1024 4096]
 
@@ -82,7 +83,8 @@ def main(argv=None) -> int:
     p.add_argument("--threads", default=None, help="kernel threads ('auto' default, 1, 2, ...)")
     p.add_argument("--env", default="AeroQuarterCar-v0", choices=["AeroQuarterCar-v0", "AeroFullCar-v0"],
                    help="the environment measured beside CartPole (AeroFullCar-v0: four corners per car, "
-                        "numpy backend; try --steps 2000 --num-envs 1 64 1024)")
+                        "the block-sparse numba kernel generated from the model's sparsity; try --steps 20000 "
+                        "--num-envs 1024)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     kernels.warm_up(parallel=True)

@@ -89,5 +89,5 @@ def test_full_car_serial_and_parallel_kernels_agree_bit_for_bit():
     cfg = make_config(vehicle="full_car", duration_s=0.5)
     a = QuarterCarBatch(cfg, 300, backend="numba", threads=1, metrics="streaming", store_outputs=False)
     b = QuarterCarBatch(cfg, 300, backend="numba", threads=2, metrics="streaming", store_outputs=False)
-    (o1, r1, x1, m1), (o2, r2, x2, m2) = _run(a, 30), _run(b, 30)
+    (o1, r1, x1, _), (o2, r2, x2, _) = _run(a, 30), _run(b, 30)
     assert o1.tobytes() == o2.tobytes() and r1.tobytes() == r2.tobytes() and x1.tobytes() == x2.tobytes()

@@ -64,7 +64,6 @@ from aero_env.kernels.layout import (
     N_STREAM,
     PARALLEL_BLOCK_CHUNKS,
     RECORD_NONE,
-    RECORD_STREAMING,
     RECORD_WELCH,
     ST_LIFT,
     ST_PLIFT,
@@ -374,6 +373,15 @@ def _observe(mtab, um, meta, wv, ix, lo, k0, k1, kv, kind, lp):
 
 
 @rjit
+def _add_term(wv, dst, rew, C, k0, k1):
+    """The corners' sum of a term in row ``dst``: averaged over the corners (C > 1), added to the reward."""
+    for k in range(k0, k1):
+        if C > 1:
+            wv[U(dst + k)] = wv[U(dst + k)] / C
+        wv[U(rew + k)] = wv[U(rew + k)] + wv[U(dst + k)]
+
+
+@rjit
 def _reward(mtab, um, meta, wv, k0, k1):
     """Each corner's reward terms (``reward.road_holding_term`` ...), summed over the corners in order
     and averaged (C > 1), then the reward (``reward.total_reward``'s order)."""
@@ -389,10 +397,9 @@ def _reward(mtab, um, meta, wv, k0, k1):
         for k in range(k0, k1):
             t = _road_term(wv[U(ry + k)], wv[U(rn + k)])
             wv[U(road + k)] = t if c == 0 else wv[U(road + k)] + t
-    if C > 1:
-        for k in range(k0, k1):
-            wv[U(road + k)] = wv[U(road + k)] / C
     for k in range(k0, k1):
+        if C > 1:
+            wv[U(road + k)] = wv[U(road + k)] / C
         wv[U(rew + k)] = wv[U(road + k)]
     if meta[M_COMFORT] != 0:
         wc = mtab[um, U(meta[H_V_K] + K_WC)]
@@ -403,10 +410,7 @@ def _reward(mtab, um, meta, wv, k0, k1):
             for k in range(k0, k1):
                 t = _comfort_term(wv[U(ry + k)], wv[U(rn + k)], wc)
                 wv[U(cf + k)] = t if c == 0 else wv[U(cf + k)] + t
-        for k in range(k0, k1):
-            if C > 1:
-                wv[U(cf + k)] = wv[U(cf + k)] / C
-            wv[U(rew + k)] = wv[U(rew + k)] + wv[U(cf + k)]
+        _add_term(wv, cf, rew, C, k0, k1)
     if meta[M_EFFORT] != 0:
         we = mtab[um, U(meta[H_V_K] + K_WE)]
         ef = meta[H_W_TEFF] * SC
@@ -415,10 +419,7 @@ def _reward(mtab, um, meta, wv, k0, k1):
             for k in range(k0, k1):
                 t = _effort_term(wv[U(ra + k)], we)
                 wv[U(ef + k)] = t if c == 0 else wv[U(ef + k)] + t
-        for k in range(k0, k1):
-            if C > 1:
-                wv[U(ef + k)] = wv[U(ef + k)] / C
-            wv[U(rew + k)] = wv[U(rew + k)] + wv[U(ef + k)]
+        _add_term(wv, ef, rew, C, k0, k1)
 
 
 @rjit
@@ -552,33 +553,39 @@ def _load(mtab, meta, F, W, ws, lo, n):
 
 
 @rjit
-def _store(meta, F, W, ws, obs, lo, n):
-    """The new state, the outputs and commands (if stored), the reward and its terms into ``F``; the
-    observation into ``obs`` (float32)."""
-    wv = W[ws]
+def _store_rows(meta, F, wv, lo, n):
+    """The new state and the outputs (if stored) into ``F`` (one car: one loop, not one loop per row)."""
     S = meta[M_S]
-    C = meta[H_C]
-    ab = meta[M_ABASE]
     wx = meta[H_W_XN]
     yb = meta[M_YBASE]
     wy = meta[H_W_Y]
     store_y = meta[M_STORE_Y] != 0
-    if n == 1:  # (one loop, not one loop per row: the single env)
+    if n == 1:
         for r in range(S):
             F[U(r), U(lo)] = wv[U((wx + r) * SC)]
         if store_y:
             for q in range(meta[M_P]):
                 F[U(yb + q), U(lo)] = wv[U((wy + q) * SC)]
-    else:
-        for r in range(S):
-            for k in range(n):
-                F[U(r), U(lo + k)] = wv[U((wx + r) * SC + k)]
-        if store_y:
-            for q in range(meta[M_P]):
-                for k in range(n):
-                    F[U(yb + q), U(lo + k)] = wv[U((wy + q) * SC + k)]
+        return
+    for r in range(S):
+        for k in range(n):
+            F[U(r), U(lo + k)] = wv[U((wx + r) * SC + k)]
     if store_y:
-        for c in range(C):
+        for q in range(meta[M_P]):
+            for k in range(n):
+                F[U(yb + q), U(lo + k)] = wv[U((wy + q) * SC + k)]
+
+
+@rjit
+def _store(meta, F, W, ws, obs, lo, n):
+    """The new state, the outputs and commands (if stored), the reward and its terms into ``F``; the
+    observation into ``obs`` (float32)."""
+    wv = W[ws]
+    S = meta[M_S]
+    ab = meta[M_ABASE]
+    _store_rows(meta, F, wv, lo, n)
+    if meta[M_STORE_Y] != 0:
+        for c in range(meta[H_C]):
             for k in range(n):
                 F[U(ab + meta[H_A_CMD] + c), U(lo + k)] = wv[U((S + c) * SC + k)]
     for k in range(n):

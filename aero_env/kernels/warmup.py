@@ -22,6 +22,11 @@ def warm_up(parallel: bool = False) -> float:
         core = QuarterCarBatch(make_config(duration_s=0.5), 2, backend="numba", threads=2 if parallel else 1)
         core.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
         core.step(np.zeros(2))
+        # the block-sparse kernel (models with several corners: the full car)
+        fc = QuarterCarBatch(make_config(vehicle="full_car", duration_s=0.5), 2, backend="numba",
+                             threads=2 if parallel else 1)
+        fc.reset_cars(np.arange(2), [np.random.default_rng(i) for i in range(2)])
+        fc.step(np.zeros((2, fc.C)))
         for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
             load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
         finish_step(core.F[core.reward_row], core.t, 1, np.empty(2), np.empty(2, dtype=bool))
