@@ -12,7 +12,7 @@ compiled (:func:`aero_env.kernels.jit.compiled`), as in :mod:`~aero_env.kernels.
 Cars go in chunks of ``SCHUNK``; every loop over a chunk's cars runs the same operations for every
 car.  The products have two loop orders giving the same bits: over the cars of a chunk, a block's
 8 rows in registers (:func:`_product_cars`), and, for a chunk of one car (the single env), over a
-block's rows, one 512-bit vector per block (:func:`_product_one`).  Each entry is
+block's rows, one 512-bit vector per block, four blocks at a time (:func:`_product_one`).  Each entry is
 ``acc = 0; acc += a_j v_j`` over the block's columns in order, fused multiply-adds, in both.
 """
 
@@ -208,51 +208,56 @@ def _product_cars(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k
 
 
 @rjit
-def _block_one(mtab, um, vbase, meta, ocols, p0, p1, Uv, Acc, k):
-    """Acc[0:8] = one block's rows for the car in lane ``k``."""
-    for i in range(BLOCK):
-        Acc[U(i)] = 0.0
+def _block_tail(mtab, um, vbase, meta, ocols, p0, p1, Uv, Acc, a0, k):
+    """Acc[a0:a0 + 8] += the block entries p0..p1 for the car in lane ``k``."""
     for jj in range(p0, p1):
         v = Uv[U(meta[U(ocols + jj)] * SC + k)]
         base = vbase + jj * BLOCK
         for i in range(BLOCK):
-            Acc[U(i)] += mtab[um, U(base + i)] * v
+            Acc[U(a0 + i)] += mtab[um, U(base + i)] * v
 
 
 @rjit
 def _product_one(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k):
-    """The same product for the one car in lane ``k``: a block's 8 rows in one vector, two blocks at a
-    time (two independent chains of multiply-adds; each entry's sum is unchanged)."""
-    for b in range(0, nb - 1, 2):
-        p0, p1, p2 = meta[U(optr + b)], meta[U(optr + b + 1)], meta[U(optr + b + 2)]
-        for i in range(2 * BLOCK):
+    """The same product for the one car in lane ``k``: a block's 8 rows in one vector, four blocks at a
+    time (four independent chains of multiply-adds; each entry's sum is unchanged)."""
+    for b0 in range(0, nb, 4):
+        g = min(4, nb - b0)
+        for i in range(4 * BLOCK):
             Acc[U(i)] = 0.0
-        n = min(p1 - p0, p2 - p1)
-        for t in range(n):
-            v = Uv[U(meta[U(ocols + p0 + t)] * SC + k)]
-            w = Uv[U(meta[U(ocols + p1 + t)] * SC + k)]
-            ba = vbase + (p0 + t) * BLOCK
-            bb = vbase + (p1 + t) * BLOCK
-            for i in range(BLOCK):
-                Acc[U(i)] += mtab[um, U(ba + i)] * v
-                Acc[U(BLOCK + i)] += mtab[um, U(bb + i)] * w
-        for jj in range(p0 + n, p1):
-            v = Uv[U(meta[U(ocols + jj)] * SC + k)]
-            base = vbase + jj * BLOCK
-            for i in range(BLOCK):
-                Acc[U(i)] += mtab[um, U(base + i)] * v
-        for jj in range(p1 + n, p2):
-            w = Uv[U(meta[U(ocols + jj)] * SC + k)]
-            base = vbase + jj * BLOCK
-            for i in range(BLOCK):
-                Acc[U(BLOCK + i)] += mtab[um, U(base + i)] * w
-        for i in range(2 * BLOCK):
-            Out[U(meta[U(orows + b * BLOCK + i)] * SC + k)] = Acc[U(i)]
-    if nb % 2 == 1:
-        b = nb - 1
-        _block_one(mtab, um, vbase, meta, ocols, meta[U(optr + b)], meta[U(optr + b + 1)], Uv, Acc, k)
-        for i in range(BLOCK):
-            Out[U(meta[U(orows + b * BLOCK + i)] * SC + k)] = Acc[U(i)]
+        p = meta[U(optr + b0)]
+        q1 = meta[U(optr + b0 + 1)]
+        q2 = meta[U(optr + b0 + 2)] if g > 1 else q1
+        q3 = meta[U(optr + b0 + 3)] if g > 2 else q2
+        q4 = meta[U(optr + b0 + 4)] if g > 3 else q3
+        n = q1 - p
+        if g == 4:
+            n = min(n, q2 - q1, q3 - q2, q4 - q3)
+            for t in range(n):
+                v0 = Uv[U(meta[U(ocols + p + t)] * SC + k)]
+                v1 = Uv[U(meta[U(ocols + q1 + t)] * SC + k)]
+                v2 = Uv[U(meta[U(ocols + q2 + t)] * SC + k)]
+                v3 = Uv[U(meta[U(ocols + q3 + t)] * SC + k)]
+                c0 = vbase + (p + t) * BLOCK
+                c1 = vbase + (q1 + t) * BLOCK
+                c2 = vbase + (q2 + t) * BLOCK
+                c3 = vbase + (q3 + t) * BLOCK
+                for i in range(BLOCK):
+                    Acc[U(i)] += mtab[um, U(c0 + i)] * v0
+                    Acc[U(BLOCK + i)] += mtab[um, U(c1 + i)] * v1
+                    Acc[U(2 * BLOCK + i)] += mtab[um, U(c2 + i)] * v2
+                    Acc[U(3 * BLOCK + i)] += mtab[um, U(c3 + i)] * v3
+        else:
+            n = 0
+        _block_tail(mtab, um, vbase, meta, ocols, p + n, q1, Uv, Acc, 0, k)
+        if g > 1:
+            _block_tail(mtab, um, vbase, meta, ocols, q1 + n, q2, Uv, Acc, BLOCK, k)
+        if g > 2:
+            _block_tail(mtab, um, vbase, meta, ocols, q2 + n, q3, Uv, Acc, 2 * BLOCK, k)
+        if g > 3:
+            _block_tail(mtab, um, vbase, meta, ocols, q3 + n, q4, Uv, Acc, 3 * BLOCK, k)
+        for i in range(g * BLOCK):
+            Out[U(meta[U(orows + b0 * BLOCK + i)] * SC + k)] = Acc[U(i)]
 
 
 @rjit
