@@ -10,6 +10,11 @@ saturation all take part.
 One column was re-recorded since, by a named change: ``power_rms_w`` moved from the control
 instants to every physics sample (issue 11; ``python tests/reference_episodes.py --power``
 rewrites that column only, every other number stays as recorded before the redesign).
+
+The ``fullcar_*`` cases (``AeroFullCar-v0``, four actions per step) were added when the full car got
+its numba kernel (issue 12, ``kernels.sparse_step``): recorded on that commit by
+``python tests/reference_episodes.py --missing`` (which records the cases the file lacks and leaves
+every stored number as it is), they pin the kernel's bits for later refactors.
 """
 
 from __future__ import annotations
@@ -44,6 +49,14 @@ CASES = {
     "damper_single": ("AeroQuarterCarDamper-v0", None, 0, dict(duration_s=2.0)),
     # (the old damper vector env always recorded Welch metrics; the one vector env defaults to streaming)
     "damper_vector": ("AeroQuarterCarDamper-v0", None, 4, dict(duration_s=2.0, sensor_noise=0.01, metrics="welch")),
+    "fullcar_single_numba": ("AeroFullCar-v0", "numba", 0, dict(duration_s=1.0)),
+    "fullcar_single_numpy": ("AeroFullCar-v0", "numpy", 0, dict(duration_s=1.0)),
+    "fullcar_options_numba": ("AeroFullCar-v0", "numba", 0, dict(
+        duration_s=1.0, speed_kmh=160, iri=5.0, airfoil_area=0.2, sensor_noise=0.01, comfort_weight=0.5,
+        effort_weight=0.1, reward="variance")),
+    "fullcar_vector_numba": ("AeroFullCar-v0", "numba", 20, dict(duration_s=1.0)),
+    "fullcar_vector_random_numba": ("AeroFullCar-v0", "numba", 6, dict(
+        duration_s=1.0, randomize={"speed_kmh": (150, 250), "iri": (2, 6), "airfoil_area": (0.05, 0.2)})),
 }
 
 
@@ -67,10 +80,10 @@ def run_case(env_id: str, backend: str | None, n: int, kwargs: dict) -> dict[str
     steps = int(round(kw["duration_s"] * kw.get("control_hz", 200)))
     if n:
         env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
-        acts = _actions(steps, (n, 1))
+        acts = _actions(steps, (n, env.single_action_space.shape[0]))
     else:
         env = gym.make(env_id, max_episode_steps=steps, **kw)
-        acts = _actions(steps, (1,))
+        acts = _actions(steps, env.action_space.shape)
     obs, _ = env.reset(seed=7)
     o, r = [obs], []
     info = {}
@@ -102,5 +115,17 @@ def record_power() -> None:
     print(f"rewrote the power_rms_w column of {DATA} ({len(CASES)} cases)")
 
 
+def record_missing() -> None:
+    """Record the cases the file does not hold yet; every stored number stays as it is."""
+    ref = dict(np.load(DATA))
+    added = [name for name in CASES if f"{name}/obs" not in ref]
+    for name in added:
+        for key, val in run_case(*CASES[name]).items():
+            ref[f"{name}/{key}"] = val
+    np.savez_compressed(DATA, **ref)
+    print(f"added {added} to {DATA}")
+
+
 if __name__ == "__main__":
-    sys.exit(record_power() if sys.argv[1:] == ["--power"] else record())
+    args = sys.argv[1:]
+    sys.exit(record_power() if args == ["--power"] else record_missing() if args == ["--missing"] else record())
