@@ -57,7 +57,9 @@ same code compiled (:func:`aero_env.kernels.jit.compiled`).
 Modules: :mod:`~aero_env.kernels.layout` (data layout and packing),
 :mod:`~aero_env.kernels.backend` (backend and thread choice), :mod:`~aero_env.kernels.jit`
 (compiler plumbing), :mod:`~aero_env.kernels.fmath` (scalar math),
-:mod:`~aero_env.kernels.numba_step` (the kernel), :mod:`~aero_env.kernels.numpy_step` (the
+:mod:`~aero_env.kernels.numba_step` (the kernel), :mod:`~aero_env.kernels.sparsity` and
+:mod:`~aero_env.kernels.sparse_step` (the block-sparse kernel generated from a model's sparsity: models the
+fixed structure does not fit, e.g. the full car), :mod:`~aero_env.kernels.numpy_step` (the
 numpy backend), :mod:`~aero_env.kernels.epilogue` (the vector env's step prologue and
 epilogue), :mod:`~aero_env.kernels.cache` (the cache stamp), :mod:`~aero_env.kernels.warmup`.
 
