@@ -59,6 +59,16 @@ class AeroQuarterCarEnv(gym.Env):
     ``observation="full_state"`` gives the 21 simulator states and the previous action
     (22 entries).  ``sensor_noise`` adds Gaussian noise.
 
+    ``AeroFullCar-v0``: ``Box(-F, F, (35,), float32)``, the eight sensors at every corner (FL, FR,
+    RL, RR) and the body's IMU (``docs/full_car.md``).  ``preview=True`` (the wheelbase preview,
+    :mod:`aero_env.preview`) appends 16 entries, ``Box(-F, F, (51,), float32)``:
+    ``rl_preview_<sensor>`` are the front-left corner's eight entries, ``rr_preview_<sensor>`` the
+    front-right's, as they read D = round(L f / V) control steps earlier (wheelbase L, control rate f,
+    speed V: within half a control step of the time the rear wheel takes to reach the road the front
+    wheel read; 9 steps at 200 km/h and 200 Hz), what a car can pass from its front corners to its
+    rear ones; 0 until D steps have passed since the reset.  ``preview=[names]`` passes only those
+    sensors.
+
     ## Rewards
 
     ``reward="j_rh"`` (default): -y^2 / E_passive[y^2], y the tyre deflection weighted by
@@ -87,6 +97,7 @@ class AeroQuarterCarEnv(gym.Env):
     profile=None, alpha_r=0.15, observation="sensors", sensor_noise=0, reward="j_rh",
     comfort_weight=0, effort_weight=0, randomize=None, metric_convention="H2",
     record_metrics=True, car=None, airfoil=None, servo=None, render_mode=None)``;
+    ``AeroFullCar-v0`` also takes ``full_car=None, two_track=None, preview=False``;
     see :func:`aero_env.config.make_config`.  When ``control_hz`` or ``duration_s``
     change the episode length, pass ``max_episode_steps`` to ``gym.make`` too (the
     registered 2000 is the default 10 s at 200 Hz); the environment also truncates by
@@ -143,7 +154,8 @@ class AeroQuarterCarEnv(gym.Env):
         self._last_command = 0.0
         # hot-path constants
         self._bind_views()
-        self._obs_dim = d
+        self._obs_dim = self.core.sensor_dim  # (the step's entries; the wheelbase preview appends its own)
+        self._preview = self.core.preview is not None
         self._max_steps = self.core.max_steps
         self._needs_reset = True  # (before the first reset and after truncation)
         r = config.reward
@@ -206,6 +218,8 @@ class AeroQuarterCarEnv(gym.Env):
         obs = np.empty((1, self._obs_dim), dtype=np.float32)
         core = self.core
         reward, road, comfort, effort, tdef, command, steps = core.kfn(*core.kargs, obs)
+        if self._preview:
+            obs = core.with_preview(obs)
         if self._corners > 1:  # (the kernel reports the first corner's; info gives every corner's)
             tdef, command = self._td_view.copy(), self._cmd_view.copy()
         self._last_command = command

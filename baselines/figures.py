@@ -44,7 +44,7 @@ RATES = (100.0, 200.0, 500.0, 1000.0)
 LQ_SWEEP = (0.003, 0.01, 0.02, 0.03, 0.05, 0.1, 0.3)
 FULL_CAR_SEEDS = 10  # the full car's table: road seeds first_seed .. first_seed + 9 (as docs/full_car.md)
 CORNERS = ("fl", "fr", "rl", "rr")
-NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "lqr", "lqg",
+NOMINAL_POLICIES = ("passive", "random", "hinf-paper", "hinf-wheelhop", "hinf-comfort", "lqr", "lqg",
                     "damper-passive", "sky-hook", "ground-hook")
 
 
@@ -167,8 +167,14 @@ def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict
     pols = {"lqg": make_policy("lqg-fullcar"),
             "lqg-per-corner": make_policy("lqg-per-corner"),
             "hinf-wheelhop": PerCorner(make_policy("hinf-wheelhop")),
-            "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True)}
+            "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True),
+            "lqg-preview": make_policy("lqg-preview"),
+            PREVIEW_BOUND: make_policy("lqr-fullcar")}
     return {n: evaluate_policy(p, seeds, kw, policy_name=n) for n, p in pols.items()}
+
+
+#: The full-information bound's row of the full car's table (``lqr-fullcar``).
+PREVIEW_BOUND = "lqr-fullcar (full information, not realisable)"
 
 
 def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
@@ -190,6 +196,9 @@ def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]
     a, b = list(records)[:2]
     out["paired"] = (a, b, {c: mci([x[f"{c}_road_holding_improvement_pct"] - y[f"{c}_road_holding_improvement_pct"]
                                     for x, y in zip(records[a], records[b], strict=True)]) for c in CORNERS})
+    out["vs_lqg"] = {n: {c: mci([x[f"{c}_road_holding_improvement_pct"] - y[f"{c}_road_holding_improvement_pct"]
+                                 for x, y in zip(records[n], records["lqg"], strict=True)]) for c in CORNERS}
+                     for n in ("lqg-preview", PREVIEW_BOUND) if n in records and "lqg" in records}
     return out
 
 
@@ -250,7 +259,44 @@ def full_car_section(fc: dict[str, Any], duration_s: float) -> list[str]:
              "holding by the preview; the rear corners spend less on comfort. Adding the body IMU (`heave_accel`, "
              "`pitch_rate`, `roll_rate`, `body_imu=True`, same noise rule) does not help.")
     L.append("")
+    L += preview_section(fc)
     return L
+
+
+def preview_section(fc: dict[str, Any]) -> list[str]:
+    """The wheelbase preview's part of the full car's section (``lqg-preview`` against ``lqg``)."""
+    d = fc.get("vs_lqg", {})
+    if "lqg-preview" not in d or PREVIEW_BOUND not in d:
+        return []
+
+    def paired(name: str) -> str:
+        return ", ".join(f"{c.upper()} {d[name][c][0]:+.3f} ± {d[name][c][1]:.3f}" for c in CORNERS)
+
+    return ["### Wheelbase preview: `lqg-preview`", "",
+            "`lqg-preview` (`baselines/lqg_preview.py`) is `lqg` on `AeroFullCar-v0` with `preview=True` "
+            "(`aero_env/preview.py`, `docs/full_car.md`): its Kalman filter's model is `lqg`'s 66 states plus a "
+            "delay line of 2 D states (the front tyre deflections of 1..D steps ago; D = 9 at 200 km/h, 200 Hz), "
+            "and it also measures `rl_preview_tire_deflection` and `rr_preview_tire_deflection` as the line's "
+            "last states (measurement noise as `lqg`'s front ones); for the first D steps of an episode (preview "
+            "0) it uses the steady filter without them. Same state feedback as `lqg` (the delay line is neither "
+            "controllable nor costed). On a real car it needs what `lqg` needs (tyre-deflection estimates at the "
+            "four corners, the full-car model with the wheelbase and the speed) plus the front tyre deflections "
+            "passed back to the rear controller over the car's bus.", "",
+            f"Measured (table above; paired differences against `lqg`, points): `lqg-preview` {paired('lqg-preview')}; "
+            f"`lqr-fullcar` {paired(PREVIEW_BOUND)}. The preview does not help `lqg`: it is the front tyre "
+            "deflections of D steps ago, which `lqg`'s filter has already used and carries to the rear wheels "
+            "through the model's Pade delay chain, so on the exact model it adds no information (the filter's "
+            "one-step prediction error variance of the rear road-holding signal falls by 0.09 %, only because "
+            "the filter counts the preview's measurement noise as independent of the front's, which it is not: "
+            "it is the same reading). Neither the delay chain's order (`lqg` is designed on the simulator's own "
+            "Pade chain) nor the measurement noise change that (with `sensor_noise=0.1` and both filters designed "
+            "for it, `benchmarks/preview_information.py --noisy`, the difference stays within 0.01 points). The "
+            "full-information bound `lqr-fullcar` (`lqg`'s state feedback on the true road, both tracks and the "
+            "delay chains: the rear road of the next wheelbase known exactly; `observation=\"full_state\"`) is "
+            "only about 0.1 point above `lqg` at the rear: `lqg`'s rear corners are limited by the airfoil "
+            "(saturated 66 % of the time), not by what they know of the road. The preview is information for "
+            "controllers without the model's memory: a memoryless learned policy (`ppo-fullcar`'s rear corners, "
+            "trained without it, reach +15-16 %) or a corner controller that sees only its own corner.", ""]
 
 
 def fig_plane(path: Path, plane: dict[str, Any]) -> None:
@@ -325,6 +371,86 @@ def _row(name: str, s: dict[str, float], extra: str = "") -> str:
             f"| {s['alpha_saturation_fraction']:.3f} |{extra}")
 
 
+def _tradeoff_rows(tr: dict[str, Any]) -> list[str]:
+    L = ["| W3 family | comfort gain | gamma | RH % | comfort % | saturation | linear loop RH %, comfort % |",
+         "|---|---|---|---|---|---|---|"]
+    for fam, rows in tr["curve"].items():
+        for r in rows:
+            s, lin = r["nominal"], r["linear"]
+            L.append(f"| {fam} | {r['gain']:g} | {r['K']['gamma']:.4f} | {s['road_holding_improvement_pct']:+.2f} "
+                     f"| {s['comfort_improvement_pct']:+.2f} | {s['alpha_saturation_fraction']:.2f} "
+                     f"| {100 * (1 - lin['J_RH']):+.2f}, {100 * (1 - lin['J_C']):+.2f} |")
+    return L
+
+
+def comfort_section(tr: dict[str, Any], cmd_seeds: str) -> list[str]:
+    """The ``hinf-comfort`` section: T_c, the Bode integral, the trade-off curve, the pick, Tables V-VII."""
+    from baselines import comfort_tradeoff as ct
+    from baselines import hinf
+
+    best, fam = tr["best"], ct.SHIPPED_FAMILY
+    rh_at_c, c_at_rh = ct.paper_point_position(tr["curve"][fam])
+    wh = tr["marks"]["hinf-wheelhop"]
+    p_rh, p_c = ct.PAPER_POINT
+    L = ["### `hinf-comfort`: the comfort requirement of Fig. 7 (issue 13)", "",
+         "The chassis feels only the wheel, and the wheel feels the sum of the tyre force -k_t z_def and the lift, so "
+         "the closed loop's chassis acceleration over the open loop's is T_c = H2CL / H2OL = 1 - G3 R S with "
+         "G3 = (k_v / k_t) A(s) H1OL(s) (`baselines/hinf.py`: `comfort_plant_ss`, `comfort_ratio`; "
+         "`tests/test_hinf_comfort.py` checks it against eq. (16) divided by H2OL). A comfort-weighted design adds a "
+         "third row W3 T_c to the mixed-sensitivity stack (`comfort_augmented_plant`, the same slycot `sb10fd` "
+         "bisection) on `hinf-wheelhop`'s W1 and W2.", "",
+         "Fig. 7's requirement read literally, |H2CL| <= |H2OL| over all of 0-20 Hz, cannot be bought in the time "
+         "domain: T_c(0) = 1 for every controller and T_c - 1 has a double zero at s = 0 (H1OL ~ s^2), so by "
+         "Poisson's integral int log|T_c(j w)| / w^2 dw >= 0: attenuation in the band, where the 1/w^2 weight is "
+         "large, must be paid for by amplification elsewhere, and only above 20 Hz is it free. Paying there takes "
+         "angle commands above the 10 Hz servo, which saturate: the flat-weight family below (the literal reading, "
+         "W3 flat on T_c over 0-20 Hz, `_w3_flat`) saturates about half of the time and more in simulation and "
+         "loses comfort at every gain. J_C (H2 reading) is the integral of "
+         "|H2CL|^2 = |T_c|^2 |H2OL|^2 over 0-20 Hz, so what it asks for is small |H2CL| where |H2OL| is large, not "
+         "|T_c| <= 1 everywhere: the shipped family weights the closed loop's chassis acceleration itself, "
+         f"W3 = {hinf.DESIGNS['hinf-comfort'].w3_text} (`_w3_accel`), i.e. the ceiling "
+         "|H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|), loose below the 3 Hz corner (the body mode, where this "
+         "actuator moves T_c little and the integral bites hardest).", "",
+         "**Trade-off curve** (`python -m baselines.comfort_tradeoff " + cmd_seeds + " --figure "
+         "docs/figures/fig_hinf_comfort_tradeoff.png`; also run by `aero-bench figures`): each design synthesised and "
+         "run in the simulation (saturation included) at the nominal condition, road seeds as above; the last "
+         "column is the continuous loop without saturation (eqs. 15-16, `analysis.continuous_hinf_indices`):", ""]
+    L += _tradeoff_rows(tr)
+    L += ["", f"`hinf-wheelhop` (no comfort row) on the same roads: {wh[0]:+.2f} % / {wh[1]:+.2f} %.", "",
+          "![trade-off](figures/fig_hinf_comfort_tradeoff.png)", ""]
+    if best is None:
+        L += ["No design of the sweep keeps comfort >= 0 at all seven grid conditions.", ""]
+        return L
+    K, s = best["K"], best["grid"]["nominal"]
+    f = np.linspace(1e-3, 20.0, 40001)
+    tc = np.abs(hinf.comfort_ratio(K, f))
+    tc_max, tc_hz = float(tc.max()), float(f[tc.argmax()])
+    L += [f"**The pick** (`comfort_tradeoff.pick`: every design with comfort >= 0 at nominal run on the seven "
+          "conditions of Tables V-VII, the conditions of leaderboard suite v1; the best nominal road holding with "
+          f"comfort >= 0 at all seven): family {best['family']!r}, comfort_gain {best['gain']:g}, gamma "
+          f"{K['gamma']:.4f}, order {K['order']}: {s['road_holding_improvement_pct']:+.2f} % road holding, "
+          f"{s['comfort_improvement_pct']:+.2f} % comfort, saturated {100 * s['alpha_saturation_fraction']:.0f} % "
+          "of the time at nominal. It is the stored `hinf-comfort` (`baselines/data/hinf_comfort.npz`, "
+          "`aero-bench synthesize --check`). What it satisfies in the frequency domain (`tests/test_hinf_comfort.py`): "
+          "the weighted bound |W3 T_c| <= gamma, i.e. |H2CL(j w)| <= gamma / (comfort_gain |HP(j w)|) at every "
+          f"frequency (so |H2CL| <= sqrt2 gamma / comfort_gain = {math.sqrt(2) * K['gamma'] / best['gain']:.3f} "
+          "from 3 Hz up); it does **not** satisfy Fig. 7's |H2CL| <= |H2OL| over all of 0-20 Hz "
+          f"(max |T_c| on 0-20 Hz: {tc_max:.3f} at {tc_hz:.1f} Hz).", "",
+          f"**Where the paper's point lies**: (+{p_rh:.2f} %, +{p_c:.2f} %) is above the curve: at the paper's comfort "
+          f"the best road holding of the shipped family is {rh_at_c:+.2f} %, at the paper's road holding its best "
+          f"comfort is {c_at_rh:+.2f} %. The linear loops (last column) lie below it too: without saturation the same "
+          "designs give more road holding and less comfort than in the simulation, so it is not the +-15 deg stop "
+          "that keeps the point out of reach but the plant: the lift acts on the wheel and the chassis feels the "
+          "wheel's total force, so T_c = 1 - G3 R S stays near 1 wherever the loop is active (the Bode integral "
+          "above), and the 10 Hz servo cannot pay above 20 Hz. With this plant and servo the paper's (+7.41, "
+          "+1.71) is not reachable by these designs; the paper does not say how its comfort gain arises, nor "
+          "report its saturation.",
+          "", "Tables V-VII layout (`hinf-comfort`, the pick above; paper = its H-infinity controller):", ""]
+    L += ct.tables_markdown(best["grid"])
+    L += [""]
+    return L
+
+
 def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     from baselines import hinf, lqg
 
@@ -361,6 +487,17 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "\"Full car\") |")
     a("| `lqg-per-corner` | four airfoils (`AeroFullCar-v0`) | each corner's `tire_deflection` | idem | the quarter "
       "car's `lqg` at every corner (`PerCorner`) |")
+    a("| `lqg-preview` | four airfoils (`AeroFullCar-v0`, `preview=True`) | the four `{corner}_tire_deflection` and "
+      "`rl_preview_tire_deflection`, `rr_preview_tire_deflection` (entries 35, 43) | idem | `lqg-fullcar` whose "
+      "Kalman filter also reads the wheelbase preview through a delay line (see \"Wheelbase preview\") |")
+    a("| `lqr-fullcar` | four airfoils (`AeroFullCar-v0`) | **full_state**: the design states incl. the road and "
+      "its delay chains (unmeasurable) | exact ZOH design at `control_hz`, nominal condition | `lqg-fullcar`'s "
+      "state feedback on the true states: the full-information bound of every preview, not realisable |")
+    a("| `mpc` | airfoil | sensors[0] `tire_deflection` (+ its applied command) | exact ZOH design at `control_hz` | "
+      "constrained MPC on lqg's Kalman estimate, OSQP every step (`docs/references.md`) |")
+    a("| `clairvoyant` | airfoil | **full_state** [0:13] and **the whole future road** (privileged) | idem, for the "
+      "environment's condition | the non-causal ceiling: QPs over windows of the known road; not realisable "
+      "(`docs/references.md`) |")
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
@@ -373,6 +510,10 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "`make_policy(name, control_hz=f)` (and `aero-bench evaluate --control-hz f`) builds them for rate f: "
       "the H-inf controllers re-discretise the same stored continuous controller (Tustin), the LQ ones are "
       "re-designed on the exact ZOH model at f.")
+    a("")
+    a("`mpc` and `clairvoyant` (issue 13): what each is, what it needs on a real car, and their numbers per grid "
+      "condition are in `docs/references.md` (`benchmarks/mpc_sweep.py`, `benchmarks/mpc_timing.py`, "
+      "`benchmarks/clairvoyant_convergence.py`, leaderboard suite v3).")
     a("")
     a("## Nominal table")
     a("")
@@ -418,7 +559,7 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
         a(f"- **{n}**: {d.description}. W1 = {d.w1_text}; W2 = {d.w2_text}. Parameters: "
           + ", ".join(f"{k} = {v:g}" for k, v in sorted(K["params"].items())) + ".")
     a("")
-    a("Why two designs (`docs/model_notes.md` §5): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
+    a("Why two of them (`docs/model_notes.md` §5): as printed, |W_s| of eq. (14) is ~1 at low and high frequency "
       "with a dip to 0.86 near 7 Hz, so ||W_s S|| <= 1 is met by R = 0. `hinf-paper` reads it as the bound "
       "|S| <= |W_s| (W1 = 1/W_s, its pole at s = 0 moved to -1e-6 rad/s) with the smallest effort weight that keeps "
       "the problem regular: it asks for a shallow notch near 7 Hz, below the wheel hop, and its controller's gain "
@@ -431,6 +572,8 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
       "gain 0.15-1, roll-off 10-100 Hz, low-frequency corner 2-9 Hz). Discretised with Tustin (bilinear, no "
       "prewarping) at the env's rate; no anti-windup (as in the paper).")
     a("")
+    if "tradeoff" in ctx:
+        L.extend(comfort_section(ctx["tradeoff"], cmd_seeds))
     a("![Fig. 6](figures/fig6_H1_open_closed.png) ![Fig. 7](figures/fig7_H2_open_closed.png)")
     a("")
     a("![sensitivity](figures/fig_hinf_sensitivity.png)")
@@ -573,7 +716,13 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
         linear_check[n] = (analysis.predicted_indices(make_policy(n)), evaluate(n, sd, {**base, "iri": iri}))
     log("linear check")
 
+    from baselines import comfort_tradeoff
+
+    tradeoff = comfort_tradeoff.run(sd, duration_s, fig_dir / "fig_hinf_comfort_tradeoff.png", log=log)
+    log("hinf-comfort trade-off")
+
     ctx = {"seeds": sd, "duration_s": duration_s, "controllers": controllers, "hinf_lin": hinf_lin,
+           "tradeoff": tradeoff,
            "nominal": nominal, "plane": plane, "rates": rates, "lq_sweep": lq_sweep, "linear_check": linear_check,
            "full_car": full_car,
            "lin_iri": lin_iri, "lin_iri_paper": lin_iri_paper,

@@ -16,7 +16,8 @@ def _known_names() -> str:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The ``leaderboard`` subcommand's options."""
     p.add_argument("--suite", help="suite YAML, or a built-in suite's name: v1 (the default: the quarter car, "
-                                   "Tables V-VII), v2 (the quarter car and the full car, Tables V-VII and II-IV)")
+                                   "Tables V-VII), v2 (the quarter car and the full car, Tables V-VII and II-IV), "
+                                   "v3 (v2 + the mpc, clairvoyant and hinf-comfort references, headroom captured)")
     p.add_argument("--policy", action="extend", nargs="+", default=[], metavar="NAME_OR_PATH",
                    help=f"extra policy (repeatable): a known name ({_known_names()}) or a weights-only agent "
                         "NAME.json / a directory with policy.json")
@@ -29,11 +30,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="evaluate only the --policy ones (plus passive and the reference policy)")
     p.add_argument("--no-cache", action="store_true", help="recompute everything (and overwrite the cache)")
     p.add_argument("--no-shipped", action="store_true", help="leave out the shipped agents")
+    p.add_argument("--publish", metavar="DIR",
+                   help="also copy the report, figures and summary JSON into DIR as leaderboard_v<N>.* "
+                        "(docs/results from the repository root: what `aero-bench site` reads)")
+    p.add_argument("--ray", action="store_true",
+                   help="run the (policy, condition) evaluations as Ray tasks: the same records and cache as the "
+                        "serial run (needs the 'scale' extra; docs/scale.md)")
+    p.add_argument("--address", metavar="ADDR",
+                   help="with --ray: join the Ray cluster at ADDR ('auto', HOST:6379, ray://HOST:10001); "
+                        "default: a local instance sized to this machine")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the leaderboard for parsed ``args``; exit code 1 if some policy failed, else 0."""
     res = run_leaderboard(suite=args.suite, policies=args.policy or [], out=args.out, quick=args.quick,
                           trust_pickle=args.trust_pickle, only=args.only, use_cache=not args.no_cache,
-                          include_shipped=not args.no_shipped)
+                          include_shipped=not args.no_shipped, publish=args.publish, ray=args.ray,
+                          address=args.address)
     return 1 if res["stats"].failed else 0
