@@ -67,10 +67,12 @@ def test_submit_an_agent_to_the_leaderboard(tmp_path):
     assert (tmp_path / "pub" / "leaderboard_v900.json").is_file()
 
 
-def test_run_a_sweep(tmp_path, capsys):
+def test_run_a_sweep(tmp_path):
+    pytest.importorskip("ray", reason="the sweep needs the 'scale' extra (Ray)")
+    from test_sweep import TINY_SWEEP
+
+    cfg = tmp_path / "tiny_sweep.yml"
+    cfg.write_text(TINY_SWEEP.replace("seeds: [0, 1]", "seeds: [0]"))
     ns = runpy.run_path(str(EXAMPLES / "run_sweep.py"))
-    if not ns["sweep_available"]():
-        assert ns["main"]([]) == 0
-        assert "skipped" in capsys.readouterr().out
-        pytest.skip("aero-bench has no 'sweep' command yet (issue 15): the example says so and exits 0")
-    assert ns["main"](["--num-samples", "2", "--timesteps", "2048", "--out", str(tmp_path / "sweep")]) == 0
+    assert ns["main"](["--config", str(cfg), "--out", str(tmp_path / "sweep")]) == 0
+    assert (tmp_path / "sweep" / "best_config.yml").is_file()
