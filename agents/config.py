@@ -313,6 +313,11 @@ class RunSettings:
         ``AeroFullCar-v0`` with ``backend: native`` only: weights (FL, FR, RL, RR) of the corners'
         road-holding reward terms in training (default None: their mean, the env's reward);
         :class:`agents.envs.PassiveTwinVecEnv`.  A training device: it changes the objective.
+    action_distribution : {"gaussian", "squashed_gaussian"}
+        PPO's action distribution: ``"gaussian"`` (SB3's ``MlpPolicy``: the sample is clipped to
+        the bounds) or ``"squashed_gaussian"`` (:class:`agents.policies.SquashedMlpPolicy`:
+        ``tanh`` of a Gaussian, every sample inside the bounds).  rl_zoo3 ignores this section and
+        trains the clipped Gaussian.
     """
 
     eval_freq: int = 50_000
@@ -326,6 +331,7 @@ class RunSettings:
     backend: str = "dummy"
     reward_baseline: str = "none"
     corner_weights: list[float] | None = None
+    action_distribution: str = "gaussian"
 
 
 def c_corner_weights(v: Any) -> list[float]:
@@ -340,6 +346,7 @@ _RUN_KEYS = {
     "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
+    "action_distribution": c_choice("gaussian", "squashed_gaussian"),
 }
 
 
@@ -383,6 +390,15 @@ class TrainConfig:
         from aero_env.config import make_config
 
         return make_config(**({"vehicle": "full_car"} if self.is_full_car else {}), **self.env_kwargs)
+
+    def policy_class(self):
+        """The ``policy`` argument of the SB3 constructor: the config's policy name, or
+        :class:`agents.policies.SquashedMlpPolicy` for ``action_distribution: squashed_gaussian``."""
+        if self.run.action_distribution == "squashed_gaussian":
+            from agents.policies import SquashedMlpPolicy
+
+            return SquashedMlpPolicy
+        return self.policy
 
     def policy_kwargs(self) -> dict[str, Any]:
         return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}
@@ -583,6 +599,9 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
         run = _run_settings(data[RUN_SECTION], errors.err, errors.bad)
     if run.corner_weights is not None and (env_id != "AeroFullCar-v0" or run.backend != "native"):
         raise errors.err(f"{RUN_SECTION}.corner_weights", "only for AeroFullCar-v0 with backend: native")
+    if run.action_distribution != "gaussian" and algo != "ppo":
+        raise errors.err(f"{RUN_SECTION}.action_distribution",
+                         f"only for ppo ({algo}'s actor is squashed already); remove it")
 
     return TrainConfig(
         algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,

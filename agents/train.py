@@ -496,7 +496,7 @@ def _new_model(plan: RunPlan, venv):
     cfg = plan.cfg
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
-    model = algo_class(plan.algo)(cfg.policy, venv, seed=plan.seed, device=cfg.run.device,
+    model = algo_class(plan.algo)(cfg.policy_class(), venv, seed=plan.seed, device=cfg.run.device,
                                   tensorboard_log=str(plan.run_path / "tb"), verbose=0, **cfg.sb3_kwargs())
     return model, venv
 

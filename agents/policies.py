@@ -1,0 +1,90 @@
+"""A bounded action distribution for PPO: the tanh-squashed Gaussian.
+
+SB3's PPO samples an unbounded Gaussian and clips the sample to the action bounds.  Beyond the
+bounds a clipped action carries no gradient, so the Gaussian's mean is free to walk out of
+[-1, 1] (agents/README.md: the airfoil then saturates and the policy stops acting on the wheel
+hop).  :class:`SquashedMlpPolicy` is SB3's ``MlpPolicy`` with the action ``a = tanh(u)``,
+``u ~ N(mu(obs), sigma)``: every sample is inside the bounds, the deterministic action is
+``tanh(mu)`` (the weights-only format's ``"tanh"`` output, :mod:`agents.weights_only`), and the
+log-density is that of the squashed variable (change of variables)::
+
+    log p(a) = log N(u; mu, sigma) - sum_i log(1 - tanh(u_i)^2),   u = atanh(a)
+    log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2 u))            (exact, stable for large |u|)
+
+PPO stores the (squashed) action in its rollout buffer and recomputes its log-density at every
+epoch, so ``u`` is recovered with ``atanh`` of an action clamped to ``|a| <= 1 - eps`` (float32:
+|u| <= 8.3).  The Jacobian term is the same function of ``u`` for the old and the new policy, so
+the probability ratio of PPO's clipped objective is the Gaussian's ratio of ``u``; the entropy has
+no closed form (SB3 then uses ``-mean(log p)``, which with ``ent_coef: 0`` is not used).
+
+Chosen by ``action_distribution: squashed_gaussian`` in a config's ``aero-bench`` section
+(:class:`agents.config.RunSettings`; rl_zoo3 ignores that section and trains the clipped Gaussian).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch as th
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.preprocessing import get_action_dim
+
+LOG2 = math.log(2.0)
+
+
+def log1m_tanh_sq(u: th.Tensor) -> th.Tensor:
+    """``log(1 - tanh(u)^2)`` without cancellation: ``2 (log 2 - u - log(1 + exp(-2 u)))``."""
+    return 2.0 * (LOG2 - u - th.logaddexp(th.zeros_like(u), -2.0 * u))
+
+
+def atanh_clamped(a: th.Tensor) -> th.Tensor:
+    """``atanh(a)`` with ``a`` clamped to ``[-1 + eps, 1 - eps]`` (eps: the dtype's machine epsilon)."""
+    eps = th.finfo(a.dtype).eps
+    return th.atanh(a.clamp(-1.0 + eps, 1.0 - eps))
+
+
+class TanhGaussianDistribution(DiagGaussianDistribution):
+    """Diagonal Gaussian ``u`` squashed by ``tanh``; actions in (-1, 1).
+
+    ``log_prob(a)`` is the density of the squashed action (see the module docstring); ``sample``
+    and ``mode`` return ``tanh`` of the Gaussian's sample and mean.  ``entropy`` is None (no closed
+    form).
+    """
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        u = atanh_clamped(actions)
+        return super().log_prob(u) - log1m_tanh_sq(u).sum(dim=1)
+
+    def entropy(self) -> th.Tensor | None:
+        return None
+
+    def sample(self) -> th.Tensor:
+        return th.tanh(super().sample())
+
+    def mode(self) -> th.Tensor:
+        return th.tanh(super().mode())
+
+
+class SquashedMlpPolicy(ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` (actor-critic, separate MLPs) with :class:`TanhGaussianDistribution`.
+
+    The action space must be [-1, 1] in every dimension (the env's): ``squash_output`` is set, so
+    SB3 maps the policy's output to the bounds with ``unscale_action`` (the identity there) instead
+    of clipping it.  Takes ``MlpPolicy``'s keyword arguments (``net_arch``, ``activation_fn``,
+    ``log_std_init``, ...; not ``use_sde`` or ``squash_output``).
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, **kwargs) -> None:
+        for k in ("use_sde", "squash_output"):
+            if kwargs.get(k):
+                raise ValueError(f"SquashedMlpPolicy does not take {k}=True (it squashes a plain Gaussian)")
+        low, high = action_space.low, action_space.high
+        if not (th.as_tensor(low == -1.0).all() and th.as_tensor(high == 1.0).all()):
+            raise ValueError(f"SquashedMlpPolicy needs the action bounds [-1, 1], got [{low}, {high}]")
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        self.action_dist = TanhGaussianDistribution(get_action_dim(self.action_space))
+        self._squash_output = True
+        super()._build(lr_schedule)
