@@ -25,7 +25,6 @@ both with ``metrics="streaming"`` (the two runs see the same transitions, tests/
 from __future__ import annotations
 
 import argparse
-import copy
 import os
 import statistics
 import sys

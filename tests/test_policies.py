@@ -46,7 +46,8 @@ def test_log_prob_is_the_change_of_variables_density(mean, log_std):
     sigma = math.exp(log_std)
     a = th.tensor([[-0.95], [-0.3], [0.0], [0.5], [0.99]], dtype=th.float64)
     u = np.arctanh(a.numpy()[:, 0])
-    ref = -0.5 * ((u - mean) / sigma) ** 2 - math.log(sigma) - 0.5 * math.log(2 * math.pi) - np.log(1 - a.numpy()[:, 0] ** 2)
+    ref = (-0.5 * ((u - mean) / sigma) ** 2 - math.log(sigma) - 0.5 * math.log(2 * math.pi)
+           - np.log(1 - a.numpy()[:, 0] ** 2))
     np.testing.assert_allclose(d.log_prob(a).numpy(), ref, rtol=0, atol=1e-9)
     # normalised: integrate over u (a = tanh u), where p(a) da = N(u) du, on a fine grid
     ug = th.linspace(mean - 12 * sigma, mean + 12 * sigma, 200_001, dtype=th.float64)
@@ -59,7 +60,8 @@ def test_log_prob_is_the_change_of_variables_density(mean, log_std):
     # and agrees with torch's own transformed distribution
     tdist = th.distributions.TransformedDistribution(th.distributions.Normal(mean, sigma),
                                                      [th.distributions.TanhTransform()])
-    np.testing.assert_allclose(d.log_prob(a).numpy(), tdist.log_prob(a[:, 0]).numpy(), rtol=1e-6, atol=1e-6)  # torch: float32
+    # (torch's is float32)
+    np.testing.assert_allclose(d.log_prob(a).numpy(), tdist.log_prob(a[:, 0]).numpy(), rtol=1e-6, atol=1e-6)
 
 
 def test_ppo_with_the_squashed_policy_acts_in_bounds_and_exports_as_tanh(tmp_path):
