@@ -302,8 +302,11 @@ class RunSettings:
         ``torch.set_num_threads`` (1 is fastest for these small networks on 2 cores).
     device : str
         Torch device.
-    backend : {"dummy", "native"}
-        Vector-env backend of :func:`agents.envs.make_training_vec_env`.
+    backend : {"native", "dummy"}
+        Vector-env backend of :func:`agents.envs.make_training_vec_env`: ``"native"`` (default; the
+        batched native vector env through the SB3 adapter, one core for all cars: PPO's shipped
+        config learns ~8x faster on it than the 8 ``DummyVecEnv`` envs before, benchmarks/sb3_throughput.py)
+        or ``"dummy"`` (``DummyVecEnv`` over single envs, what rl_zoo3 builds).
     reward_baseline : {"none", "passive_twin"}
         ``"passive_twin"`` trains on the env's reward minus the reward a passive car earns on
         the same road (:class:`agents.envs.PassiveBaselineReward`): the subtracted term does not
@@ -328,7 +331,7 @@ class RunSettings:
     save_replay_buffer: bool = True
     torch_threads: int = 1
     device: str = "cpu"
-    backend: str = "dummy"
+    backend: str = "native"
     reward_baseline: str = "none"
     corner_weights: list[float] | None = None
     action_distribution: str = "gaussian"

@@ -125,18 +125,21 @@ def selection_metric(cfg: TrainConfig) -> str:
 
 def make_evaluator(cfg: TrainConfig) -> Callable:
     """model -> summary of one evaluation on the held-out seeds, normalisation applied (the full
-    car: with the corner means of :func:`aero_env.evaluation.summarize_corners`)."""
+    car: with the corner means of :func:`aero_env.evaluation.summarize_corners`).  The model acts
+    through :func:`agents.weights_only.policy_from_sb3` (its deterministic actor, as shipped)."""
     from aero_env.evaluation import add_corner_means, evaluate_policy, summarize, summarize_corners
 
-    from agents.zoo import LearnedAgent, ObsNormalizer
+    from agents.weights_only import policy_from_sb3
 
     seeds = eval_seeds(cfg.run.n_eval_episodes)
     kwargs = eval_env_kwargs(cfg)
+    observation = cfg.env_config().observation.kind
 
     def evaluate(model) -> dict[str, Any]:
-        vn = model.get_vec_normalize_env()
-        agent = LearnedAgent(model, ObsNormalizer.from_vecnormalize(vn) if vn is not None else None,
-                             name=cfg.algo, algo=cfg.algo, env_id=cfg.env_id)
+        # the model's deterministic actor as the weights-only policy it ships as (the same actions to
+        # float32 round-off, agents.weights_only.verify_against_sb3), without SB3's per-call overhead
+        agent = policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo, observation=observation,
+                                env_id=cfg.env_id)
         records = evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)
         return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 

@@ -1,0 +1,46 @@
+"""The shipped PPO config learns: it trains on the native vector env and a short run improves J_RH."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from agents.config import load_config  # noqa: E402
+from agents.train import train  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+ENV = "AeroQuarterCar-v0"
+
+
+def test_shipped_ppo_config_is_native_and_squashed():
+    cfg = load_config(ROOT / "configs" / "ppo.yml", "ppo")
+    assert cfg.run.backend == "native" and cfg.n_envs >= 64
+    assert cfg.run.action_distribution == "squashed_gaussian"
+    from agents.policies import SquashedMlpPolicy
+
+    assert cfg.policy_class() is SquashedMlpPolicy
+
+
+def test_short_native_run_improves_j_rh_over_its_initial_policy(tmp_path):
+    """The shipped configs/ppo.yml, unchanged but for the step count and a cheaper evaluation: a few
+    rollouts on the native backend take the held-out J_RH well below the initial policy's (~1)."""
+    data = yaml.safe_load((ROOT / "configs" / "ppo.yml").read_text())
+    steps = 4 * data[ENV]["n_envs"] * data[ENV]["n_steps"]
+    data[ENV]["n_timesteps"] = steps
+    data["aero-bench"].update(eval_freq=steps, n_eval_episodes=8, eval_duration_s=5.0, checkpoint_freq=steps)
+    p = tmp_path / "ppo.yml"
+    p.write_text(yaml.safe_dump(data, sort_keys=False))
+    res = train(algo="ppo", config=p, seed=3, run_dir=tmp_path / "run", progress_bar=False, argv=["test"],
+                log=lambda msg: None)
+    assert res.status == "completed" and res.num_timesteps == steps
+    with open(res.run_dir / "eval.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    first, last = float(rows[0]["J_RH"]), float(rows[-1]["J_RH"])
+    assert int(rows[0]["timesteps"]) == 0 and int(rows[-1]["timesteps"]) == steps
+    assert abs(first - 1.0) < 0.01  # the initial policy is about passive (mean action ~0)
+    assert last < first - 0.02, (first, last)  # > 2 points of road holding gained
