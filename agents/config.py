@@ -46,6 +46,8 @@ ZOO_ONLY_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "m
                  "replay_buffer_class", "replay_buffer_kwargs", "normalize_kwargs")
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Identity")
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
+#: PPO's action distributions (``aero-bench.action_distribution``; agents/policies.py)
+ACTION_DISTRIBUTIONS = ("gaussian", "bounded_mean_gaussian", "squashed_gaussian")
 
 
 class ConfigError(ValueError):
@@ -316,9 +318,10 @@ class RunSettings:
         ``AeroFullCar-v0`` with ``backend: native`` only: weights (FL, FR, RL, RR) of the corners'
         road-holding reward terms in training (default None: their mean, the env's reward);
         :class:`agents.envs.PassiveTwinVecEnv`.  A training device: it changes the objective.
-    action_distribution : {"gaussian", "squashed_gaussian"}
+    action_distribution : {"gaussian", "bounded_mean_gaussian", "squashed_gaussian"}
         PPO's action distribution: ``"gaussian"`` (SB3's ``MlpPolicy``: the sample is clipped to
-        the bounds) or ``"squashed_gaussian"`` (:class:`agents.policies.SquashedMlpPolicy`:
+        the bounds), ``"bounded_mean_gaussian"`` (:class:`agents.policies.BoundedMeanMlpPolicy`: the
+        same with the mean ``tanh``-bounded to the action bounds) or ``"squashed_gaussian"`` (:class:`agents.policies.SquashedMlpPolicy`:
         ``tanh`` of a Gaussian, every sample inside the bounds).  rl_zoo3 ignores this section and
         trains the clipped Gaussian.
     """
@@ -349,7 +352,7 @@ _RUN_KEYS = {
     "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
-    "action_distribution": c_choice("gaussian", "squashed_gaussian"),
+    "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
 }
 
 
@@ -397,11 +400,10 @@ class TrainConfig:
     def policy_class(self):
         """The ``policy`` argument of the SB3 constructor: the config's policy name, or
         :class:`agents.policies.SquashedMlpPolicy` for ``action_distribution: squashed_gaussian``."""
-        if self.run.action_distribution == "squashed_gaussian":
-            from agents.policies import SquashedMlpPolicy
+        from agents import policies
 
-            return SquashedMlpPolicy
-        return self.policy
+        return {"squashed_gaussian": policies.SquashedMlpPolicy,
+                "bounded_mean_gaussian": policies.BoundedMeanMlpPolicy}.get(self.run.action_distribution, self.policy)
 
     def policy_kwargs(self) -> dict[str, Any]:
         return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}

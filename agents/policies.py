@@ -79,12 +79,39 @@ class SquashedMlpPolicy(ActorCriticPolicy):
         for k in ("use_sde", "squash_output"):
             if kwargs.get(k):
                 raise ValueError(f"SquashedMlpPolicy does not take {k}=True (it squashes a plain Gaussian)")
-        low, high = action_space.low, action_space.high
-        if not (th.as_tensor(low == -1.0).all() and th.as_tensor(high == 1.0).all()):
-            raise ValueError(f"SquashedMlpPolicy needs the action bounds [-1, 1], got [{low}, {high}]")
+        _check_unit_bounds(action_space, type(self).__name__)
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
 
     def _build(self, lr_schedule) -> None:
         self.action_dist = TanhGaussianDistribution(get_action_dim(self.action_space))
         self._squash_output = True
         super()._build(lr_schedule)
+
+
+class BoundedMeanMlpPolicy(ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` (clipped Gaussian) whose mean is ``tanh`` of the action head: ``mu in (-1, 1)``.
+
+    The samples ``mu + sigma eps`` are still clipped to the bounds by SB3, so the log-density is
+    the plain Gaussian's (exact, no inversion), but the mean cannot walk out of the bounds, where a
+    clipped action carries no gradient, and the deterministic action ``tanh(head)`` is the
+    weights-only format's ``"tanh"`` output.  At most half of the samples of a state saturate at
+    one bound (the mean's side); an unbounded mean lets the policy push ever more of them there,
+    the stochastic policy's optimum, not the deterministic one's (agents/README.md).  The action
+    space must be [-1, 1].
+    """
+
+    def __init__(self, observation_space, action_space, lr_schedule, **kwargs) -> None:
+        if kwargs.get("use_sde") or kwargs.get("squash_output"):
+            raise ValueError("BoundedMeanMlpPolicy does not take use_sde=True or squash_output=True")
+        _check_unit_bounds(action_space, type(self).__name__)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)  # the head's Linear is initialised and in the optimiser already
+        self.action_net = th.nn.Sequential(self.action_net, th.nn.Tanh())
+
+
+def _check_unit_bounds(action_space, name: str) -> None:
+    low, high = action_space.low, action_space.high
+    if not (th.as_tensor(low == -1.0).all() and th.as_tensor(high == 1.0).all()):
+        raise ValueError(f"{name} needs the action bounds [-1, 1], got [{low}, {high}]")

@@ -550,8 +550,12 @@ def sb3_actor(model) -> dict[str, Any]:
         if not isinstance(policy.action_dist, DiagGaussianDistribution):
             raise AgentFormatError(f"unsupported action distribution {type(policy.action_dist).__name__}")
         hidden, act = _parse_mlp(policy.mlp_extractor.policy_net)
-        out, _ = _parse_mlp(policy.action_net)
-        output = "tanh" if policy.squash_output else "clip"
+        import torch.nn as nn
+
+        head = list(policy.action_net) if isinstance(policy.action_net, nn.Sequential) else [policy.action_net]
+        bounded_mean = bool(head) and isinstance(head[-1], nn.Tanh)  # agents.policies.BoundedMeanMlpPolicy
+        out, _ = _parse_mlp(policy.action_net, final_tanh=bounded_mean)
+        output = "tanh" if (policy.squash_output or bounded_mean) else "clip"
     elif hasattr(policy, "actor") and hasattr(policy.actor, "latent_pi"):  # SAC
         actor = policy.actor
         _check_flatten(actor.features_extractor)

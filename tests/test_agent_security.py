@@ -204,6 +204,9 @@ def test_oversize_files_are_refused_before_reading(tmp_path, monkeypatch):
     size = w.stat().st_size
     # no declared size: the fixed bound (a sparse 300 MiB file is refused by its size, not read)
     big = _weights_only_copy(tmp_path, "big")
+    mb = json.loads((big / "policy.json").read_text())
+    mb.pop("weights_bytes", None)  # (the shipped manifest declares it)
+    (big / "policy.json").write_text(json.dumps(mb))
     with open(big / "policy.safetensors", "r+b") as f:
         f.truncate(300 << 20)
     reads = []

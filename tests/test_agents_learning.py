@@ -17,13 +17,13 @@ ROOT = Path(__file__).resolve().parent.parent
 ENV = "AeroQuarterCar-v0"
 
 
-def test_shipped_ppo_config_is_native_and_squashed():
+def test_shipped_ppo_config_is_native_with_a_bounded_mean():
     cfg = load_config(ROOT / "configs" / "ppo.yml", "ppo")
     assert cfg.run.backend == "native" and cfg.n_envs >= 64
-    assert cfg.run.action_distribution == "squashed_gaussian"
-    from agents.policies import SquashedMlpPolicy
+    assert cfg.run.action_distribution == "bounded_mean_gaussian"
+    from agents.policies import BoundedMeanMlpPolicy
 
-    assert cfg.policy_class() is SquashedMlpPolicy
+    assert cfg.policy_class() is BoundedMeanMlpPolicy
 
 
 def test_short_native_run_improves_j_rh_over_its_initial_policy(tmp_path):

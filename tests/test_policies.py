@@ -10,7 +10,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 import torch as th  # noqa: E402
 
-from agents.policies import SquashedMlpPolicy, TanhGaussianDistribution, log1m_tanh_sq  # noqa: E402
+from agents.policies import (  # noqa: E402
+    BoundedMeanMlpPolicy,
+    SquashedMlpPolicy,
+    TanhGaussianDistribution,
+    log1m_tanh_sq,
+)
 
 
 def _dist(mean, log_std):
@@ -89,6 +94,40 @@ def test_ppo_with_the_squashed_policy_acts_in_bounds_and_exports_as_tanh(tmp_pat
     env.close()
 
 
+def test_bounded_mean_policy_keeps_its_mean_inside_and_exports_as_tanh(tmp_path):
+    """The mean is tanh of the head (inside the bounds for any observation); the log-density is the
+    plain Gaussian's at the stored (clipped-to-bounds by SB3 only for the env) sample; the weights-only
+    export's "tanh" output gives SB3's deterministic actions."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+    from aero_env.sb3 import AeroSB3VecEnv
+    from agents.weights_only import export_sb3, load_agent
+
+    env = AeroSB3VecEnv(8, duration_s=1.0)
+    model = PPO(BoundedMeanMlpPolicy, env, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu",
+                policy_kwargs=dict(net_arch=[16, 16]))
+    with th.no_grad():  # a head that would put an unbounded mean far outside
+        model.policy.action_net[0].weight.mul_(1e4)
+    model.learn(1024)
+    obs = np.random.default_rng(1).normal(size=(512, 8)).astype(np.float32) * 5
+    with th.no_grad():
+        dist = model.policy.get_distribution(th.as_tensor(obs))
+        mean = dist.distribution.mean
+        assert isinstance(dist, DiagGaussianDistribution) and mean.abs().max() <= 1.0
+        latent = model.policy.mlp_extractor.forward_actor(model.policy.extract_features(th.as_tensor(obs)))
+        assert model.policy.action_net[0](latent).abs().max() > 10.0  # the head alone would be far outside
+        a = dist.sample()
+        ref = th.distributions.Normal(mean, dist.distribution.stddev).log_prob(a).sum(dim=1)
+        assert th.allclose(dist.log_prob(a), ref, atol=1e-5)
+    det, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(det, mean.numpy(), atol=1e-6)
+    policy = load_agent(export_sb3(model, tmp_path / "bm.json", name="bm"))
+    assert policy.manifest["output"] == "tanh"
+    np.testing.assert_allclose(policy.predict(obs)[0], det, atol=1e-5)
+    env.close()
+
+
 def test_squashed_policy_refuses_other_bounds_and_sde():
     import gymnasium as gym
 
@@ -97,3 +136,5 @@ def test_squashed_policy_refuses_other_bounds_and_sde():
         SquashedMlpPolicy(obs, gym.spaces.Box(-2.0, 2.0, (1,), np.float32), lambda _: 1e-3)
     with pytest.raises(ValueError, match="use_sde"):
         SquashedMlpPolicy(obs, gym.spaces.Box(-1.0, 1.0, (1,), np.float32), lambda _: 1e-3, use_sde=True)
+    with pytest.raises(ValueError, match=r"\[-1, 1\]"):
+        BoundedMeanMlpPolicy(obs, gym.spaces.Box(0.0, 2.0, (1,), np.float32), lambda _: 1e-3)

@@ -226,8 +226,8 @@ def detect_algo(model_zip: Path) -> str:
     for algo in SHIPPED:
         if f".{algo}." in module:
             return algo
-    if module == "stable_baselines3.common.policies":  # ActorCriticPolicy: PPO (A2C is not supported)
-        return "ppo"
+    if module in ("stable_baselines3.common.policies", "agents.policies"):
+        return "ppo"  # ActorCriticPolicy and its subclasses (agents/policies.py): PPO (A2C is not supported)
     raise ValueError(f"{model_zip}: cannot tell the algorithm (policy module {module!r})")
 
 
@@ -283,7 +283,8 @@ def export_agent(run_or_model: str | Path, dest: str | Path) -> Path:
     if vecnorm is not None:
         shutil.copy2(vecnorm, tmp / VECNORM_FILE)
     meta = dict(meta)
-    meta.setdefault("algo", detect_algo(model_zip))
+    if "algo" not in meta:
+        meta["algo"] = detect_algo(model_zip)
     meta["exported_from"] = str(model_zip.parent)
     (tmp / META_FILE).write_text(dumps_strict(meta, indent=2) + "\n")
     if src.is_dir():
