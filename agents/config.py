@@ -321,8 +321,9 @@ class RunSettings:
     action_distribution : {"gaussian", "bounded_mean_gaussian", "squashed_gaussian"}
         PPO's action distribution: ``"gaussian"`` (SB3's ``MlpPolicy``: the sample is clipped to
         the bounds), ``"bounded_mean_gaussian"`` (:class:`agents.policies.BoundedMeanMlpPolicy`: the
-        same with the mean ``tanh``-bounded to the action bounds) or ``"squashed_gaussian"`` (:class:`agents.policies.SquashedMlpPolicy`:
-        ``tanh`` of a Gaussian, every sample inside the bounds).  rl_zoo3 ignores this section and
+        same with the mean ``tanh``-bounded to the action bounds) or ``"squashed_gaussian"``
+        (:class:`agents.policies.SquashedMlpPolicy`: ``tanh`` of a Gaussian, every sample inside the
+        bounds).  rl_zoo3 ignores this section and
         trains the clipped Gaussian.
     """
 
