@@ -44,3 +44,19 @@ def test_short_native_run_improves_j_rh_over_its_initial_policy(tmp_path):
     assert int(rows[0]["timesteps"]) == 0 and int(rows[-1]["timesteps"]) == steps
     assert abs(first - 1.0) < 0.01  # the initial policy is about passive (mean action ~0)
     assert last < first - 0.02, (first, last)  # > 2 points of road holding gained
+
+
+def test_iqm_band_of_learning_curves():
+    from agents.plot import iqm_band
+
+    xs = [[0.0, 10.0, 20.0], [0.0, 5.0, 25.0], [0.0, 10.0, 20.0], [1.0, 10.0, 20.0], [0.0, 10.0, 30.0]]
+    ys = [[x / 10 for x in xr] for xr in xs]  # every curve is y = x / 10, sampled differently
+    g, m, lo, hi = iqm_band(xs, ys, n=11)
+    assert g[0] == 1.0 and g[-1] == 20.0  # the common range
+    for x, v, a, b in zip(g, m, lo, hi, strict=True):
+        assert abs(v - x / 10) < 1e-12 and abs(a - v) < 1e-12 and abs(b - v) < 1e-12
+    # one outlying seed moves the mean but not the IQM of 5 (one value cut at each end)
+    ys2 = [list(y) for y in ys]
+    ys2[0] = [100.0 * v for v in ys2[0]]
+    _, m2, lo2, hi2 = iqm_band(xs, ys2, n=11)
+    assert abs(m2[-1] - 2.0) < 1e-12 and lo2[-1] <= m2[-1] <= hi2[-1] and hi2[-1] > 2.0
