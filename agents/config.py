@@ -46,6 +46,8 @@ ZOO_ONLY_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "m
                  "replay_buffer_class", "replay_buffer_kwargs", "normalize_kwargs")
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Identity")
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
+#: PPO's action distributions (``aero-bench.action_distribution``; agents/policies.py)
+ACTION_DISTRIBUTIONS = ("gaussian", "bounded_mean_gaussian", "squashed_gaussian")
 
 
 class ConfigError(ValueError):
@@ -302,8 +304,11 @@ class RunSettings:
         ``torch.set_num_threads`` (1 is fastest for these small networks on 2 cores).
     device : str
         Torch device.
-    backend : {"dummy", "native"}
-        Vector-env backend of :func:`agents.envs.make_training_vec_env`.
+    backend : {"native", "dummy"}
+        Vector-env backend of :func:`agents.envs.make_training_vec_env`: ``"native"`` (default; the
+        batched native vector env through the SB3 adapter, one core for all cars: PPO's shipped
+        config learns ~8x faster on it than the 8 ``DummyVecEnv`` envs before, benchmarks/sb3_throughput.py)
+        or ``"dummy"`` (``DummyVecEnv`` over single envs, what rl_zoo3 builds).
     reward_baseline : {"none", "passive_twin"}
         ``"passive_twin"`` trains on the env's reward minus the reward a passive car earns on
         the same road (:class:`agents.envs.PassiveBaselineReward`): the subtracted term does not
@@ -313,6 +318,13 @@ class RunSettings:
         ``AeroFullCar-v0`` with ``backend: native`` only: weights (FL, FR, RL, RR) of the corners'
         road-holding reward terms in training (default None: their mean, the env's reward);
         :class:`agents.envs.PassiveTwinVecEnv`.  A training device: it changes the objective.
+    action_distribution : {"gaussian", "bounded_mean_gaussian", "squashed_gaussian"}
+        PPO's action distribution: ``"gaussian"`` (SB3's ``MlpPolicy``: the sample is clipped to
+        the bounds), ``"bounded_mean_gaussian"`` (:class:`agents.policies.BoundedMeanMlpPolicy`: the
+        same with the mean ``tanh``-bounded to the action bounds) or ``"squashed_gaussian"``
+        (:class:`agents.policies.SquashedMlpPolicy`: ``tanh`` of a Gaussian, every sample inside the
+        bounds).  rl_zoo3 ignores this section and
+        trains the clipped Gaussian.
     """
 
     eval_freq: int = 50_000
@@ -323,9 +335,10 @@ class RunSettings:
     save_replay_buffer: bool = True
     torch_threads: int = 1
     device: str = "cpu"
-    backend: str = "dummy"
+    backend: str = "native"
     reward_baseline: str = "none"
     corner_weights: list[float] | None = None
+    action_distribution: str = "gaussian"
 
 
 def c_corner_weights(v: Any) -> list[float]:
@@ -340,6 +353,7 @@ _RUN_KEYS = {
     "checkpoint_freq": c_int(1), "keep_checkpoints": c_int(1), "save_replay_buffer": c_bool,
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
+    "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
 }
 
 
@@ -383,6 +397,14 @@ class TrainConfig:
         from aero_env.config import make_config
 
         return make_config(**({"vehicle": "full_car"} if self.is_full_car else {}), **self.env_kwargs)
+
+    def policy_class(self):
+        """The ``policy`` argument of the SB3 constructor: the config's policy name, or
+        :class:`agents.policies.SquashedMlpPolicy` for ``action_distribution: squashed_gaussian``."""
+        from agents import policies
+
+        return {"squashed_gaussian": policies.SquashedMlpPolicy,
+                "bounded_mean_gaussian": policies.BoundedMeanMlpPolicy}.get(self.run.action_distribution, self.policy)
 
     def policy_kwargs(self) -> dict[str, Any]:
         return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}
@@ -583,6 +605,9 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
         run = _run_settings(data[RUN_SECTION], errors.err, errors.bad)
     if run.corner_weights is not None and (env_id != "AeroFullCar-v0" or run.backend != "native"):
         raise errors.err(f"{RUN_SECTION}.corner_weights", "only for AeroFullCar-v0 with backend: native")
+    if run.action_distribution != "gaussian" and algo != "ppo":
+        raise errors.err(f"{RUN_SECTION}.action_distribution",
+                         f"only for ppo ({algo}'s actor is squashed already); remove it")
 
     return TrainConfig(
         algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,
