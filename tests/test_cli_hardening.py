@@ -192,7 +192,11 @@ def test_real_sigint_in_a_subprocess_exits_130_without_traceback(tmp_path):
     import signal
     import time
 
+    # (the kernels compiled first: in a fresh clone the first use compiles for minutes, and a SIGINT that
+    # lands inside LLVM's compile is not seen by Python; the test is about an interrupted evaluation)
     code = ("import sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
+            "from aero_env.kernels.warmup import ensure_compiled\n"
+            "ensure_compiled()\n"
             "orig = ev.evaluate_policy\n"
             "def slow(*a, **k):\n"
             "    print('started', flush=True)\n"
