@@ -192,11 +192,11 @@ def test_real_sigint_in_a_subprocess_exits_130_without_traceback(tmp_path):
     import signal
     import time
 
-    # (the kernels compiled first: in a fresh clone the first use compiles for minutes, and a SIGINT that
-    # lands inside LLVM's compile is not seen by Python; the test is about an interrupted evaluation)
-    code = ("import sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
-            "from aero_env.kernels.warmup import ensure_compiled\n"
-            "ensure_compiled()\n"
+    # (Python's own SIGINT handler restored first: a process started in the background by a non-interactive
+    # shell inherits SIGINT ignored, and Python then never raises KeyboardInterrupt; a terminal's Ctrl-C is
+    # what this simulates)
+    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "import sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
             "orig = ev.evaluate_policy\n"
             "def slow(*a, **k):\n"
             "    print('started', flush=True)\n"
