@@ -46,26 +46,10 @@ def plot_runs(runs: list[Path], out: Path, refs: dict[str, float] | None = None)
         axes[0, 1].plot(minutes, rh, marker=".", label=lab)
         axes[1, 0].plot(steps, cf, marker=".", label=lab)
         axes[1, 1].plot(minutes, cf, marker=".", label=lab)
-    for name, v in (refs or {}).items():
-        for ax in axes[0]:
-            ax.axhline(v, ls="--", lw=1, color="gray")
-            ax.text(ax.get_xlim()[0], v, f" {name}", va="bottom", fontsize=8, color="gray")
     for ax in axes[1]:
         ax.axhline(-1.0, ls=":", lw=1, color="red")  # the comfort tolerance of issue 5
-    axes[0, 0].set_ylabel("road-holding improvement [%]")
-    axes[1, 0].set_ylabel("comfort improvement [%]")
-    axes[1, 0].set_xlabel("env steps")
-    axes[1, 1].set_xlabel("wall time [min]")
-    axes[0, 0].legend(fontsize=8)
-    for ax in axes.flat:
-        ax.grid(alpha=0.3)
-    fig.suptitle("AeroQuarterCar-v0: held-out evaluation during training (J_RH, J_C vs passive)")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _finish(fig, axes, refs, "AeroQuarterCar-v0: held-out evaluation during training (J_RH, J_C vs passive)",
+                   out)
 
 
 def _algo(run: Path) -> str:
@@ -110,6 +94,14 @@ def plot_iqm(runs: list[Path], out: Path, refs: dict[str, float] | None = None) 
                 g, m, lo, hi = iqm_band(xs, ys)
                 (line,) = axes[row, col].plot(g, m, label=f"{algo} (IQM of {len(curves)} seeds)")
                 axes[row, col].fill_between(g, lo, hi, alpha=0.25, color=line.get_color())
+    return _finish(fig, axes, refs, "AeroQuarterCar-v0: held-out evaluation during training, IQM over seeds, "
+                   "95 % bootstrap band", out)
+
+
+def _finish(fig, axes, refs, title: str, out) -> Path:
+    """The references as lines, the axes' labels, the title; the figure written to ``out`` and closed."""
+    import matplotlib.pyplot as plt
+
     for name, v in (refs or {}).items():
         for ax in axes[0]:
             ax.axhline(v, ls="--", lw=1, color="gray")
@@ -121,7 +113,7 @@ def plot_iqm(runs: list[Path], out: Path, refs: dict[str, float] | None = None) 
     axes[0, 0].legend(fontsize=8)
     for ax in axes.flat:
         ax.grid(alpha=0.3)
-    fig.suptitle("AeroQuarterCar-v0: held-out evaluation during training, IQM over seeds, 95 % bootstrap band")
+    fig.suptitle(title)
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
