@@ -37,16 +37,19 @@ def welch_metrics(rec: np.ndarray, idx: np.ndarray, config: EnvConfig, extra_sig
     front-left corner's), and the RMS of each body signal (``heave_accel_rms``)."""
     nr = len(kl.RECORDED)
     out: dict[str, Any] = {}
+    C = len(corners)  # every corner in one batch (C, cars, T): one spectral estimate per signal
+    sig = {name: np.ascontiguousarray(np.stack([rec[c * nr + k][:, idx] for c in range(C)]).transpose(0, 2, 1))
+           for k, name in enumerate(kl.RECORDED)}
+    m = metrics.episode_metrics(
+        sig, config.task.control_hz, config.car.static_tire_compression, config.airfoil.stall_angle,
+        convention=config.metric_convention,
+    )
+    arrays = {k: v for k, v in m.items() if isinstance(v, np.ndarray)}
+    out.update({k: v[0] for k, v in arrays.items()})
+    out.update({k: v for k, v in m.items() if not isinstance(v, np.ndarray)})
     for c, corner in enumerate(corners):
-        sig = {name: np.ascontiguousarray(rec[c * nr + k][:, idx].T) for k, name in enumerate(kl.RECORDED)}
-        m = metrics.episode_metrics(
-            sig, config.task.control_hz, config.car.static_tire_compression, config.airfoil.stall_angle,
-            convention=config.metric_convention,
-        )
-        if c == 0:
-            out.update(m)
         if corner:
-            out.update({f"{corner}_{k}": v for k, v in m.items() if isinstance(v, np.ndarray)})
+            out.update({f"{corner}_{k}": v[c] for k, v in arrays.items()})
     base = len(corners) * nr
     for j, name in enumerate(body):
         v = rec[base + j][:, idx]

@@ -45,6 +45,7 @@ Spectral estimation choices (all named parameters, see :func:`welch_psd` and
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 
 import numpy as np
@@ -205,22 +206,24 @@ def welch_psd(x, fs: float, segment_s: float = DEFAULT_SEGMENT_S, axis: int = -1
         ``integral of Pxx df`` approximates the variance of ``x``.
     """
     fs = _check_fs(fs)
-    x = _as_signal(x, "x")
-    nperseg = welch_nperseg(x.shape[axis], fs, segment_s)
-    f, pxx = _signal.welch(
-        x,
-        fs=fs,
-        window="hann",
-        nperseg=nperseg,
-        noverlap=nperseg // 2,
-        nfft=nperseg,
-        detrend="constant",
-        return_onesided=True,
-        scaling="density",
-        axis=axis,
-        average="mean",
-    )
-    return f, pxx
+    x = np.moveaxis(_as_signal(x, "x"), axis, -1)
+    nperseg = welch_nperseg(x.shape[-1], fs, segment_s)
+    step = nperseg - nperseg // 2
+    n_seg = (x.shape[-1] - nperseg) // step + 1
+    seg = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=-1)[..., :(n_seg - 1) * step + 1:step, :]
+    win = _hann(nperseg)
+    spec = np.fft.rfft((seg - seg.mean(axis=-1, keepdims=True)) * win, axis=-1)
+    pxx = (spec.real * spec.real + spec.imag * spec.imag) * (1.0 / (fs * np.dot(win, win)))
+    pxx[..., 1:(nperseg + 1) // 2] *= 2.0  # one-sided: every bin but DC (and Nyquist for an even nperseg)
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), np.moveaxis(pxx.mean(axis=-2), -1, axis)
+
+
+@functools.lru_cache(maxsize=16)
+def _hann(n: int) -> np.ndarray:
+    """The periodic Hann window of ``n`` samples (``scipy.signal.get_window("hann", n)``), read-only."""
+    w = _signal.get_window("hann", n)
+    w.flags.writeable = False
+    return w
 
 
 def road_acceleration(road_height, fs: float) -> np.ndarray:
@@ -369,11 +372,9 @@ def performance_index(
 
 
 def _index_ratio(active, passive, inp, fs, f_lo, f_hi, convention, segment_s, band_edges):
-    f, g_in = welch_psd(inp, fs, segment_s)
-    _, g_act = welch_psd(active, fs, segment_s)
-    _, g_pas = welch_psd(passive, fs, segment_s)
-    c_act = _band_integral(f, g_act, g_in, f_lo, f_hi, convention, band_edges)
-    c_pas = _band_integral(f, g_pas, g_in, f_lo, f_hi, convention, band_edges)
+    f, g = welch_psd(np.stack((inp, active, passive)), fs, segment_s)  # (one batch: the same bins)
+    c = _band_integral(f, g[1:], g[0], f_lo, f_hi, convention, band_edges)
+    c_act, c_pas = c[0], c[1]
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(c_pas > 0.0, c_act / np.where(c_pas > 0.0, c_pas, 1.0), np.nan)
 

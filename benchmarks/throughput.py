@@ -13,8 +13,8 @@ the vector env).  The kernel load / compile time is printed first.
 Vector rows: ``streaming`` is the vector env's default (``metrics`` not passed: no records, the
 streaming J_RH / J_C, see docs/model.md), ``welch`` is ``metrics="welch"`` (8 float64 records per
 car and step, the paper's Welch indexes at episode end: the evaluator's mode).  ``threads`` is the
-kernel's setting (default ``"auto"``).  Each vector row alternates CartPole and AeroQuarterCar
-``--repeats`` times and keeps the best of each (the machine may be shared: the best run is the
+kernel's setting (default ``"auto"``).  The single-env row and each vector row alternate CartPole and AeroQuarterCar
+``--repeats`` times and keep the best of each (the machine may be shared: the best run is the
 one least disturbed).  Prints a Markdown table; numbers are machine-dependent (the README names
 the machine).
 """
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     p.add_argument("--num-envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
     p.add_argument("--metrics", nargs="+", default=["streaming", "welch"], choices=["welch", "streaming"],
                    help="vector rows: 'streaming' = the default (no metrics keyword), 'welch' = metrics='welch'")
-    p.add_argument("--repeats", type=int, default=3, help="alternating runs per vector row (best kept)")
+    p.add_argument("--repeats", type=int, default=3, help="alternating runs per row (best kept)")
     p.add_argument("--threads", default=None, help="kernel threads ('auto' default, 1, 2, ...)")
     p.add_argument("--env", default="AeroQuarterCar-v0", choices=["AeroQuarterCar-v0", "AeroFullCar-v0"],
                    help="the environment measured beside CartPole (AeroFullCar-v0: four corners per car, "
@@ -93,8 +93,10 @@ def main(argv=None) -> int:
           f"backend {kernels.select_backend()}, threads {kernels.select_threads(args.threads)}")
     episode = 2000
     rows = []
-    aero = single_env_sps(args.env, args.steps, min(episode, args.steps))
-    cart = single_env_sps("CartPole-v1", args.steps, min(episode, args.steps))
+    aero = cart = 0.0
+    for _ in range(max(1, args.repeats)):  # alternating, the best of each kept (as the vector rows)
+        aero = max(aero, single_env_sps(args.env, args.steps, min(episode, args.steps)))
+        cart = max(cart, single_env_sps("CartPole-v1", args.steps, min(episode, args.steps)))
     rows.append(("single env (gym.make)", "-", 1, aero, cart))
     vkw = {} if args.threads is None else {"threads": args.threads if args.threads == "auto" else int(args.threads)}
     for n in args.num_envs:

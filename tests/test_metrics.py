@@ -56,6 +56,23 @@ def test_welch_psd_integrates_to_variance():
     np.testing.assert_allclose(np.trapezoid(p, f, axis=-1), 9.0, rtol=0.03)
 
 
+@pytest.mark.parametrize("shape, axis", [((2000,), -1), ((3, 2000), -1), ((2, 3, 1998), -1), ((604, 2), 0),
+                                         ((5, 2001), 1)])
+def test_welch_psd_is_scipy_welch(shape, axis):
+    # the one-FFT estimate equals scipy.signal.welch with the documented settings to round-off, for
+    # even and odd segments (604 samples: T // 4 = 151), any batch shape and time axis
+    x = np.random.default_rng(7).standard_normal(shape) * 2.5 + 0.3
+    n = x.shape[axis]
+    nperseg = welch_nperseg(n, FS)
+    f_ref, p_ref = signal.welch(x, fs=FS, window="hann", nperseg=nperseg, noverlap=nperseg // 2, nfft=nperseg,
+                                detrend="constant", return_onesided=True, scaling="density", axis=axis,
+                                average="mean")
+    f, p = welch_psd(x, FS, axis=axis)
+    np.testing.assert_array_equal(f, f_ref)
+    assert p.shape == p_ref.shape
+    np.testing.assert_allclose(p, p_ref, rtol=1e-12, atol=1e-15 * np.abs(p_ref).max())
+
+
 # ---------------------------------------------------------------- J_RH identities
 def test_passive_against_itself_is_exactly_one():
     _, road, pdef, pacc = _episode()

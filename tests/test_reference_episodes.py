@@ -11,7 +11,10 @@ round-off of those (1e-9 relative, 1e-12 absolute; the metrics, percentages near
 them, 1e-7).  The ``power_rms_w`` column was re-recorded when the power RMS moved to the
 physics rate (a named change, ``reference_episodes.record_power``).  The numpy backend's products
 are fixed-order sparse products since the full car (a car's bits independent of the batch size): its metrics get an
-absolute bound of 1e-12 besides the relative one (100 (1 - J) is near zero).
+absolute bound of 1e-12 besides the relative one (100 (1 - J) is near zero).  The Welch estimate moved from
+``scipy.signal.welch`` to one numpy FFT of every segment (the full car's episode end, 13 -> 1.5 ms): the
+spectra agree to round-off, so every case's metrics are held to 1e-12 relative and absolute; observations and
+rewards stay bit for bit.
 """
 
 import numpy as np
@@ -31,7 +34,7 @@ def test_reference_episode(name):
         if damper:
             np.testing.assert_allclose(val, want, rtol=1e-9 if key != "metrics" else 1e-7, atol=1e-12,
                                        err_msg=f"{name}/{key}")
-        elif numpy_backend and key != "obs":
+        elif key == "metrics" or (numpy_backend and key != "obs"):
             # (percentages near zero, 100 (1 - J), and rewards near zero get an absolute round-off bound too)
             np.testing.assert_allclose(val, want, rtol=1e-12, atol=1e-12 if key == "metrics" else 1e-15,
                                        err_msg=f"{name}/{key}")

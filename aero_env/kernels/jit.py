@@ -9,6 +9,7 @@ from __future__ import annotations
 import types
 
 from numba import njit
+from numba.core import config as _numba_config
 from numba.core.compiler import Compiler as _Compiler
 from numba.core.compiler_machinery import LoweringPass, register_pass
 from numba.core.typed_passes import NativeLowering as _NativeLowering
@@ -19,12 +20,35 @@ from numba.core.typed_passes import NativeLowering as _NativeLowering
 #: operations whatever the width, so results do not depend on it.
 VECTOR_BITS = 512
 
+def _with_slp(optimize):
+    """``optimize`` (a code library's final-module optimisation) with LLVM's SLP vectoriser on.
+
+    numba leaves the SLP (straight-line) vectoriser off by default (``NUMBA_SLP_VECTORIZE``); the
+    one-car product of :mod:`~aero_env.kernels.sparse_step` holds a block's 8 row sums in a tuple, which
+    only the SLP vectoriser turns into one vector multiply-add.  Only that library's module is optimised
+    so (:func:`vjit`; the setting is restored; numba compiles under its global lock).  Its sums are the
+    scalar code's fused multiply-adds, the same bits; the rest of a kernel keeps numba's default (SLP
+    regroups some of its scalar arithmetic, and the stored reference episodes' rewards moved by an ulp).
+    """
+
+    def run():
+        saved = _numba_config.SLP_VECTORIZE
+        _numba_config.SLP_VECTORIZE = 1
+        try:
+            return optimize()
+        finally:
+            _numba_config.SLP_VECTORIZE = saved
+
+    return run
+
+
 @register_pass(mutates_CFG=False, analysis_only=True)
 class _VectorWidthLibrary(LoweringPass):
     """Create the function's code library so that every function it lowers carries
     ``"prefer-vector-width"`` (LLVM's own default on AVX-512 CPUs is 256)."""
 
     _name = "aero_env_vector_width_library"
+    _slp = False
 
     def __init__(self):
         LoweringPass.__init__(self)
@@ -43,8 +67,18 @@ class _VectorWidthLibrary(LoweringPass):
                 return add(ir_module)
 
             lib.add_ir_module = add_ir_module
+            if self._slp:
+                lib._optimize_final_module = _with_slp(lib._optimize_final_module)
             state.library = lib
         return False
+
+
+@register_pass(mutates_CFG=False, analysis_only=True)
+class _VectorWidthSLPLibrary(_VectorWidthLibrary):
+    """:class:`_VectorWidthLibrary` whose module is optimised with the SLP vectoriser (:func:`_with_slp`)."""
+
+    _name = "aero_env_vector_width_slp_library"
+    _slp = True
 
 class _NoAliasCompiler(_Compiler):
     """numba's pipeline with ``noalias`` on every array argument (C ``restrict``) and the
@@ -54,20 +88,34 @@ class _NoAliasCompiler(_Compiler):
     without the promise LLVM cannot vectorise the car loops (too many runtime alias checks).
     """
 
+    _library_pass = _VectorWidthLibrary
+
     def define_pipelines(self):
         self.state.flags.noalias = True
         pms = super().define_pipelines()
         for pm in pms:
             names = [p for p, _ in pm.passes]
             if _NativeLowering in names:
-                pm.passes.insert(names.index(_NativeLowering), (_VectorWidthLibrary, "kernel vector width"))
+                pm.passes.insert(names.index(_NativeLowering), (self._library_pass, "kernel vector width"))
                 pm.finalize()
         return pms
+
+
+class _SLPCompiler(_NoAliasCompiler):
+    """:class:`_NoAliasCompiler` with the SLP vectoriser on (:func:`_with_slp`)."""
+
+    _library_pass = _VectorWidthSLPLibrary
 
 
 def kjit(fn):
     """A cached kernel function (noalias arrays, fused multiply-adds, the kernel's vector width)."""
     return njit(cache=True, error_model="numpy", fastmath={"contract"}, pipeline_class=_NoAliasCompiler)(fn)
+
+
+def vjit(fn):
+    """A cached kernel function, not inlined, whose module is optimised with the SLP vectoriser
+    (:func:`_with_slp`): for straight-line vector code written as tuples."""
+    return njit(cache=True, error_model="numpy", fastmath={"contract"}, pipeline_class=_SLPCompiler)(fn)
 
 
 def ijit(fn):

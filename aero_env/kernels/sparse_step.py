@@ -12,8 +12,9 @@ compiled (:func:`aero_env.kernels.jit.compiled`), as in :mod:`~aero_env.kernels.
 Cars go in chunks of ``SCHUNK``; every loop over a chunk's cars runs the same operations for every
 car.  The products have two loop orders giving the same bits: over the cars of a chunk, a block's
 8 rows in registers (:func:`_product_cars`), and, for a chunk of one car (the single env), over a
-block's rows, one 512-bit vector per block, four blocks at a time (:func:`_product_one`).  Each entry is
-``acc = 0; acc += a_j v_j`` over the block's columns in order, fused multiply-adds, in both.
+block's rows, one tuple of 8 sums (one 512-bit vector) per block, four blocks at a time
+(:func:`_product_one`).  Each entry is ``acc = 0; acc += a_j v_j`` over the block's columns in order,
+fused multiply-adds, in both.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from numba import njit, prange
 from aero_env import airfoil, observation, reward, rng
 from aero_env.airfoil import LIFT_CUBIC, LIFT_LINEAR, LIFT_TABLE
 from aero_env.kernels.fmath import _ONE, PRIMITIVES, U
-from aero_env.kernels.jit import compiled, kjit, rjit
+from aero_env.kernels.jit import compiled, ijit, kjit, rjit, vjit
 from aero_env.kernels.layout import (
     I_MODEL,
     I_NKEY,
@@ -207,57 +208,60 @@ def _product_cars(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k
                 Out[U(ro + k)] = Acc[U(i * SC + k)]
 
 
-@rjit
-def _block_tail(mtab, um, vbase, meta, ocols, p0, p1, Uv, Acc, a0, k):
-    """Acc[a0:a0 + 8] += the block entries p0..p1 for the car in lane ``k``."""
+_Z8 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@ijit
+def _fma8(mtab, um, c, v, a):
+    """``a`` plus ``v`` times the 8 coefficients at ``c``, entry by entry: a block's 8 row sums as one tuple
+    (SLP-vectorised into one multiply-add, :func:`aero_env.kernels.jit.kjit`)."""
+    return (a[0] + mtab[um, U(c)] * v, a[1] + mtab[um, U(c + 1)] * v, a[2] + mtab[um, U(c + 2)] * v,
+            a[3] + mtab[um, U(c + 3)] * v, a[4] + mtab[um, U(c + 4)] * v, a[5] + mtab[um, U(c + 5)] * v,
+            a[6] + mtab[um, U(c + 6)] * v, a[7] + mtab[um, U(c + 7)] * v)
+
+
+@ijit
+def _chain(mtab, um, vbase, meta, ocols, p0, p1, Uv, k, a):
+    """``a`` plus a block's entries p0..p1 for the car in lane ``k``."""
     for jj in range(p0, p1):
-        v = Uv[U(meta[U(ocols + jj)] * SC + k)]
-        base = vbase + jj * BLOCK
-        for i in range(BLOCK):
-            Acc[U(a0 + i)] += mtab[um, U(base + i)] * v
+        a = _fma8(mtab, um, vbase + jj * BLOCK, Uv[U(meta[U(ocols + jj)] * SC + k)], a)
+    return a
 
 
 @rjit
-def _product_one(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k):
-    """The same product for the one car in lane ``k``: a block's 8 rows in one vector, four blocks at a
-    time (four independent chains of multiply-adds; each entry's sum is unchanged)."""
+def _put8(meta, orows, b, a, Out, k):
+    """Block ``b``'s 8 row sums into their output rows (lane ``k``)."""
+    for i in range(BLOCK):
+        Out[U(meta[U(orows + b * BLOCK + i)] * SC + k)] = a[i]
+
+
+@vjit
+def _product_one(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Out, k):
+    """The same product for the one car in lane ``k``: a block's 8 row sums in a tuple (one vector), four
+    blocks at a time over their common columns (four independent chains of multiply-adds), then each
+    block's remaining columns; each entry's sum is unchanged.  Compiled on its own with the SLP vectoriser
+    (:func:`aero_env.kernels.jit.vjit`), called by the kernel."""
     for b0 in range(0, nb, 4):
         g = min(4, nb - b0)
-        for i in range(4 * BLOCK):
-            Acc[U(i)] = 0.0
         p = meta[U(optr + b0)]
         q1 = meta[U(optr + b0 + 1)]
         q2 = meta[U(optr + b0 + 2)] if g > 1 else q1
         q3 = meta[U(optr + b0 + 3)] if g > 2 else q2
         q4 = meta[U(optr + b0 + 4)] if g > 3 else q3
-        n = q1 - p
-        if g == 4:
-            n = min(n, q2 - q1, q3 - q2, q4 - q3)
-            for t in range(n):
-                v0 = Uv[U(meta[U(ocols + p + t)] * SC + k)]
-                v1 = Uv[U(meta[U(ocols + q1 + t)] * SC + k)]
-                v2 = Uv[U(meta[U(ocols + q2 + t)] * SC + k)]
-                v3 = Uv[U(meta[U(ocols + q3 + t)] * SC + k)]
-                c0 = vbase + (p + t) * BLOCK
-                c1 = vbase + (q1 + t) * BLOCK
-                c2 = vbase + (q2 + t) * BLOCK
-                c3 = vbase + (q3 + t) * BLOCK
-                for i in range(BLOCK):
-                    Acc[U(i)] += mtab[um, U(c0 + i)] * v0
-                    Acc[U(BLOCK + i)] += mtab[um, U(c1 + i)] * v1
-                    Acc[U(2 * BLOCK + i)] += mtab[um, U(c2 + i)] * v2
-                    Acc[U(3 * BLOCK + i)] += mtab[um, U(c3 + i)] * v3
-        else:
-            n = 0
-        _block_tail(mtab, um, vbase, meta, ocols, p + n, q1, Uv, Acc, 0, k)
+        n = min(q1 - p, q2 - q1, q3 - q2, q4 - q3) if g == 4 else 0
+        s0 = s1 = s2 = s3 = _Z8
+        for t in range(n):
+            s0 = _fma8(mtab, um, vbase + (p + t) * BLOCK, Uv[U(meta[U(ocols + p + t)] * SC + k)], s0)
+            s1 = _fma8(mtab, um, vbase + (q1 + t) * BLOCK, Uv[U(meta[U(ocols + q1 + t)] * SC + k)], s1)
+            s2 = _fma8(mtab, um, vbase + (q2 + t) * BLOCK, Uv[U(meta[U(ocols + q2 + t)] * SC + k)], s2)
+            s3 = _fma8(mtab, um, vbase + (q3 + t) * BLOCK, Uv[U(meta[U(ocols + q3 + t)] * SC + k)], s3)
+        _put8(meta, orows, b0, _chain(mtab, um, vbase, meta, ocols, p + n, q1, Uv, k, s0), Out, k)
         if g > 1:
-            _block_tail(mtab, um, vbase, meta, ocols, q1 + n, q2, Uv, Acc, BLOCK, k)
+            _put8(meta, orows, b0 + 1, _chain(mtab, um, vbase, meta, ocols, q1 + n, q2, Uv, k, s1), Out, k)
         if g > 2:
-            _block_tail(mtab, um, vbase, meta, ocols, q2 + n, q3, Uv, Acc, 2 * BLOCK, k)
+            _put8(meta, orows, b0 + 2, _chain(mtab, um, vbase, meta, ocols, q2 + n, q3, Uv, k, s2), Out, k)
         if g > 3:
-            _block_tail(mtab, um, vbase, meta, ocols, q3 + n, q4, Uv, Acc, 3 * BLOCK, k)
-        for i in range(g * BLOCK):
-            Out[U(meta[U(orows + b0 * BLOCK + i)] * SC + k)] = Acc[U(i)]
+            _put8(meta, orows, b0 + 3, _chain(mtab, um, vbase, meta, ocols, q3 + n, q4, Uv, k, s3), Out, k)
 
 
 @rjit
@@ -512,10 +516,9 @@ def _run(mtab, m, meta, F, W, ws, ix, lo, k0, k1):
     # transition, then outputs (noalias scratch views: input, accumulators, output rows + padding row)
     if k1 - k0 == 1:
         _product_one(mtab, um, meta[H_V_A], meta, meta[H_O_AROWS], meta[H_O_APTR], meta[H_O_ACOLS], meta[H_NB_A],
-                     wv[:Q * SC], wv[acc * SC:(acc + BLOCK) * SC], wv[wx * SC:(wx + S + C + 1) * SC], k0)
+                     wv[:Q * SC], wv[wx * SC:(wx + S + C + 1) * SC], k0)
         _product_one(mtab, um, meta[H_V_Y], meta, meta[H_O_YROWS], meta[H_O_YPTR], meta[H_O_YCOLS], meta[H_NB_Y],
-                     wv[wx * SC:(wx + S + C) * SC], wv[acc * SC:(acc + BLOCK) * SC],
-                     wv[wy * SC:(wy + P + 1) * SC], k0)
+                     wv[wx * SC:(wx + S + C) * SC], wv[wy * SC:(wy + P + 1) * SC], k0)
     else:
         _product_cars(mtab, um, meta[H_V_A], meta, meta[H_O_AROWS], meta[H_O_APTR], meta[H_O_ACOLS], meta[H_NB_A],
                       wv[:Q * SC], wv[acc * SC:(acc + BLOCK) * SC], wv[wx * SC:(wx + S + C + 1) * SC], k0, k1)
