@@ -80,17 +80,20 @@ def test_power_rms_close_to_continuous_time_and_not_the_control_instants(kind):
         assert instants / continuous < 0.9
 
 
-def test_power_rms_beyond_the_first_octant():
-    """The kernel's power takes cos / sin without range reduction while every angle of a chunk lies
+@pytest.mark.parametrize("env_id", ["AeroQuarterCar-v0", "AeroFullCar-v0"])
+def test_power_rms_beyond_the_first_octant(env_id):
+    """The kernels' power takes cos / sin without range reduction while every angle of a chunk lies
     in |alpha_eff| < pi/4 and redoes the chunk otherwise: a lightly damped servo driven at its
-    resonance swings the angle past pi/4, and the RMS still equals the exact chain's."""
+    resonance swings the angle past pi/4, and the RMS still equals the exact chain's (the full car:
+    every corner driven alike, each corner's RMS; its block-sparse kernel has its own power pass)."""
     steps = 400
     acts = np.where((np.arange(steps) // 10) % 2 == 0, 1.0, -1.0).astype(np.float32)  # 10 Hz square wave
-    env = gym.make("AeroQuarterCar-v0", backend="numba", duration_s=steps * 0.005, metrics="streaming",
+    env = gym.make(env_id, backend="numba", duration_s=steps * 0.005, metrics="streaming",
                    servo={"damping": 0.02})
     env.reset(seed=1)
+    corners = env.action_space.shape[0]
     for a in acts:
-        _, _, _, _, info = env.step(np.array([a], dtype=np.float32))
+        _, _, _, _, info = env.step(np.full(corners, a, dtype=np.float32))
     cfg = env.unwrapped.config
     speed = cfg.task.speed_kmh / 3.6
     ch = aero_chain(cfg.airfoil, cfg.servo, speed)
@@ -102,3 +105,5 @@ def test_power_rms_beyond_the_first_octant():
     assert peak > np.pi / 4  # the general path is exercised (measured: 6.5 rad)
     want = _chain_power_rms(cfg, acts, (np.arange(cfg.task.substeps) + 0.5) / cfg.task.substeps)
     np.testing.assert_allclose(info["metrics"]["power_rms_w"], want, rtol=1e-12)
+    for corner in ("fl", "fr", "rl", "rr")[:corners if corners > 1 else 0]:
+        np.testing.assert_allclose(info["metrics"][f"{corner}_power_rms_w"], want, rtol=1e-12)

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from aero_env import airfoil, observation, reward, rng
 from aero_env.airfoil import LIFT_CUBIC, LIFT_LINEAR, LIFT_TABLE
-from aero_env.kernels.fmath import _ONE, PRIMITIVES, U
+from aero_env.kernels.fmath import _ONE, PRIMITIVES, PRIMITIVES_OCTANT, U, outside_octant
 from aero_env.kernels.jit import compiled, ijit, kjit, rjit, vjit
 from aero_env.kernels.layout import (
     I_MODEL,
@@ -143,6 +143,7 @@ _GOLDEN = np.uint64(rng.GOLDEN)
 # the documented elementwise functions, compiled (aero_env.kernels.jit.compiled)
 _lift_residual = compiled(airfoil.lift_residual_force_of, PRIMITIVES)
 _power = compiled(airfoil.actuator_power_of, PRIMITIVES)
+_power_octant = compiled(airfoil.actuator_power_of, PRIMITIVES_OCTANT)  # the same function, |alpha_eff| < pi/4
 _splitmix64 = compiled(rng.splitmix64, PRIMITIVES)
 _uniform53 = compiled(rng.uniform53, PRIMITIVES)
 _normal_pair = compiled(rng.normal_pair, PRIMITIVES)
@@ -432,9 +433,11 @@ def _reward(mtab, um, meta, wv, k0, k1):
 
 
 @rjit
-def _power_loop(mtab, um, meta, wv, k0, k1, kind, lp):
-    """RMS over the step's physics samples of each corner's actuator power (``airfoil.actuator_power_of``
-    at the sub-step midpoints of the start-of-step chain state and the held command) [W]."""
+def _power_loop(mtab, um, meta, wv, k0, k1, kind, lp, octant):
+    """Sum over the step's physics samples of each corner's squared actuator power (``airfoil.actuator_power_of``
+    at the sub-step midpoints of the start-of-step chain state and the held command) [W^2]; with ``octant`` (a
+    constant) the power's cos / sin skip their range reduction, and the return value says whether any angle
+    needed it (then the caller redoes the chunk without ``octant``: the same numbers either way)."""
     C = meta[H_C]
     M = meta[M_M]
     S = meta[M_S]
@@ -444,7 +447,7 @@ def _power_loop(mtab, um, meta, wv, k0, k1, kind, lp):
     kb = meta[H_V_K]
     inertia, hk = mtab[um, U(kb + K_INERTIA)], mtab[um, U(kb + K_HK)]
     cd0, icd = mtab[um, U(kb + K_CD0)], mtab[um, U(kb + K_INVCDDEN)]
-    inv_m = 1.0 / M
+    far = 0
     for c in range(C):
         x0 = meta[U(och + 4 * c)] * SC
         x1 = meta[U(och + 4 * c + 1)] * SC
@@ -468,20 +471,37 @@ def _power_loop(mtab, um, meta, wv, k0, k1, kind, lp):
                 ae = e0 * v0 + e1 * v1 + e2 * v2 + e3 * v3 + e4 * v4
                 ar = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3 + r4 * v4
                 aa = a0 * v0 + a1 * v1 + a2 * v2 + a3 * v3 + a4 * v4
-                q = _power(ae, ar, aa, kind, lp, inertia, hk, cd0, icd)
+                if octant:
+                    far |= outside_octant(ae)
+                    q = _power_octant(ae, ar, aa, kind, lp, inertia, hk, cd0, icd)
+                else:
+                    q = _power(ae, ar, aa, kind, lp, inertia, hk, cd0, icd)
                 wv[U(pw + k)] += q * q
+    return far
+
+
+@rjit
+def _power_kind(mtab, um, meta, wv, k0, k1, kind, lp):
+    """The chunk's power RMS for one lift-curve kind (a constant): the first-octant pass, the general one
+    where an angle left the octant, then the root of the mean over the M samples."""
+    if _power_loop(mtab, um, meta, wv, k0, k1, kind, lp, True):
+        _power_loop(mtab, um, meta, wv, k0, k1, kind, lp, False)
+    inv_m = 1.0 / meta[M_M]
+    for c in range(meta[H_C]):
+        pw = (meta[H_W_PW] + c) * SC
         for k in range(k0, k1):
             wv[U(pw + k)] = np.sqrt(wv[U(pw + k)] * inv_m)
 
 
 @rjit
 def _power_rms(mtab, um, meta, wv, k0, k1, kind, lp):
+    """RMS over the step's physics samples of each corner's actuator power [W]."""
     if kind == LIFT_CUBIC:
-        _power_loop(mtab, um, meta, wv, k0, k1, LIFT_CUBIC, lp)
+        _power_kind(mtab, um, meta, wv, k0, k1, LIFT_CUBIC, lp)
     elif kind == LIFT_TABLE:
-        _power_loop(mtab, um, meta, wv, k0, k1, LIFT_TABLE, lp)
+        _power_kind(mtab, um, meta, wv, k0, k1, LIFT_TABLE, lp)
     else:
-        _power_loop(mtab, um, meta, wv, k0, k1, LIFT_LINEAR, lp)
+        _power_kind(mtab, um, meta, wv, k0, k1, LIFT_LINEAR, lp)
 
 
 @kjit
