@@ -29,7 +29,8 @@ class RoadPreview:
     ----------
     increments : ndarray, shape (N, T, n_x), read-only
         ``increments[i, t]``: the state increment the road adds to car i at step t (units of the
-        states: m, m/s, rad ...; the 21 states of :mod:`aero_env.dynamics`), t = 0 .. T - 1.
+        states: m, m/s, rad ...; the 21 states of :mod:`aero_env.dynamics`, or the full car's
+        model states, :mod:`aero_env.full_car.discrete`), t = 0 .. T - 1.
     control_dt : float
         The control period, s.
     conditions : tuple of dict
@@ -43,19 +44,20 @@ class RoadPreview:
 
 def road_preview(core) -> RoadPreview:
     """The :class:`RoadPreview` of the cars of ``core`` (a :class:`aero_env.core.QuarterCarBatch`) just
-    after their reset, over ``core.max_steps`` steps.
+    after their reset, over ``core.max_steps`` steps: the quarter car's 21 states, or the full car's
+    (both tracks' road noise into its road filters; the rear wheels get it through the delay chains).
 
     Raises
     ------
     ValueError
         For a profile or ISO 8608 road (``road.model`` not ``"shaped"``), another actuator than the
-        quarter car's airfoil, or cars that have already stepped.
+        airfoil (quarter or full car), or cars that have already stepped.
     """
     cfg = core.config
     if core.profile_road:
         raise ValueError(f"the road preview needs the eq. (6) road (road.model='shaped'), got {cfg.road.model!r}")
-    if core.actuator.name != "airfoil" or core.C != 1:
-        raise ValueError(f"the road preview is the quarter car's airfoil environment's, not "
+    if core.actuator.name != "airfoil":
+        raise ValueError(f"the road preview is the airfoil environments' (AeroQuarterCar-v0, AeroFullCar-v0), not "
                          f"{core.actuator.env_id}")
     if np.any(core.t != 0):
         raise ValueError("the road preview is taken right after the reset (some cars have stepped)")

@@ -125,8 +125,18 @@ def design_model(key: tuple) -> dict[str, Any]:
             "alpha_max": amax, "model": m}
 
 
-def lqr_gain(dm: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> np.ndarray:
-    """K (4, n) of a = -K x minimising sum_k sum_c y_rh,c,k^2 / rh_norm_c + rho a_c,k^2 (scaled coordinates)."""
+def scaled_lq(dm: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> dict[str, np.ndarray]:
+    """The J_RH-shaped LQ problem of a design model (:func:`design_model`) in scaled coordinates x / d.
+
+    Stage cost sum_c y_rh,c^2 / rh_norm_c + rho a_c^2 (the four corners, normalised commands).
+
+    Returns
+    -------
+    dict
+        ``d`` (n,) the scales, ``Phi`` (n, n), ``Gam`` (n, 4), ``Q`` (n, n), ``R`` (4, 4) = rho I,
+        ``P`` (n, n) the DARE solution (the infinite tail's weight), ``K`` (4, n) the LQR gain
+        (a = -K x_scaled): the form :func:`baselines.qp.condense` takes.
+    """
     d = dm["scale"]
     Phi = dm["Phi"] / d[:, None] * d[None, :]
     Gam = dm["Gam"] / d[:, None]
@@ -135,7 +145,14 @@ def lqr_gain(dm: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> np.nda
     R = float(effort_weight) * np.eye(Gam.shape[1])
     X = scipy.linalg.solve_discrete_are(Phi, Gam, Q, R)
     K = np.linalg.solve(R + Gam.T @ X @ Gam, Gam.T @ X @ Phi)
-    return K / d[None, :]
+    return {"d": d, "Phi": Phi, "Gam": Gam, "Q": Q, "R": R, "P": 0.5 * (X + X.T), "K": K}
+
+
+def lqr_gain(dm: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> np.ndarray:
+    """K (4, n) of a = -K x minimising sum_k sum_c y_rh,c,k^2 / rh_norm_c + rho a_c,k^2 (SI states;
+    solved in scaled coordinates, :func:`scaled_lq`)."""
+    s = scaled_lq(dm, effort_weight)
+    return s["K"] / s["d"][None, :]
 
 
 def kalman_gain(dm: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = MEAS_NOISE_REL
@@ -253,6 +270,26 @@ def closed_loop_matrix(policy: FullCarLQGPolicy) -> np.ndarray:
     return np.vstack([top, bot])
 
 
+def full_state_map(cfg, dm: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(index, scale) of the design states of ``dm`` in the ``full_state`` observation of ``cfg``: the
+    design state vector (SI) is ``observation[..., index] * scale``.
+
+    Raises
+    ------
+    AssertionError
+        If the observation's state order is not the design model's.
+    """
+    from aero_env.full_car.models import full_state_names, full_state_scales
+
+    # the environment's layout at this speed: its delay chains have the design model's Pade order
+    road = dataclasses.replace(cfg.two_track, pade_order=dm["model"].pade_order)
+    names = full_state_names(cfg.full_car, road)
+    if tuple(names[i] for i in dm["states"]) != dm["state_names"]:
+        raise AssertionError("the full_state observation's order is not the design model's")
+    idx = dm["states"]
+    return idx, np.asarray(full_state_scales(cfg.full_car, road))[idx]
+
+
 class FullStateLQRPolicy(Policy):
     """``lqr-fullcar``: ``lqg``'s state feedback a = -K x on the simulator's true design states
     (``observation="full_state"``: the road, both tracks and the rear wheels' delay chains known exactly,
@@ -273,17 +310,8 @@ class FullStateLQRPolicy(Policy):
         self._use(_nominal_config(control_hz=self.control_hz))
 
     def _use(self, cfg) -> None:
-        from aero_env.full_car.models import full_state_names, full_state_scales
-
         g = design(condition_key(cfg), self.effort_weight)
-        dm = g["dm"]
-        # the environment's layout at this speed: its delay chains have the design model's Pade order
-        road = dataclasses.replace(cfg.two_track, pade_order=dm["model"].pade_order)
-        names = full_state_names(cfg.full_car, road)
-        if tuple(names[i] for i in dm["states"]) != dm["state_names"]:
-            raise AssertionError("the full_state observation's order is not the design model's")
-        self.idx = dm["states"]
-        self.scale = np.asarray(full_state_scales(cfg.full_car, road))[self.idx]
+        self.idx, self.scale = full_state_map(cfg, g["dm"])
         self.K = g["K"]
 
     def check_config(self, config) -> None:

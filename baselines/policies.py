@@ -120,6 +120,7 @@ for _name, _module, _attr in (
     ("lqg", "baselines.lqg", "LQGPolicy"),
     ("mpc", "baselines.mpc", "MPCPolicy"),
     ("clairvoyant", "baselines.clairvoyant", "ClairvoyantPolicy"),
+    ("clairvoyant-fullcar", "baselines.clairvoyant_full_car", "FullCarClairvoyantPolicy"),
     ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),
     ("lqg-per-corner", "baselines.lqg_full_car", "LQGPerCornerPolicy"),
     ("lqg-preview", "baselines.lqg_preview", "FullCarPreviewLQGPolicy"),
@@ -134,11 +135,15 @@ for _name, _module, _attr in (
 #: References a leaderboard suite runs only when it lists them (its ``references``: suite v3) or when asked for
 #: by name (``--policy``): their cost (an OSQP solve per car and step) and, for the clairvoyant, its privilege
 #: keep them out of the suites that predate them (suites v1 and v2 stay as they were; so for ``hinf-comfort``).
-SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort")
+#: ``clairvoyant-fullcar`` is suite v3's ``clairvoyant`` row on the full car (:data:`FULL_CAR_DESIGNS`), not a
+#: row of its own.
+SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "clairvoyant-fullcar")
 
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
 #: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
-FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar"}
+#: ``clairvoyant`` there is the full car's centralised ceiling (``clairvoyant-fullcar``; the quarter car's
+#: reads the true state, so it has no per-corner form).
+FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar"}
 
 
 def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, Any]:

@@ -16,6 +16,11 @@ X = Sx x_0 + Su U + Z, cost = 1/2 U' H U + q' U + const with
 
 Qbar = diag(Q, ..., Q, P).  H, F, G are built once; only q changes per step, and the constraint
 matrix is the identity (the +-15 deg stop on the command), so OSQP factorises its KKT system once.
+
+Several commands (:func:`condense`): the full car's four airfoils (``clairvoyant`` on
+``AeroFullCar-v0``, :mod:`baselines.clairvoyant_full_car`) have u_j in R^4, Gam (n, 4), the stage
+cost sum_c y_rh,c^2 / rh_norm_c + rho |u_j|^2 (:func:`baselines.lqg_full_car.scaled_lq`) and U of
+4 N entries, time-major; the same H, F, G and box, a dense condensed Hessian of (4 N)^2.
 """
 
 from __future__ import annotations
@@ -39,17 +44,18 @@ class CondensedQP:
 
     Attributes
     ----------
-    H : (N, N) ndarray
-        Hessian (of 1/2 U' H U).
-    F : (N, n) ndarray
+    H : (N m, N m) ndarray
+        Hessian (of 1/2 U' H U); m commands per step (1 on the quarter car).
+    F : (N m, n) ndarray
         q = F @ x0_scaled (+ G @ z).
-    G : (N, N n) ndarray or None
+    G : (N m, N n) ndarray or None
         The disturbance free response's map (only when built with ``disturbance=True``).
     Phi, Gam, Q, P : ndarray
-        The scaled model, stage weight and terminal weight; ``rho`` the effort weight.
+        The scaled model (Gam (n,) for one command, (n, m) for m), stage weight and terminal weight;
+        ``rho`` the effort weight.
     d : (n,) ndarray
         The state scales.
-    K : (n,) ndarray
+    K : (n,) or (m, n) ndarray
         The LQR gain in scaled coordinates (u = -K x_scaled).
     """
 
@@ -65,8 +71,14 @@ class CondensedQP:
     K: np.ndarray
 
     @property
+    def n_inputs(self) -> int:
+        """m, the commands per step (1: the quarter car; 4: the full car)."""
+        return int(np.asarray(self.Gam).reshape(self.Phi.shape[0], -1).shape[1])
+
+    @property
     def horizon(self) -> int:
-        return self.H.shape[0]
+        """N, steps (the decision vector has N m entries)."""
+        return self.H.shape[0] // self.n_inputs
 
 
 def scaled_cost(model: dict[str, Any], effort_weight: float) -> dict[str, np.ndarray]:
@@ -86,28 +98,55 @@ def scaled_cost(model: dict[str, Any], effort_weight: float) -> dict[str, np.nda
 
 
 def condensed_qp(model: dict[str, Any], horizon: int, effort_weight: float, disturbance: bool = False) -> CondensedQP:
-    """The :class:`CondensedQP` of ``model`` over ``horizon`` steps (``disturbance``: also G)."""
+    """The :class:`CondensedQP` of ``model`` (:func:`baselines.lqg.design_model`) over ``horizon`` steps
+    (``disturbance``: also G)."""
+    return condense(scaled_cost(model, effort_weight), horizon, effort_weight, disturbance)
+
+
+def condense(s: dict[str, np.ndarray], horizon: int, effort_weight: float, disturbance: bool = False) -> CondensedQP:
+    """The :class:`CondensedQP` over ``horizon`` steps of a scaled model with m >= 1 commands.
+
+    Parameters
+    ----------
+    s : dict
+        ``Phi`` (n, n), ``Gam`` (n,) for one command or (n, m), ``Q`` (n, n) the stage weight, ``P``
+        (n, n) the terminal (DARE) weight, ``d`` (n,) the state scales, ``K`` the LQR gain (scaled),
+        all in the scaled coordinates (as :func:`scaled_cost`; the full car's
+        :func:`baselines.lqg_full_car.scaled_lq`).
+    horizon : int
+        N, steps.
+    effort_weight : float
+        rho, the weight of every normalised command's square (the stage cost's R = rho I).
+    disturbance : bool
+        Also build the dense G (the tests' reference of :func:`disturbance_term`).
+
+    Notes
+    -----
+    The decision vector is U = (u_0, ..., u_{N-1}), time-major, each u_j of the m commands: entry
+    j m + c is command c at step j.
+    """
     if int(horizon) < 1:
         raise ValueError(f"horizon must be a positive number of steps, got {horizon!r}")
     N = int(horizon)
-    s = scaled_cost(model, effort_weight)
-    Phi, Gam, Q, P = s["Phi"], s["Gam"], s["Q"], s["P"]
+    Phi, Q, P = s["Phi"], s["Q"], s["P"]
     n = Phi.shape[0]
+    Gam2 = np.asarray(s["Gam"]).reshape(n, -1)
+    m = Gam2.shape[1]
     pw = [np.eye(n)]
     for _ in range(N):
         pw.append(Phi @ pw[-1])
-    gpow = np.stack([p @ Gam for p in pw[:N]])  # Phi^k Gam, k = 0 .. N-1
-    Su = np.zeros((N, n, N))  # block j-1: x_j = ... + sum_{i<j} Phi^{j-1-i} Gam u_i
+    gpow = np.stack([p @ Gam2 for p in pw[:N]])  # (N, n, m): Phi^k Gam, k = 0 .. N-1
+    Su = np.zeros((N, n, N * m))  # block j-1: x_j = ... + sum_{i<j} Phi^{j-1-i} Gam u_i
     for j in range(1, N + 1):
-        Su[j - 1, :, :j] = gpow[j - 1::-1].T
+        Su[j - 1, :, :j * m] = np.concatenate(gpow[j - 1::-1], axis=1)
     Sx = np.stack(pw[1:])  # (N, n, n): x_j = Phi^j x_0
     QSu = np.einsum("ab,jbi->jai", Q, Su)
     QSu[-1] = P @ Su[-1]
-    Sf, QSf = Su.reshape(N * n, N), QSu.reshape(N * n, N)
-    H = 2.0 * (Sf.T @ QSf + float(effort_weight) * np.eye(N))
+    Sf, QSf = Su.reshape(N * n, N * m), QSu.reshape(N * n, N * m)
+    H = 2.0 * (Sf.T @ QSf + float(effort_weight) * np.eye(N * m))
     F = 2.0 * (QSf.T @ Sx.reshape(N * n, n))
     G = 2.0 * QSf.T if disturbance else None
-    return CondensedQP(H=0.5 * (H + H.T), F=F, G=G, Phi=Phi, Gam=Gam, Q=Q, P=P, rho=float(effort_weight),
+    return CondensedQP(H=0.5 * (H + H.T), F=F, G=G, Phi=Phi, Gam=s["Gam"], Q=Q, P=P, rho=float(effort_weight),
                        d=s["d"], K=s["K"])
 
 
@@ -125,19 +164,21 @@ def disturbance_term(qp: CondensedQP, z: np.ndarray) -> np.ndarray:
     The adjoint recursion mu_N = P z_N, mu_j = Q z_j + Phi' mu_{j+1}, (G z)_{j-1} = 2 Gam' mu_j:
     O(N n_x^2) per car instead of the O(N^2 n_x) product with the dense G (and only small
     matrix products: a large one is where a multi-threaded BLAS on a loaded machine stalls).
-    Equal to ``z.reshape(n, -1) @ qp.G.T`` to round-off (tests/test_mpc.py).
+    Returns (n, N m) (m commands, time-major as U).  Equal to ``z.reshape(n, -1) @ qp.G.T`` to
+    round-off (tests/test_mpc.py, tests/test_clairvoyant_full_car.py).
     """
     z = np.asarray(z, dtype=float)
     n, N = z.shape[0], z.shape[1]
     if N != qp.horizon:
         raise ValueError(f"disturbance_term: z has {N} steps, the QP's horizon is {qp.horizon}")
-    out = np.empty((n, N))
+    Gam2 = np.asarray(qp.Gam).reshape(qp.Phi.shape[0], -1)
+    out = np.empty((n, N, Gam2.shape[1]))
     mu = z[:, -1] @ qp.P
-    out[:, -1] = mu @ qp.Gam
+    out[:, -1] = mu @ Gam2
     for k in range(N - 2, -1, -1):
         mu = z[:, k] @ qp.Q + mu @ qp.Phi
-        out[:, k] = mu @ qp.Gam
-    return 2.0 * out
+        out[:, k] = mu @ Gam2
+    return 2.0 * out.reshape(n, -1)
 
 
 def unconstrained_solution(qp: CondensedQP, q: np.ndarray) -> np.ndarray:

@@ -210,14 +210,16 @@ def on_vehicle(entry: Entry, env_id: str) -> Entry | str:
     Its own environment: unchanged; the quarter car also runs its other actuators' references
     (the damper's); a quarter-car airfoil policy on the sensors runs on the full car at every
     corner (:func:`aero_bench.registry.for_env`, :class:`aero_env.policy.PerCorner`; kind
-    ``"..., per corner"``).  The cache keeps the vehicles apart through the environment keywords
+    ``"..., per corner"``), or as its design on the full car when it has one
+    (:data:`baselines.policies.FULL_CAR_DESIGNS`: ``lqg``, and ``clairvoyant`` although it reads the
+    true state; kind ``"..., designed on the full car: ..."``).  The cache keeps the vehicles apart through the environment keywords
     (``vehicle``) and the records' ``env_id``.
     """
     if entry.env_id == env_id or (env_id == ENV_ID and entry.env_id in QUARTER_CAR_ENV_IDS):
         return entry
     how = registry.adaptation(entry.env_id, entry.observation, env_id)
-    if how == "per corner":
-        design = registry.full_car_design(entry.name) if env_id != ENV_ID else None
+    design = registry.full_car_design(entry.name) if env_id != ENV_ID and entry.env_id == ENV_ID else None
+    if how == "per corner" or design is not None:
         kind = f"{entry.kind}, {'designed on the full car: ' + design if design else 'per corner'}"
         return dataclasses.replace(entry, kind=kind, env_id=env_id,
                                    build=functools.partial(_build_adapted, entry.build, env_id, entry.name))
