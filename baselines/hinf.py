@@ -62,7 +62,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,7 @@ import scipy.signal
 
 from aero_env.linear_model import linear_plant, paper_transfer_functions
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams, TaskParams
+from aero_env.policy import PerCorner
 from baselines.policies import ClassicalPolicy
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -281,6 +282,19 @@ DESIGNS: dict[str, HinfDesign] = {
         w3_text="comfort_gain H2OL(s) s^2 / (s^2 + sqrt2 wh s + wh^2), wh = 2 pi hp_hz, H2OL of eq. (3)",
     ),
 }
+
+
+#: The full car's comfort gain (``hinf-comfort`` on ``AeroFullCar-v0``): the quarter car's 1.8 loses comfort at the
+#: front-left corner there (the body couples the corners); 1.95, the smallest of the gains tried
+#: (1.8, 1.85, 1.9, 1.95, 2.0, 2.2, 2.5, 3, 4) with FL comfort >= 0 at all seven full-car grid conditions
+#: (suite v3's roads, ``docs/references.md``), so the best road holding of them.
+COMFORT_GAIN_FULL_CAR = 1.95
+
+DESIGNS["hinf-comfort-fullcar"] = replace(
+    DESIGNS["hinf-comfort"], name="hinf-comfort-fullcar",
+    description="hinf-comfort's weights with the full car's comfort gain (FL comfort >= 0 at every full-car grid "
+                "condition); runs at every corner of AeroFullCar-v0",
+    params={**DESIGNS["hinf-comfort"].params, "comfort_gain": COMFORT_GAIN_FULL_CAR})
 
 
 def known_designs() -> list[str]:
@@ -694,6 +708,28 @@ class HinfComfortPolicy(HinfPolicy):
 
     name = "hinf-comfort"
     design_name = "hinf-comfort"
+
+
+class _HinfComfortFullCarCorner(HinfPolicy):
+    """One corner of ``hinf-comfort-fullcar``: the design ``hinf-comfort-fullcar`` on the quarter car's sensors."""
+
+    name = "hinf-comfort-fullcar"
+    design_name = "hinf-comfort-fullcar"
+
+
+class HinfComfortFullCarPolicy(PerCorner):
+    """``hinf-comfort-fullcar`` (and ``hinf-comfort`` on ``AeroFullCar-v0``): the comfort-weighted design with
+    the full car's comfort gain :data:`COMFORT_GAIN_FULL_CAR` at every corner, each on its own tyre deflection
+    (:class:`aero_env.policy.PerCorner`)."""
+
+    name = "hinf-comfort-fullcar"
+    rate_specific = True
+    uses = tuple(f"{c}_tire_deflection" for c in ("fl", "fr", "rl", "rr"))
+
+    def __init__(self, control_hz: float = TaskParams().control_hz, path: str | None = None,
+                 controller: dict[str, Any] | None = None) -> None:
+        super().__init__(_HinfComfortFullCarCorner(control_hz=control_hz, path=path, controller=controller))
+        self.name = "hinf-comfort-fullcar"
 
 
 # ---------------------------------------------------------------------------------------

@@ -116,6 +116,7 @@ for _name, _module, _attr in (
     ("hinf-paper", "baselines.hinf", "HinfPaperPolicy"),
     ("hinf-wheelhop", "baselines.hinf", "HinfWheelhopPolicy"),
     ("hinf-comfort", "baselines.hinf", "HinfComfortPolicy"),
+    ("hinf-comfort-fullcar", "baselines.hinf", "HinfComfortFullCarPolicy"),
     ("lqr", "baselines.lqg", "LQRPolicy"),
     ("lqg", "baselines.lqg", "LQGPolicy"),
     ("mpc", "baselines.mpc", "MPCPolicy"),
@@ -135,15 +136,16 @@ for _name, _module, _attr in (
 #: References a leaderboard suite runs only when it lists them (its ``references``: suite v3) or when asked for
 #: by name (``--policy``): their cost (an OSQP solve per car and step) and, for the clairvoyant, its privilege
 #: keep them out of the suites that predate them (suites v1 and v2 stay as they were; so for ``hinf-comfort``).
-#: ``clairvoyant-fullcar`` is suite v3's ``clairvoyant`` row on the full car (:data:`FULL_CAR_DESIGNS`), not a
-#: row of its own.
-SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "clairvoyant-fullcar")
+#: ``clairvoyant-fullcar`` and ``hinf-comfort-fullcar`` are suite v3's ``clairvoyant`` and ``hinf-comfort`` rows on
+#: the full car (:data:`FULL_CAR_DESIGNS`), not rows of their own.
+SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "clairvoyant-fullcar", "hinf-comfort-fullcar")
 
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
 #: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
 #: ``clairvoyant`` there is the full car's centralised ceiling (``clairvoyant-fullcar``; the quarter car's
-#: reads the true state, so it has no per-corner form).
-FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar"}
+#: reads the true state, so it has no per-corner form); ``hinf-comfort`` there is the same H-infinity synthesis
+#: at the full car's comfort gain, at every corner (``hinf-comfort-fullcar``, :data:`baselines.hinf.COMFORT_GAIN_FULL_CAR`).
+FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar", "hinf-comfort": "hinf-comfort-fullcar"}
 
 
 def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, Any]:

@@ -212,8 +212,8 @@ def on_vehicle(entry: Entry, env_id: str) -> Entry | str:
     corner (:func:`aero_bench.registry.for_env`, :class:`aero_env.policy.PerCorner`; kind
     ``"..., per corner"``), or as its design on the full car when it has one
     (:data:`baselines.policies.FULL_CAR_DESIGNS`: ``lqg``, and ``clairvoyant`` although it reads the
-    true state; kind ``"..., designed on the full car: ..."``).  The cache keeps the vehicles apart through the environment keywords
-    (``vehicle``) and the records' ``env_id``.
+    true state; kind ``"..., designed on the full car: ..."``).  The cache keeps the vehicles apart
+    through the environment keywords (``vehicle``) and the records' ``env_id``.
     """
     if entry.env_id == env_id or (env_id == ENV_ID and entry.env_id in QUARTER_CAR_ENV_IDS):
         return entry
