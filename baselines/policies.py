@@ -143,9 +143,11 @@ SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "clairvoyant-fullcar", "hi
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
 #: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
 #: ``clairvoyant`` there is the full car's centralised ceiling (``clairvoyant-fullcar``; the quarter car's
-#: reads the true state, so it has no per-corner form); ``hinf-comfort`` there is the same H-infinity synthesis
-#: at the full car's comfort gain, at every corner (``hinf-comfort-fullcar``, :data:`baselines.hinf.COMFORT_GAIN_FULL_CAR`).
-FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar", "hinf-comfort": "hinf-comfort-fullcar"}
+#: reads the true state, so it has no per-corner form); ``hinf-comfort`` there is the same H-infinity
+#: synthesis at the full car's comfort gain, at every corner (``hinf-comfort-fullcar``,
+#: :data:`baselines.hinf.COMFORT_GAIN_FULL_CAR`).
+FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar",
+                    "hinf-comfort": "hinf-comfort-fullcar"}
 
 
 def policy_kwargs_for(name: str, control_hz: float | None = None) -> dict[str, Any]:
