@@ -155,7 +155,8 @@ def evaluate(name: str, seeds: list[int], env_kwargs: dict[str, Any], **policy_k
 
 def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict[str, Any]]]:
     """Episode records of the full car's table: ``lqg`` there (the full-car design), the quarter car's
-    ``lqg`` and ``hinf-wheelhop`` per corner, and the full-car design with the body IMU."""
+    ``lqg`` and ``hinf-wheelhop`` per corner, the full-car design with the body IMU, the preview LQG, the
+    full-information bound, ``hinf-comfort`` there (``hinf-comfort-fullcar``) and the clairvoyant ceiling."""
     from aero_env.evaluation import evaluate_policy
     from aero_env.policy import PerCorner
 
@@ -169,12 +170,23 @@ def full_car_records(seeds: list[int], duration_s: float) -> dict[str, list[dict
             "hinf-wheelhop": PerCorner(make_policy("hinf-wheelhop")),
             "lqg-fullcar, body_imu=True": FullCarLQGPolicy(body_imu=True),
             "lqg-preview": make_policy("lqg-preview"),
-            PREVIEW_BOUND: make_policy("lqr-fullcar")}
+            PREVIEW_BOUND: make_policy("lqr-fullcar"),
+            "hinf-comfort (hinf-comfort-fullcar)": make_policy("hinf-comfort-fullcar"),
+            CEILING: make_policy("clairvoyant-fullcar")}
     return {n: evaluate_policy(p, seeds, kw, policy_name=n) for n, p in pols.items()}
+
+
+def hinf_comfort_gain_full_car() -> float:
+    """:data:`baselines.hinf.COMFORT_GAIN_FULL_CAR` (imported on use, as every baseline here)."""
+    from baselines.hinf import COMFORT_GAIN_FULL_CAR
+
+    return COMFORT_GAIN_FULL_CAR
 
 
 #: The full-information bound's row of the full car's table (``lqr-fullcar``).
 PREVIEW_BOUND = "lqr-fullcar (full information, not realisable)"
+#: The non-causal ceiling's row (``clairvoyant`` on the full car, ``docs/references.md``).
+CEILING = "clairvoyant (clairvoyant-fullcar, not realisable)"
 
 
 def full_car_summary(records: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
@@ -258,6 +270,12 @@ def full_car_section(fc: dict[str, Any], duration_s: float) -> list[str]:
              "the rear corners' road "
              "holding by the preview; the rear corners spend less on comfort. Adding the body IMU (`heave_accel`, "
              "`pitch_rate`, `roll_rate`, `body_imu=True`, same noise rule) does not help.")
+    L.append("")
+    L.append("`hinf-comfort` on the full car is `hinf-comfort-fullcar`, the same synthesis at the full car's comfort "
+             f"gain {hinf_comfort_gain_full_car():g} at every corner (the quarter car's gain loses front-left comfort "
+             "there: the body couples the corners); the last row is the non-causal ceiling `clairvoyant` "
+             "(`clairvoyant-fullcar`: the centralised receding-window QP of the four commands on the realised road "
+             "of both tracks, not realisable). Both: `docs/references.md`.")
     L.append("")
     L += preview_section(fc)
     return L
@@ -683,7 +701,7 @@ def run(seeds: int = 5, first_seed: int = 1000, duration_s: float = 60.0, out=sy
     controllers = {n: hinf.load_controller(n) for n in hinf.known_designs()}
     fig_hinf(fig_dir / "fig6_H1_open_closed.png", fig_dir / "fig7_H2_open_closed.png",
              fig_dir / "fig_hinf_sensitivity.png", controllers)
-    hinf_lin = {n: (analysis.continuous_hinf_indices(K), analysis.predicted_indices(make_policy(n)))
+    hinf_lin = {n: (analysis.continuous_hinf_indices(K), analysis.predicted_indices(hinf.corner_policy(n)))
                 for n, K in controllers.items()}
     log("frequency-domain figures")
 

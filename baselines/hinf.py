@@ -710,6 +710,14 @@ class HinfComfortPolicy(HinfPolicy):
     design_name = "hinf-comfort"
 
 
+def corner_policy(name: str, control_hz: float = TaskParams().control_hz) -> HinfPolicy:
+    """The stored design ``name`` as a quarter-car policy (one corner, also of a full-car design such as
+    ``hinf-comfort-fullcar``): what the linear analyses (:mod:`baselines.analysis`) take."""
+    pol = HinfPolicy(control_hz=control_hz, controller=load_controller(name))
+    pol.name = name
+    return pol
+
+
 class _HinfComfortFullCarCorner(HinfPolicy):
     """One corner of ``hinf-comfort-fullcar``: the design ``hinf-comfort-fullcar`` on the quarter car's sensors."""
 
