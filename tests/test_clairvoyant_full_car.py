@@ -76,24 +76,28 @@ def test_full_car_road_preview_is_what_the_step_adds():
 
 
 def _rh(policy, seeds, kw):
+    """(corner-mean RH per road, FL RH per road, records)."""
     recs = add_corner_means(evaluate_policy(policy, seeds, kw))
-    return np.array([r["corner_mean_road_holding_improvement_pct"] for r in recs]), recs
+    return (np.array([r["corner_mean_road_holding_improvement_pct"] for r in recs]),
+            np.array([r["fl_road_holding_improvement_pct"] for r in recs]), recs)
 
 
 def test_clairvoyant_beats_the_causal_and_full_state_policies_on_every_road():
-    """3 roads x 8 s at nominal: the ceiling above lqr-fullcar, lqg-fullcar and mpc (per corner) on each road
-    (mean of 4 corners; when written: +23.4, +15.7, +15.2, +10.1 % on the first road), commands within the stop."""
+    """3 roads x 8 s at nominal: the ceiling above lqr-fullcar, lqg-fullcar and mpc (per corner) on each road, in
+    the mean of the 4 corners (when written, road 1000: +23.99, +15.95, +15.52, +10.10 %) and at the front-left
+    corner the leaderboard ranks and takes the headroom of (+23.51, +10.50, +9.88, +9.51 %)."""
     from aero_bench import registry
     from aero_env import FULL_CAR_ENV_ID
 
     seeds, kw = [1000, 1001, 1002], {"duration_s": 8.0}
     clv = registry.for_env(registry.make_policy("clairvoyant"), FULL_CAR_ENV_ID, "clairvoyant")
     assert clv.name == "clairvoyant-fullcar" and not clv.realisable
-    ceiling, recs = _rh(clv, seeds, kw)
+    ceiling, ceiling_fl, recs = _rh(clv, seeds, kw)
     assert all(r["alpha_saturation_fraction"] < 0.9 for r in recs)
     for name in ("lqr-fullcar", "lqg", "mpc"):
-        other, _ = _rh(registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name), seeds, kw)
-        assert np.all(ceiling > other + 2.0), (name, ceiling, other)
+        other, other_fl, _ = _rh(registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name), seeds, kw)
+        assert np.all(ceiling > other + 5.0), (name, ceiling, other)
+        assert np.all(ceiling_fl > other_fl + 5.0), (name, ceiling_fl, other_fl)
 
 
 def test_clairvoyant_refuses_another_condition_and_needs_the_road():
