@@ -517,6 +517,13 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("| `clairvoyant` | airfoil | **full_state** [0:13] and **the whole future road** (privileged) | idem, for the "
       "environment's condition | the non-causal ceiling: QPs over windows of the known road; not realisable "
       "(`docs/references.md`) |")
+    a("| `clairvoyant-fullcar` (= `clairvoyant` on `AeroFullCar-v0`) | four airfoils (`AeroFullCar-v0`) | "
+      "**full_state**: the 66 design states, and **the whole future road of both tracks** (privileged) | exact ZOH "
+      "design at `control_hz`, for the environment's condition | the full car's non-causal ceiling: one QP over the "
+      "four commands per window; not realisable (`docs/references.md`) |")
+    a("| `hinf-comfort-fullcar` (= `hinf-comfort` on `AeroFullCar-v0`) | four airfoils (`AeroFullCar-v0`) | each "
+      "corner's `tire_deflection` | designed continuous, Tustin at `control_hz` | `hinf-comfort`'s synthesis at the "
+      "full car's comfort gain, at every corner (`docs/references.md`) |")
     a("| `damper-passive` | damper (`AeroQuarterCarDamper-v0`) | none | any | fixed c (default 2500 N s/m = passive) |")
     a("| `sky-hook` | damper | full_state[1], [3]: `z_dot`, `z_t_dot` | any | two-state sky-hook: c_max if "
       "z_dot (z_dot - z_t_dot) > 0 else c_min |")
