@@ -1,6 +1,6 @@
 """Does memory help PPO?  PPO with the last K sensor observations (SB3's ``VecFrameStack``) against lqg.
 
-Usage: python benchmarks/ppo_frame_stack.py --stack K [--timesteps N] [--seed S]
+Usage: python benchmarks/ppo_frame_stack.py --stack K [--timesteps N] [--seed S] [--width W]
 
 Trains configs/ppo.yml's PPO (native vector env of 128 cars, passive-twin reward baseline, bounded-mean
 Gaussian, gamma 0.995, 32-step rollouts, batch 1024, 5 epochs, lr 3e-4) on the K most recent normalised
@@ -59,7 +59,7 @@ def road_holding(policy, seeds, duration_s: float) -> tuple[float, float]:
     return s["road_holding_improvement_pct"], s["road_holding_improvement_pct_ci95"]
 
 
-def train(stack: int, timesteps: int, seed: int):
+def train(stack: int, timesteps: int, seed: int, width: int = 64):
     import torch as th
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
@@ -73,7 +73,7 @@ def train(stack: int, timesteps: int, seed: int):
     norm = VecNormalize(venv, norm_obs=True, norm_reward=False)
     model = PPO(BoundedMeanMlpPolicy, VecFrameStack(norm, stack), n_steps=32, batch_size=1024, n_epochs=5,
                 gamma=0.995, gae_lambda=0.95, learning_rate=3e-4, clip_range=0.2, ent_coef=0.0, vf_coef=0.5,
-                max_grad_norm=0.5, policy_kwargs=dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5),
+                max_grad_norm=0.5, policy_kwargs=dict(net_arch=dict(pi=[width] * 2, vf=[width] * 2), log_std_init=-0.5),
                 seed=seed, device="cpu")
     best, best_actor, t0 = -np.inf, None, time.perf_counter()
     while model.num_timesteps < timesteps:
@@ -92,12 +92,13 @@ def main(argv=None) -> int:
     p.add_argument("--stack", type=int, required=True, help="observations stacked (1 = the shipped agent's input)")
     p.add_argument("--timesteps", type=float, default=4e6)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--width", type=int, default=64, help="units of each of the two hidden layers (shipped: 64)")
     args = p.parse_args(argv)
     if args.stack < 1:
         p.error(f"--stack must be >= 1, got {args.stack}")
     from baselines.policies import make_policy
 
-    actor, step = train(args.stack, int(args.timesteps), args.seed)
+    actor, step = train(args.stack, int(args.timesteps), args.seed, args.width)
     seeds = range(1_000_000, 1_000_020)
     rh, ci = road_holding(actor, seeds, 60.0)
     lqg, lci = road_holding(make_policy("lqg"), seeds, 60.0)
