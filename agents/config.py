@@ -325,6 +325,21 @@ class RunSettings:
         (:class:`agents.policies.SquashedMlpPolicy`: ``tanh`` of a Gaussian, every sample inside the
         bounds).  rl_zoo3 ignores this section and
         trains the clipped Gaussian.
+    learning_rate_floor : list [floor, steps] or None
+        PPO only, with a numeric ``learning_rate``: the rate falls linearly from ``learning_rate`` to
+        ``floor`` (> 0, <= ``learning_rate``) over the first ``steps`` env steps and is then held at
+        ``floor`` (:class:`agents.schedules.FloorSchedule`; a function of the step count, so a resumed
+        run continues it).  Default None: the constant ``learning_rate``.  Not a decay to 0: the policy
+        keeps learning at ``floor`` for the rest of the run (agents/README.md, "No drift").
+        rl_zoo3 ignores it (constant rate).
+    eval_conditions : list of dict or None
+        Conditions of the periodic evaluation, each a mapping of some of ``speed_kmh``, ``iri`` and
+        ``airfoil_area`` laid over the training ``env_kwargs`` without ``randomize``: every one runs on
+        the same held-out roads and the best model minimises the mean over all of those episodes (the
+        same number of roads per condition: the mean over conditions).  Default None: one evaluation
+        in the training condition itself (with ``randomize``, a random draw per road).  For a
+        generalist trained with ``randomize``: select on the grid it is scored on (agents/README.md,
+        "A generalist").
     """
 
     eval_freq: int = 50_000
@@ -339,6 +354,34 @@ class RunSettings:
     reward_baseline: str = "none"
     corner_weights: list[float] | None = None
     action_distribution: str = "gaussian"
+    learning_rate_floor: list[float] | None = None
+    eval_conditions: list[dict[str, float]] | None = None
+
+
+def c_learning_rate_floor(v: Any) -> list[float]:
+    desc = "[floor, steps]: floor > 0 (a learning rate), steps an integer >= 1 (env steps)"
+    if not isinstance(v, (list, tuple)) or len(v) != 2 or not all(_is_num(x) for x in v):
+        raise _Bad(desc)
+    floor, steps = float(v[0]), float(v[1])
+    if not (math.isfinite(floor) and floor > 0.0 and math.isfinite(steps) and steps >= 1 and steps.is_integer()):
+        raise _Bad(desc)
+    return [floor, int(steps)]
+
+
+#: The condition keys ``eval_conditions`` may set (``make_config``'s names).
+EVAL_CONDITION_KEYS = ("speed_kmh", "iri", "airfoil_area")
+
+
+def c_eval_conditions(v: Any) -> list[dict[str, float]]:
+    desc = f"a non-empty list of mappings of {list(EVAL_CONDITION_KEYS)} to numbers"
+    if not isinstance(v, (list, tuple)) or not v:
+        raise _Bad(desc)
+    out = []
+    for c in v:
+        if not isinstance(c, dict) or not c or not all(k in EVAL_CONDITION_KEYS and _is_num(x) for k, x in c.items()):
+            raise _Bad(desc)
+        out.append({k: float(x) for k, x in c.items()})
+    return out
 
 
 def c_corner_weights(v: Any) -> list[float]:
@@ -354,6 +397,7 @@ _RUN_KEYS = {
     "torch_threads": c_int(1), "device": c_choice("cpu", "cuda", "auto"), "backend": c_choice("dummy", "native"),
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
+    "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
 }
 
 
@@ -608,12 +652,34 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
     if run.action_distribution != "gaussian" and algo != "ppo":
         raise errors.err(f"{RUN_SECTION}.action_distribution",
                          f"only for ppo ({algo}'s actor is squashed already); remove it")
+    _check_learning_rate_floor(run, hyper, algo, errors)
+    for i, cond in enumerate(run.eval_conditions or []):
+        _check_env_kwargs(eval_condition(env_kwargs, cond), f"{RUN_SECTION}.eval_conditions[{i}]", errors.err, env_id)
 
     return TrainConfig(
         algo=algo, env_id=env_id, source=source, n_timesteps=steps, policy=sec["policy"], n_envs=n_envs,
         normalize=normalize, env_kwargs=copy.deepcopy(env_kwargs), policy_kwargs_text=pk_text,
         hyperparams=hyper, noise=noise, run=run, section=sec,
     )
+
+
+def eval_condition(env_kwargs: Mapping[str, Any], condition: Mapping[str, float]) -> dict[str, Any]:
+    """The env_kwargs of one ``eval_conditions`` entry: ``condition`` over ``env_kwargs`` without ``randomize``."""
+    return {**{k: v for k, v in env_kwargs.items() if k != "randomize"}, **condition}
+
+
+def _check_learning_rate_floor(run: RunSettings, hyper: Mapping[str, Any], algo: str, errors: _Errors) -> None:
+    """``learning_rate_floor``: PPO only, below a numeric ``learning_rate``."""
+    if run.learning_rate_floor is None:
+        return
+    where = f"{RUN_SECTION}.learning_rate_floor"
+    if algo != "ppo":
+        raise errors.err(where, f"only for ppo, got algo {algo!r}; remove it")
+    lr = hyper.get("learning_rate", 3e-4)
+    if isinstance(lr, str):
+        raise errors.err(where, f"needs a numeric learning_rate (the start of the fall), got {lr!r}")
+    if run.learning_rate_floor[0] > lr:
+        raise errors.err(where, f"floor {run.learning_rate_floor[0]!r} is above learning_rate {lr!r}")
 
 
 @dataclass(frozen=True)

@@ -116,6 +116,17 @@ def eval_env_kwargs(cfg: TrainConfig) -> dict[str, Any]:
     return {**cfg.env_kwargs, "duration_s": cfg.run.eval_duration_s, "record_metrics": True}
 
 
+def eval_conditions_kwargs(cfg: TrainConfig) -> list[dict[str, Any]]:
+    """Environments of the periodic evaluation: :func:`eval_env_kwargs`, or one per ``eval_conditions``
+    entry (:func:`agents.config.eval_condition`: that condition, no ``randomize``)."""
+    from agents.config import eval_condition
+
+    base = eval_env_kwargs(cfg)
+    if cfg.run.eval_conditions is None:
+        return [base]
+    return [eval_condition(base, c) for c in cfg.run.eval_conditions]
+
+
 def selection_metric(cfg: TrainConfig) -> str:
     """The evaluation summary key the best model minimises: ``J_RH`` for the quarter car;
     ``corner_mean_J_RH`` (the mean over the four corners of ``<corner>_J_RH``) for the full car,
@@ -132,7 +143,7 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
     from agents.weights_only import policy_from_sb3
 
     seeds = eval_seeds(cfg.run.n_eval_episodes)
-    kwargs = eval_env_kwargs(cfg)
+    conditions = eval_conditions_kwargs(cfg)
     observation = cfg.env_config().observation.kind
 
     def evaluate(model) -> dict[str, Any]:
@@ -140,7 +151,7 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
         # float32 round-off, agents.weights_only.verify_against_sb3), without SB3's per-call overhead
         agent = policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo, observation=observation,
                                 env_id=cfg.env_id)
-        records = evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)
+        records = [r for kwargs in conditions for r in evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)]
         return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 
     return evaluate
@@ -475,6 +486,7 @@ def _new_record(plan: RunPlan) -> dict[str, Any]:
         "config": cfg.to_yaml_dict(), "command": plan.command,
         "seed_ranges": SEED_RANGES, "train_road_seeds": [plan.seed, plan.seed + cfg.n_envs - 1],
         "eval_road_seeds": [evs[0], evs[-1]], "eval_env_kwargs": eval_env_kwargs(cfg),
+        "eval_conditions": eval_conditions_kwargs(cfg),
         "versions": package_versions(), "commit": git_commit(),
         "target_timesteps": cfg.n_timesteps, "num_timesteps": 0, "wall_s": 0.0,
         "status": "running", "sessions": [],
@@ -548,11 +560,24 @@ def _whole_rollouts(remaining: int, model, rec: RunRecord) -> int:
     return rounded
 
 
+def _set_learning_rate_floor(cfg: TrainConfig, model, total: int) -> None:
+    """``aero-bench.learning_rate_floor``: the model's schedule as a function of the step count, ``total``
+    the steps this ``learn`` call trains to (SB3 maps them to its ``progress_remaining``)."""
+    if cfg.run.learning_rate_floor is None:
+        return
+    from agents.schedules import FloorSchedule
+
+    floor, steps = cfg.run.learning_rate_floor
+    start = float(cfg.hyperparams.get("learning_rate", model.learning_rate))
+    model.lr_schedule = FloorSchedule(start=start, floor=float(floor), steps=int(steps), total=int(total))
+
+
 def _learn(plan: RunPlan, model, monitor, stop, rec: RunRecord, progress_bar: bool) -> str:
     """Train to the target (or until stopped); the last evaluation and checkpoint; return the status."""
     remaining = _whole_rollouts(plan.cfg.n_timesteps - int(model.num_timesteps), model, rec)
     status = "completed"
     if remaining > 0:
+        _set_learning_rate_floor(plan.cfg, model, int(model.num_timesteps) + remaining)
         model.learn(total_timesteps=remaining, callback=monitor, progress_bar=progress_bar,
                     tb_log_name=type(model).__name__, reset_num_timesteps=plan.latest is None)
     n = int(model.num_timesteps)
