@@ -136,7 +136,8 @@ def selection_metric(cfg: TrainConfig) -> str:
 
 def make_evaluator(cfg: TrainConfig) -> Callable:
     """model -> summary of one evaluation on the held-out seeds, normalisation applied (the full
-    car: with the corner means of :func:`aero_env.evaluation.summarize_corners`).  The model acts
+    car: with the corner means of :func:`aero_env.evaluation.summarize_corners`), over the episodes of
+    every condition of :func:`eval_conditions_kwargs` (the same seeds in each).  The model acts
     through :func:`agents.weights_only.policy_from_sb3` (its deterministic actor, as shipped)."""
     from aero_env.evaluation import add_corner_means, evaluate_policy, summarize, summarize_corners
 
