@@ -38,7 +38,7 @@ from aero_env import FULL_CAR_ENV_ID
 from aero_env.params import TaskParams
 from aero_env.policy import PrivilegedPolicy
 from baselines.clairvoyant import RecedingWindow
-from baselines.lqg import EFFORT_WEIGHT
+from baselines.lqg import EFFORT_WEIGHT, _rate_check
 from baselines.lqg_full_car import _nominal_config, condition_key, design, full_state_map, scaled_lq
 from baselines.mpc import EPS_ABS, EPS_REL
 from baselines.qp import CondensedQP, condense
@@ -100,10 +100,7 @@ class FullCarClairvoyantPolicy(RecedingWindow, PrivilegedPolicy):
         if config.vehicle != "full_car" or config.observation.kind != "full_state":
             raise ValueError(f"policy {self.name!r} acts on {FULL_CAR_ENV_ID} with observation='full_state', got "
                              f"vehicle={config.vehicle!r}, observation={config.observation.kind!r}")
-        hz = float(config.task.control_hz)
-        if abs(hz - self.control_hz) > 1e-9 * self.control_hz:
-            raise ValueError(f"policy {self.name!r} was designed for control_hz={self.control_hz:g}, the "
-                             f"environment runs at control_hz={hz:g}")
+        _rate_check(self, config)
         self._use(config)
 
     def reset(self) -> None:
