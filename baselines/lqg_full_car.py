@@ -250,13 +250,20 @@ class FullCarLQGPolicy(Policy):
         single = obs.ndim == 1
         batch = obs[None, :] if single else obs
         xp = ClassicalPolicy._controller_state(state, batch.shape[0], self.n, episode_start)
-        y = batch[:, self.obs_index] * self.obs_scale
-        xf = xp + (y - xp @ self.C.T) @ self.M.T
+        xf = self._estimate(batch, xp)
         a = -(xf @ self.K.T)
-        applied = np.clip(a, -1.0, 1.0)
-        xp_next = xf @ self.Phi.T + applied @ self.Gam.T
         out = a.astype(np.float32)
-        return (out[0] if single else out), xp_next
+        return (out[0] if single else out), self._predict(xf, a)
+
+    def _estimate(self, batch: np.ndarray, xp: np.ndarray) -> np.ndarray:
+        """The filter's correction x_{k|k} (N, n) [SI design states] of the predictions ``xp`` (N, n) with
+        the measurements of the observations ``batch`` (N, 35)."""
+        y = batch[:, self.obs_index] * self.obs_scale
+        return xp + (y - xp @ self.C.T) @ self.M.T
+
+    def _predict(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The filter's prediction x_{k+1|k} (N, n) from x_{k|k} and the applied commands clip(a, -1, 1) (N, 4)."""
+        return xf @ self.Phi.T + np.clip(a, -1.0, 1.0) @ self.Gam.T
 
 
 def closed_loop_matrix(policy: FullCarLQGPolicy) -> np.ndarray:

@@ -124,6 +124,8 @@ for _name, _module, _attr in (
     ("clairvoyant-fullcar", "baselines.clairvoyant_full_car", "FullCarClairvoyantPolicy"),
     ("lqg-fullcar", "baselines.lqg_full_car", "FullCarLQGPolicy"),
     ("lqg-per-corner", "baselines.lqg_full_car", "LQGPerCornerPolicy"),
+    ("mpc-fullcar", "baselines.mpc_full_car", "FullCarMPCPolicy"),
+    ("mpc-per-corner", "baselines.mpc_full_car", "MPCPerCornerPolicy"),
     ("lqg-preview", "baselines.lqg_preview", "FullCarPreviewLQGPolicy"),
     ("lqr-fullcar", "baselines.lqg_full_car", "FullStateLQRPolicy"),
     ("damper-passive", "baselines.semi_active", "PassiveDamperPolicy"),

@@ -270,6 +270,7 @@ class BoxQPSolver:
         return np.clip(res.x, -1.0, 1.0), res.y
 
 
-def shifted(v: np.ndarray) -> np.ndarray:
-    """The warm start of the next step: the plan moved one step on, its last move repeated."""
-    return np.concatenate([v[1:], v[-1:]])
+def shifted(v: np.ndarray, m: int = 1) -> np.ndarray:
+    """The warm start of the next step: the plan(s) ``v`` (..., N m), time-major with m commands per step,
+    moved one step on along the last axis, the last step's m moves repeated."""
+    return np.concatenate([v[..., m:], v[..., -m:]], axis=-1)
