@@ -1,14 +1,17 @@
-"""``mpc`` on the full car: the quarter car's mpc at every corner vs ``lqg-per-corner`` and ``lqg`` (prints numbers).
+"""``mpc`` on the full car: ``mpc-fullcar`` against ``lqg`` (``lqg-fullcar``), its sweep and compute (prints numbers).
 
-On ``AeroFullCar-v0`` the name ``mpc`` runs the quarter car's :class:`baselines.mpc.MPCPolicy` at every
-corner on that corner's tyre deflection (:func:`aero_bench.registry.for_env`,
-:class:`aero_env.policy.PerCorner`), as ``lqg-per-corner`` runs ``lqg``; ``lqg`` there is the LQG
-designed on the full car (``lqg-fullcar``).  At each condition of ``--conditions`` (suite v3's grid),
-``--seeds`` roads from ``--first-seed`` x ``--duration-s`` s: the front-left corner's road-holding
-improvement (the paper's Tables II-IV), the corner mean, and mpc minus lqg-per-corner paired.
+On ``AeroFullCar-v0`` the name ``mpc`` is the MPC designed on the full car (``mpc-fullcar``,
+:mod:`baselines.mpc_full_car`), as ``lqg`` there is ``lqg-fullcar``; the quarter car's mpc at every
+corner is ``mpc-per-corner`` (as ``lqg-per-corner``).  Every comparison is paired on the same roads
+(``--seeds`` roads from ``--first-seed`` x ``--duration-s`` s): the front-left corner's road-holding
+improvement (the paper's Tables II-IV) and the corner mean, "minus lqg" the paired difference,
+mean ± 95 % Student-t half-width over roads.  Solve time: the wall time of one car's OSQP solve
+(update + warm start + solve) per control step, median and 99th percentile, against the control
+period (5 ms at 200 Hz).
 
-    python benchmarks/mpc_full_car.py
-    python benchmarks/mpc_full_car.py --seeds 20 --first-seed 1000000 --duration-s 60
+    python benchmarks/mpc_full_car.py --sweep                   # horizon x rho (x eps) at nominal, dev roads
+    python benchmarks/mpc_full_car.py --conditions all --seeds 20 --first-seed 1000000 --duration-s 60
+    python benchmarks/mpc_full_car.py --per-corner              # also mpc-per-corner and lqg-per-corner
 """
 
 from __future__ import annotations
@@ -32,39 +35,91 @@ def grid_conditions() -> dict[str, dict[str, float]]:
     return {c.id: c.as_dict() for c in vehicle.conditions}
 
 
-def _fmt(x: np.ndarray) -> str:
-    return f"{x.mean():+.2f} ± {t_halfwidth(x):.2f}"
+def _fmt(x: np.ndarray, digits: int = 2) -> str:
+    return f"{x.mean():+.{digits}f} ± {t_halfwidth(x):.{digits}f}"
+
+
+def run(policy, seeds, kw) -> dict:
+    """One evaluation: FL and corner-mean RH per road (%), FL comfort (%), wall time [s],
+    and the solve times [us] / OSQP iterations when the policy records them."""
+    t0 = time.perf_counter()
+    recs = add_corner_means(evaluate_policy(policy, seeds, kw))
+    wall = time.perf_counter() - t0
+    ts = np.array(getattr(policy, "solve_times", None) or [np.nan]) * 1e6
+    iters = getattr(policy, "iterations", None) or [np.nan]
+    return {"fl": np.array([r["fl_road_holding_improvement_pct"] for r in recs]),
+            "cm": np.array([r["corner_mean_road_holding_improvement_pct"] for r in recs]),
+            "comfort": np.mean([r["fl_comfort_improvement_pct"] for r in recs]),
+            "wall": wall, "med_us": np.median(ts), "p99_us": np.percentile(ts, 99), "iters": np.median(iters)}
+
+
+def sweep(a, seeds) -> None:
+    """Horizon x effort weight (x tolerances) of mpc-fullcar at nominal, paired against lqg."""
+    from baselines.mpc_full_car import FullCarMPCPolicy
+
+    kw = {"duration_s": a.duration_s}
+    ref = run(registry.make_policy("lqg-fullcar"), seeds, kw)
+    print(f"nominal, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s; lqg FL {_fmt(ref['fl'])} %, corner mean "
+          f"{_fmt(ref['cm'])} %")
+    print("| horizon | rho | eps | FL RH % | minus lqg, FL (paired) | corner mean RH % | minus lqg, corner mean "
+          "(paired) | FL comfort % | OSQP iters (median) | solve us median | p99 | wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for eps in a.eps:
+        for rho in a.rho:
+            for h in a.horizon:
+                r = run(FullCarMPCPolicy(horizon=h, effort_weight=rho, eps_abs=eps, eps_rel=eps, timing=True),
+                        seeds, kw)
+                print(f"| {h} | {rho:g} | {eps:g} | {_fmt(r['fl'])} | {_fmt(r['fl'] - ref['fl'], 3)} | "
+                      f"{_fmt(r['cm'])} | {_fmt(r['cm'] - ref['cm'], 3)} | {r['comfort']:+.2f} | {r['iters']:.0f} | "
+                      f"{r['med_us']:.0f} | {r['p99_us']:.0f} | {r['wall']:.1f} |", flush=True)
+
+
+def conditions(a, seeds) -> None:
+    """Per grid condition: lqg (lqg-fullcar), mpc (mpc-fullcar) and with ``--per-corner`` the per-corner
+    policies, each paired against lqg; mpc's solve times."""
+    from baselines.mpc_full_car import FullCarMPCPolicy
+
+    conds = grid_conditions()
+    names = ["lqg", "mpc"] + (["lqg-per-corner", "mpc-per-corner"] if a.per_corner else [])
+    print(f"AeroFullCar-v0, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s")
+    print("| condition | policy | FL RH % | corner mean RH % | FL comfort % | minus lqg, FL (paired) | "
+          "minus lqg, corner mean (paired) | solve us median | p99 | wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for cond in (list(conds) if a.conditions == ["all"] else a.conditions):
+        kw = {"duration_s": a.duration_s, **conds[cond]}
+        ref = None
+        for name in names:
+            pol = (FullCarMPCPolicy(timing=True) if name == "mpc"
+                   else registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name))
+            r = run(pol, seeds, kw)
+            ref = ref or r
+            timing = f"{r['med_us']:.0f} | {r['p99_us']:.0f}" if name == "mpc" else "- | -"
+            print(f"| {cond} | {name} ({pol.name}) | {_fmt(r['fl'])} | {_fmt(r['cm'])} | {r['comfort']:+.2f} | "
+                  f"{_fmt(r['fl'] - ref['fl'], 3)} | {_fmt(r['cm'] - ref['cm'], 3)} | {timing} | {r['wall']:.1f} |",
+                  flush=True)
 
 
 def main(argv=None) -> None:
-    conds = grid_conditions()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--first-seed", type=int, default=1000)
     p.add_argument("--duration-s", type=float, default=20.0)
-    p.add_argument("--conditions", nargs="+", default=["nominal"], choices=list(conds))
+    p.add_argument("--conditions", nargs="+", default=["nominal"],
+                   help="suite v3's full-car condition ids, or 'all'")
+    p.add_argument("--per-corner", action="store_true", help="also lqg-per-corner and mpc-per-corner")
+    p.add_argument("--sweep", action="store_true", help="the horizon x rho x eps sweep at nominal instead")
+    p.add_argument("--horizon", type=int, nargs="+", default=[5, 10, 20, 40])
+    p.add_argument("--rho", type=float, nargs="+", default=[0.01, 0.02, 0.04])
+    p.add_argument("--eps", type=float, nargs="+", default=[1e-4])
     a = p.parse_args(argv)
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
-    print(f"AeroFullCar-v0, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s")
-    print("| condition | policy | FL RH % | corner mean RH % | FL comfort % | minus lqg-per-corner, FL (paired) | "
-          "corner mean (paired) | wall s |")
-    print("|---|---|---|---|---|---|---|---|")
-    for cond in a.conditions:
-        kw = {"duration_s": a.duration_s, **conds[cond]}
-        res = {}
-        for name in ("lqg-per-corner", "lqg", "mpc"):
-            pol = registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name)
-            t0 = time.perf_counter()
-            recs = add_corner_means(evaluate_policy(pol, seeds, kw))
-            wall = time.perf_counter() - t0
-            fl = np.array([r["fl_road_holding_improvement_pct"] for r in recs])
-            cm = np.array([r["corner_mean_road_holding_improvement_pct"] for r in recs])
-            res[name] = (fl, cm)
-            ref_fl, ref_cm = res["lqg-per-corner"]
-            print(f"| {cond} | {name} | {_fmt(fl)} | {_fmt(cm)} | "
-                  f"{np.mean([r['fl_comfort_improvement_pct'] for r in recs]):+.2f} | "
-                  f"{(fl - ref_fl).mean():+.3f} ± {t_halfwidth(fl - ref_fl):.3f} | "
-                  f"{(cm - ref_cm).mean():+.3f} ± {t_halfwidth(cm - ref_cm):.3f} | {wall:.1f} |", flush=True)
+    if a.sweep:
+        sweep(a, seeds)
+    else:
+        unknown = set(a.conditions) - set(grid_conditions()) - {"all"}
+        if unknown:
+            p.error(f"unknown conditions {sorted(unknown)}; suite v3's are {sorted(grid_conditions())}")
+        conditions(a, seeds)
 
 
 if __name__ == "__main__":
