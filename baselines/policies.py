@@ -138,17 +138,21 @@ for _name, _module, _attr in (
 #: References a leaderboard suite runs only when it lists them (its ``references``: suite v3) or when asked for
 #: by name (``--policy``): their cost (an OSQP solve per car and step) and, for the clairvoyant, its privilege
 #: keep them out of the suites that predate them (suites v1 and v2 stay as they were; so for ``hinf-comfort``).
-#: ``clairvoyant-fullcar`` and ``hinf-comfort-fullcar`` are suite v3's ``clairvoyant`` and ``hinf-comfort`` rows on
-#: the full car (:data:`FULL_CAR_DESIGNS`), not rows of their own.
-SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "clairvoyant-fullcar", "hinf-comfort-fullcar")
+#: ``mpc-fullcar``, ``clairvoyant-fullcar`` and ``hinf-comfort-fullcar`` are suite v3's ``mpc``, ``clairvoyant`` and
+#: ``hinf-comfort`` rows on the full car (:data:`FULL_CAR_DESIGNS`), not rows of their own; ``mpc-per-corner`` (what
+#: suite v3's full-car ``mpc`` row ran before ``mpc-fullcar``) only when asked for by name.
+SUITE_OPT_IN = ("mpc", "clairvoyant", "hinf-comfort", "mpc-fullcar", "mpc-per-corner", "clairvoyant-fullcar",
+                "hinf-comfort-fullcar")
 
 #: Names whose design on ``AeroFullCar-v0`` is another policy: ``lqg`` there is the LQG designed on the
-#: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.
+#: full car (``lqg-fullcar``); the quarter car's ``lqg`` at every corner is ``lqg-per-corner``.  ``mpc`` there is
+#: the centralised MPC on ``lqg-fullcar``'s estimate (``mpc-fullcar``); the quarter car's ``mpc`` at every corner
+#: is ``mpc-per-corner``.
 #: ``clairvoyant`` there is the full car's centralised ceiling (``clairvoyant-fullcar``; the quarter car's
 #: reads the true state, so it has no per-corner form); ``hinf-comfort`` there is the same H-infinity
 #: synthesis at the full car's comfort gain, at every corner (``hinf-comfort-fullcar``,
 #: :data:`baselines.hinf.COMFORT_GAIN_FULL_CAR`).
-FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "clairvoyant": "clairvoyant-fullcar",
+FULL_CAR_DESIGNS = {"lqg": "lqg-fullcar", "mpc": "mpc-fullcar", "clairvoyant": "clairvoyant-fullcar",
                     "hinf-comfort": "hinf-comfort-fullcar"}
 
 

@@ -1,0 +1,131 @@
+"""``mpc-fullcar`` (issue 13, the full car's ``mpc``): numbers that could be wrong.
+
+* without an active bound the first move is ``lqg-fullcar``'s LQR move on the same Kalman estimate (the QP's
+  algebra to 1e-8, through OSQP at tight tolerances to 1e-6);
+* with active bounds every predicted command of every corner is inside the box and OSQP's plan is the exact
+  (active-set) solution; a warm-started solve equals a cold one to the solver's tolerance;
+* bad settings raise an error naming the field and the value; the names route (``mpc`` on ``AeroFullCar-v0`` is
+  ``mpc-fullcar``, the quarter car's at every corner ``mpc-per-corner``); ``check_config`` re-designs;
+* it beats ``lqg`` (``lqg-fullcar``) on the corner mean on every road of a small set.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from aero_env import FULL_CAR_ENV_ID
+from aero_env.evaluation import add_corner_means, evaluate_policy
+from baselines.lqg_full_car import FullCarLQGPolicy
+from baselines.mpc_full_car import FullCarMPCPolicy, MPCPerCornerPolicy
+from baselines.qp import BoxQPSolver, kkt_box_solve, unconstrained_solution
+
+
+def _obs(rng, n, size):
+    """(n, 35) observations whose tyre deflections (entries 0, 8, 16, 24) are ``size`` x N(0, 1) (scaled units)."""
+    obs = np.zeros((n, 35))
+    obs[:, [0, 8, 16, 24]] = size * rng.standard_normal((n, 4))
+    return obs
+
+
+@pytest.mark.parametrize("horizon", [1, 10])
+def test_unconstrained_first_move_is_lqg_fullcars_lqr_move(horizon):
+    mpc = FullCarMPCPolicy(horizon=horizon, eps_abs=1e-10, eps_rel=1e-10)
+    lqg = FullCarLQGPolicy()
+    rng = np.random.default_rng(0)
+    obs = _obs(rng, 3, 0.02)
+    xf = mpc._estimate(obs, np.zeros((3, mpc.n)))
+    np.testing.assert_array_equal(xf, lqg._estimate(obs, np.zeros((3, lqg.n))))  # the same filter
+    lqr = -(xf @ lqg.K.T)
+    assert 0.0 < np.abs(lqr).max() < 0.5  # no bound active
+    U = unconstrained_solution(mpc.qp, (xf / mpc.qp.d) @ mpc.qp.F.T)
+    np.testing.assert_allclose(U[:, :4], lqr, rtol=1e-8, atol=1e-8 * np.abs(lqr).max())
+    a, (xp, plans, _) = mpc.predict(obs, episode_start=np.ones(3, bool))
+    a_lqg, xp_lqg = lqg.predict(obs, episode_start=np.ones(3, bool))
+    np.testing.assert_allclose(a, a_lqg, atol=1e-6)
+    np.testing.assert_allclose(plans, U, atol=1e-6)
+    np.testing.assert_allclose(xp, xp_lqg, rtol=1e-5, atol=1e-6 * np.abs(xp_lqg).max())
+
+
+def test_active_bounds_plans_in_the_box_and_exact():
+    mpc = FullCarMPCPolicy(horizon=6, eps_abs=1e-9, eps_rel=1e-9)
+    rng = np.random.default_rng(1)
+    obs = _obs(rng, 4, 3.0)
+    a, (_, plans, _) = mpc.predict(obs, episode_start=np.ones(4, bool))
+    assert plans.shape == (4, 24) and a.shape == (4, 4) and a.dtype == np.float32
+    assert np.all(np.abs(plans) <= 1.0) and np.sum(np.abs(plans) > 1.0 - 1e-6) >= 4  # some bounds active
+    xf = mpc._estimate(obs, np.zeros((4, mpc.n)))
+    q = (xf / mpc.qp.d) @ mpc.qp.F.T
+    assert np.abs(unconstrained_solution(mpc.qp, q)).max() > 1.5  # the unconstrained plan leaves the box
+    for i in range(4):
+        np.testing.assert_allclose(plans[i], kkt_box_solve(mpc.qp.H, q[i]), atol=1e-5)
+    np.testing.assert_array_equal(a, plans[:, :4].astype(np.float32))
+
+
+def test_warm_start_gives_the_cold_start_solution():
+    eps = 1e-6
+    mpc = FullCarMPCPolicy(eps_abs=eps, eps_rel=eps, timing=True)
+    rng = np.random.default_rng(2)
+    state, start = None, np.ones(2, bool)
+    for _ in range(30):  # a trajectory of saturating measurements: the warm start is the previous plan shifted
+        _, state = mpc.predict(_obs(rng, 2, 1.5), state=state, episode_start=start)
+        start = np.zeros(2, bool)
+    xp, plans, duals = state
+    obs = _obs(rng, 2, 1.5)
+    _, (_, warm, _) = mpc.predict(obs, state=state, episode_start=start)
+    q = (mpc._estimate(obs, xp) / mpc.qp.d) @ mpc.qp.F.T
+    for i in range(2):
+        cold, _ = BoxQPSolver(mpc.qp.H, eps, eps).solve(q[i])
+        np.testing.assert_allclose(warm[i], cold, atol=50 * eps)
+        np.testing.assert_allclose(warm[i], kkt_box_solve(mpc.qp.H, q[i]), atol=50 * eps)
+    assert np.any(np.abs(warm) > 1.0 - 1e-6)
+
+
+def test_episode_start_and_single_observation():
+    mpc = FullCarMPCPolicy()
+    rng = np.random.default_rng(3)
+    obs = _obs(rng, 3, 0.2)
+    a, s = mpc.predict(obs, episode_start=np.ones(3, bool))
+    a1, _ = mpc.predict(obs[1])
+    assert a1.shape == (4,) and np.allclose(a1, a[1], atol=1e-4)
+    a2, _ = mpc.predict(obs, state=s, episode_start=np.array([False, True, False]))
+    assert np.allclose(a2[1], a[1], atol=1e-4) and not np.allclose(a2[0], a[0], atol=1e-3)
+
+
+@pytest.mark.parametrize("field, value", [("horizon", 0), ("horizon", -3), ("horizon", 2.5), ("horizon", True),
+                                          ("effort_weight", 0.0), ("eps_abs", -1e-4), ("eps_rel", float("nan"))])
+def test_bad_settings_name_the_field_and_value(field, value):
+    with pytest.raises(ValueError, match=rf"{field} .*{value!r}"):
+        FullCarMPCPolicy(**{field: value})
+
+
+def test_routing_and_per_condition_design():
+    from aero_bench.registry import for_env, make_policy
+    from aero_env.config import make_config
+    from aero_env.policy import PerCorner
+    from baselines.mpc import MPCPolicy
+
+    full = for_env(make_policy("mpc"), FULL_CAR_ENV_ID, "mpc")
+    assert isinstance(full, FullCarMPCPolicy) and full.name == "mpc-fullcar" and full.env_id == FULL_CAR_ENV_ID
+    assert for_env(make_policy("mpc", control_hz=500.0), FULL_CAR_ENV_ID, "mpc").control_hz == 500.0
+    per = make_policy("mpc-per-corner")
+    assert isinstance(per, (PerCorner, MPCPerCornerPolicy)) and isinstance(per.policy, MPCPolicy)
+    assert per.name == "mpc-per-corner" and per.env_id == FULL_CAR_ENV_ID
+    assert type(make_policy("mpc")) is MPCPolicy  # the quarter car keeps its own
+    p = FullCarMPCPolicy(horizon=4)
+    p.check_config(make_config(vehicle="full_car", speed_kmh=150.0))
+    assert p.n == 70 and p.qp.H.shape == (16, 16) and p.qp.Phi.shape == (70, 70)
+    ref = FullCarLQGPolicy(speed_kmh=150.0)
+    np.testing.assert_allclose(p.qp.K / p.qp.d[None, :], ref.K, rtol=1e-10, atol=1e-12 * np.abs(ref.K).max())
+    with pytest.raises(ValueError, match="full_car"):
+        p.check_config(make_config())
+
+
+def test_beats_lqg_on_the_corner_mean_on_every_road():
+    seeds, kw = [1000, 1001, 1002], {"duration_s": 8.0}
+    lqg = add_corner_means(evaluate_policy(FullCarLQGPolicy(), seeds, kw))
+    mpc = add_corner_means(evaluate_policy(FullCarMPCPolicy(), seeds, kw))
+    d = np.array([m["corner_mean_road_holding_improvement_pct"] - r["corner_mean_road_holding_improvement_pct"]
+                  for m, r in zip(mpc, lqg)])
+    # measured (seeds 1000-1002, 8 s): see docs/references.md; the bar of issue 13 is on the leaderboard's roads
+    assert np.all(d > 0.1), d
