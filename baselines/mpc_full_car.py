@@ -47,9 +47,11 @@ from baselines.lqg import MEAS_NOISE_REL
 from baselines.lqg_full_car import CORNERS, FullCarLQGPolicy, condition_key
 from baselines.mpc import EPS_ABS, EPS_REL, MPCPolicy
 from baselines.qp import BoxQPSolver, shifted
+from baselines.rti_full_car import full_car_rti, linearised_qp, residual_increment
 
 HORIZON = 10  # steps (0.05 s at 200 Hz)
 EFFORT_WEIGHT = LQG_EFFORT_WEIGHT
+RTI = False  # the lift curve linearised along the previous plan every step (baselines.rti_full_car)
 N_COMMANDS = 4  # the four airfoils, FL, FR, RL, RR
 
 
@@ -95,10 +97,11 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
 
     def __init__(self, control_hz: float = TaskParams().control_hz, horizon: int = HORIZON,
                  effort_weight: float = EFFORT_WEIGHT, eps_abs: float = EPS_ABS, eps_rel: float = EPS_REL,
-                 meas_noise_rel: float = MEAS_NOISE_REL, adapt: bool = True, timing: bool = False,
+                 meas_noise_rel: float = MEAS_NOISE_REL, adapt: bool = True, rti: bool = RTI, timing: bool = False,
                  speed_kmh: float = 200.0, iri: float = 3.5, airfoil_area: float = 0.1) -> None:
         _check_settings(horizon, effort_weight, eps_abs, eps_rel)
         self.horizon, self.eps_abs, self.eps_rel = int(horizon), float(eps_abs), float(eps_rel)
+        self.rti = bool(rti)
         self.timing = bool(timing)
         self.solve_times: list[float] = []
         self.iterations: list[int] = []
@@ -108,7 +111,9 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
     def _use(self, config) -> None:
         """``lqg-fullcar``'s design of ``config`` and the condensed QP of its model (both cached)."""
         super()._use(config)
-        self.qp = full_car_qp(condition_key(config), self.horizon, self.effort_weight)
+        key = condition_key(config)
+        self.qp = full_car_qp(key, self.horizon, self.effort_weight)
+        self.linearisation = full_car_rti(key, self.horizon, self.effort_weight) if self.rti else None
         self._solvers: list[BoxQPSolver] = []
 
     def _solver(self, i: int) -> BoxQPSolver:
@@ -133,22 +138,37 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         guess = np.zeros((n, width)) if fresh else np.where(starts[:, None], 0.0, shifted(plans, N_COMMANDS))
         gduals = np.zeros((n, width)) if fresh else np.where(starts[:, None], 0.0, shifted(duals, N_COMMANDS))
         xf = self._estimate(batch, xp)
-        new_plans, new_duals = self._solve_all((xf / self.qp.d) @ self.qp.F.T, guess, gduals)
+        if self.linearisation is not None:  # the QP linearised along the guess (baselines.rti_full_car)
+            H, q = linearised_qp(self.linearisation, xf, guess)
+        else:
+            H, q = None, (xf / self.qp.d) @ self.qp.F.T
+        new_plans, new_duals = self._solve_all(q, guess, gduals, H)
         a = new_plans[:, :N_COMMANDS].copy()
         out = a.astype(np.float32)
         return (out[0] if single else out), (self._predict(xf, a), new_plans, new_duals)
 
-    def _solve_all(self, q: np.ndarray, warm_x: np.ndarray, warm_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every car's OSQP solve of the linear terms ``q`` (n, 4 N), warm-started: (plans, duals)."""
+    def _solve_all(self, q: np.ndarray, warm_x: np.ndarray, warm_y: np.ndarray, H: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Every car's OSQP solve of the linear terms ``q`` (n, 4 N) (and Hessians ``H`` (n, 4 N, 4 N) when
+        given), warm-started: (plans, duals)."""
         plans, duals = np.empty_like(q), np.empty_like(q)
         for i in range(q.shape[0]):
             solver = self._solver(i)
             t0 = time.perf_counter()
+            if H is not None:
+                solver.update_hessian(H[i])
             plans[i], duals[i] = solver.solve(q[i], warm_x[i], warm_y[i])
             if self.timing:
                 self.solve_times.append(time.perf_counter() - t0)
                 self.iterations.append(solver.last_iter)
         return plans, duals
+
+    def _predict(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``lqg-fullcar``'s prediction, plus with ``rti`` the four corners' residual lift of the applied commands."""
+        xp = super()._predict(xf, a)
+        if self.linearisation is not None:
+            xp += residual_increment(self.linearisation, xf, np.clip(a, -1.0, 1.0))
+        return xp
 
 
 class MPCPerCornerPolicy(PerCorner):

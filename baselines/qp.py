@@ -132,14 +132,7 @@ def condense(s: dict[str, np.ndarray], horizon: int, effort_weight: float, distu
     n = Phi.shape[0]
     Gam2 = np.asarray(s["Gam"]).reshape(n, -1)
     m = Gam2.shape[1]
-    pw = [np.eye(n)]
-    for _ in range(N):
-        pw.append(Phi @ pw[-1])
-    gpow = np.stack([p @ Gam2 for p in pw[:N]])  # (N, n, m): Phi^k Gam, k = 0 .. N-1
-    Su = np.zeros((N, n, N * m))  # block j-1: x_j = ... + sum_{i<j} Phi^{j-1-i} Gam u_i
-    for j in range(1, N + 1):
-        Su[j - 1, :, :j * m] = np.concatenate(gpow[j - 1::-1], axis=1)
-    Sx = np.stack(pw[1:])  # (N, n, n): x_j = Phi^j x_0
+    Sx, Su = stacked_response(Phi, Gam2, N)
     QSu = np.einsum("ab,jbi->jai", Q, Su)
     QSu[-1] = P @ Su[-1]
     Sf, QSf = Su.reshape(N * n, N * m), QSu.reshape(N * n, N * m)
@@ -148,6 +141,20 @@ def condense(s: dict[str, np.ndarray], horizon: int, effort_weight: float, distu
     G = 2.0 * QSf.T if disturbance else None
     return CondensedQP(H=0.5 * (H + H.T), F=F, G=G, Phi=Phi, Gam=s["Gam"], Q=Q, P=P, rho=float(effort_weight),
                        d=s["d"], K=s["K"])
+
+
+def stacked_response(Phi: np.ndarray, B: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """(Sx (N, n, n), Su (N, n, N m)) of x_{j+1} = Phi x_j + B u_j over N = ``horizon`` steps: x_j = Sx[j-1] x_0
+    + Su[j-1] U, U = (u_0 .. u_{N-1}) time-major (``B`` (n, m))."""
+    N, n, m = int(horizon), Phi.shape[0], B.shape[1]
+    pw = [np.eye(n)]
+    for _ in range(N):
+        pw.append(Phi @ pw[-1])
+    gpow = np.stack([p @ B for p in pw[:N]])  # (N, n, m): Phi^k B, k = 0 .. N-1
+    Su = np.zeros((N, n, N * m))  # block j-1: x_j = ... + sum_{i<j} Phi^{j-1-i} B u_i
+    for j in range(1, N + 1):
+        Su[j - 1, :, :j * m] = np.concatenate(gpow[j - 1::-1], axis=1)
+    return np.stack(pw[1:]), Su
 
 
 @functools.lru_cache(maxsize=16)

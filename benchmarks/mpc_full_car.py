@@ -61,17 +61,23 @@ def sweep(a, seeds) -> None:
     ref = run(registry.make_policy("lqg-fullcar"), seeds, kw)
     print(f"nominal, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s; lqg FL {_fmt(ref['fl'])} %, corner mean "
           f"{_fmt(ref['cm'])} %")
-    print("| horizon | rho | eps | FL RH % | minus lqg, FL (paired) | corner mean RH % | minus lqg, corner mean "
+    print("| rti | horizon | rho | eps | FL RH % | minus lqg, FL (paired) | corner mean RH % | minus lqg, corner mean "
           "(paired) | FL comfort % | OSQP iters (median) | solve us median | p99 | wall s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for eps in a.eps:
-        for rho in a.rho:
-            for h in a.horizon:
-                r = run(FullCarMPCPolicy(horizon=h, effort_weight=rho, eps_abs=eps, eps_rel=eps, timing=True),
-                        seeds, kw)
-                print(f"| {h} | {rho:g} | {eps:g} | {_fmt(r['fl'])} | {_fmt(r['fl'] - ref['fl'], 3)} | "
-                      f"{_fmt(r['cm'])} | {_fmt(r['cm'] - ref['cm'], 3)} | {r['comfort']:+.2f} | {r['iters']:.0f} | "
-                      f"{r['med_us']:.0f} | {r['p99_us']:.0f} | {r['wall']:.1f} |", flush=True)
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for rti in a.rti:
+        for eps in a.eps:
+            for rho in a.rho:
+                for h in a.horizon:
+                    pol = FullCarMPCPolicy(horizon=h, effort_weight=rho, eps_abs=eps, eps_rel=eps, rti=bool(rti),
+                                           timing=True)
+                    sweep_row(run(pol, seeds, kw), ref, rti, h, rho, eps)
+
+
+def sweep_row(r: dict, ref: dict, rti: int, h: int, rho: float, eps: float) -> None:
+    """One printed row of :func:`sweep`."""
+    print(f"| {rti} | {h} | {rho:g} | {eps:g} | {_fmt(r['fl'])} | {_fmt(r['fl'] - ref['fl'], 3)} | "
+          f"{_fmt(r['cm'])} | {_fmt(r['cm'] - ref['cm'], 3)} | {r['comfort']:+.2f} | {r['iters']:.0f} | "
+          f"{r['med_us']:.0f} | {r['p99_us']:.0f} | {r['wall']:.1f} |", flush=True)
 
 
 def conditions(a, seeds) -> None:
@@ -111,6 +117,8 @@ def main(argv=None) -> None:
     p.add_argument("--horizon", type=int, nargs="+", default=[5, 10, 20, 40])
     p.add_argument("--rho", type=float, nargs="+", default=[0.01, 0.02, 0.04])
     p.add_argument("--eps", type=float, nargs="+", default=[1e-4])
+    p.add_argument("--rti", type=int, nargs="+", choices=[0, 1], default=[0, 1],
+                   help="0: the linear-lift MPC, 1: the lift curve by real-time iteration (baselines.rti_full_car)")
     a = p.parse_args(argv)
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
     if a.sweep:
