@@ -129,3 +129,75 @@ def test_beats_lqg_on_the_corner_mean_on_every_road():
                   for m, r in zip(mpc, lqg)])
     # measured (seeds 1000-1002, 8 s): see docs/references.md; the bar of issue 13 is on the leaderboard's roads
     assert np.all(d > 0.1), d
+
+
+# --- the lift curve by real-time iteration (rti=True, baselines/rti_full_car.py) ---
+
+@pytest.fixture(scope="module")
+def rti_policy():
+    return FullCarMPCPolicy(horizon=6, rti=True)
+
+
+def test_rti_at_rest_is_the_linear_qp(rti_policy):
+    from baselines.rti_full_car import linearised_qp
+
+    p, r = rti_policy, rti_policy.linearisation
+    x0 = np.random.default_rng(4).standard_normal((2, p.n)) * p.qp.d * 0.1
+    x0[:, r.chain] = 0.0  # the chains at rest, a zero plan: no residual, no slope
+    H, q = linearised_qp(r, x0, np.zeros((2, 24)))
+    np.testing.assert_allclose(H, np.broadcast_to(p.qp.H, H.shape), rtol=0, atol=1e-10 * np.abs(p.qp.H).max())
+    q_lin = (x0 / p.qp.d) @ p.qp.F.T
+    np.testing.assert_allclose(q, q_lin, rtol=0, atol=1e-10 * np.abs(q_lin).max())
+
+
+def test_rti_gradient_is_that_of_the_cost_predicted_with_the_lift_curve(rti_policy):
+    from baselines.rti_full_car import linearised_qp, residual_increment
+
+    p, r = rti_policy, rti_policy.linearisation
+    rng = np.random.default_rng(5)
+    x0 = rng.standard_normal((1, p.n)) * p.qp.d * 0.5
+    guess = np.clip(rng.standard_normal((1, 24)) * 0.8, -1.0, 1.0)
+    H, q = linearised_qp(r, x0, guess)
+    Phi, Gam, d, N = p.Phi, p.Gam, p.qp.d, p.horizon
+
+    def cost(U):  # the nonlinear prediction: the linear model plus the four corners' residual lift
+        x, J = x0.copy(), 0.0
+        for j in range(N):
+            u = U[None, 4 * j:4 * j + 4]
+            x = x @ Phi.T + u @ Gam.T + residual_increment(r, x, u)
+            xs = x[0] / d
+            J += xs @ (p.qp.P if j == N - 1 else p.qp.Q) @ xs + p.qp.rho * float(np.sum(u * u))
+        return J
+
+    h, eye = 1e-6, np.eye(24)
+    fd = np.array([(cost(guess[0] + h * eye[k]) - cost(guess[0] - h * eye[k])) / (2 * h) for k in range(24)])
+    np.testing.assert_allclose(H[0] @ guess[0] + q[0], fd, rtol=0, atol=1e-4 * np.abs(fd).max())
+    lin = (x0 / d) @ p.qp.F.T + guess @ p.qp.H  # the linear QP's gradient: differs (the lift saturates)
+    assert np.abs(lin[0] - fd).max() > 1e-2 * np.abs(fd).max()
+
+
+def test_rti_prediction_is_the_simulators_step(rti_policy):
+    from aero_env.config import make_config
+    from aero_env.privileged import road_preview
+    from aero_env.vector_env import AeroQuarterCarVectorEnv
+    from baselines.rti_full_car import residual_increment
+
+    p, r = rti_policy, rti_policy.linearisation
+    env = AeroQuarterCarVectorEnv(num_envs=2, config=make_config(vehicle="full_car", duration_s=0.5),
+                                  metrics="welch", backend="numpy")
+    env.reset(seed=[7, 8])
+    idx = p.gains["dm"]["states"]
+    pv = road_preview(env.core).increments[:, :, idx]
+    rng = np.random.default_rng(6)
+    miss = 0.0  # the linear prediction's largest error relative to the tolerance
+    for t in range(40):  # commands at and near the stop: the lift curve's flat part
+        a = np.clip(rng.choice([-1.0, 1.0], size=(2, 4)) * rng.uniform(0.6, 1.2, size=(2, 4)), -1.0, 1.0)
+        a = a.astype(np.float32).astype(float)  # what the environment is given
+        x = env.core.x[:, idx].copy()
+        env.step(a.astype(np.float32))
+        want = env.core.x[:, idx]
+        linear = x @ p.Phi.T + a @ p.Gam.T + pv[:, t]
+        np.testing.assert_allclose(linear + residual_increment(r, x, a), want, rtol=1e-9,
+                                   atol=1e-11 * np.abs(want).max())
+        miss = max(miss, float(np.max(np.abs(linear - want) / (1e-9 * np.abs(want) + 1e-11 * np.abs(want).max()))))
+    assert miss > 1e3
