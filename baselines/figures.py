@@ -271,7 +271,11 @@ def full_car_section(fc: dict[str, Any], duration_s: float) -> list[str]:
              "holding by the preview; the rear corners spend less on comfort. Adding the body IMU (`heave_accel`, "
              "`pitch_rate`, `roll_rate`, `body_imu=True`, same noise rule) does not help.")
     L.append("")
-    L.append("`hinf-comfort` on the full car is `hinf-comfort-fullcar`, the same synthesis at the full car's comfort "
+    L.append("`mpc` on the full car is `mpc-fullcar` (`baselines/mpc_full_car.py`): one constrained MPC per car over "
+             "the four commands on `lqg-fullcar`'s Kalman estimate, model and cost, the lift curve by real-time "
+             "iteration; the quarter car's `mpc` at every corner is `mpc-per-corner` (`docs/references.md`, "
+             "`benchmarks/mpc_full_car.py`). "
+             "`hinf-comfort` on the full car is `hinf-comfort-fullcar`, the same synthesis at the full car's comfort "
              f"gain {hinf_comfort_gain_full_car():g} at every corner (the quarter car's gain loses front-left comfort "
              "there: the body couples the corners); the last row is the non-causal ceiling `clairvoyant` "
              "(`clairvoyant-fullcar`: the centralised receding-window QP of the four commands on the realised road "
@@ -514,6 +518,12 @@ def write_doc(path: Path, ctx: dict[str, Any]) -> None:
     a("| `mpc` | airfoil | sensors[0] `tire_deflection` (+ its applied command) | exact ZOH design at `control_hz`, "
       "for the environment's speed and airfoil area | constrained MPC on lqg's Kalman estimate, the lift curve "
       "linearised along the plan every step (RTI), OSQP every step (`docs/references.md`) |")
+    a("| `mpc-fullcar` (= `mpc` on `AeroFullCar-v0`) | four airfoils (`AeroFullCar-v0`) | the four "
+      "`{corner}_tire_deflection` (+ its applied commands) | exact ZOH design at `control_hz`, for the "
+      "environment's condition | one constrained MPC over the four commands on `lqg-fullcar`'s Kalman estimate, "
+      "the lift curve linearised along the plan every step (RTI), OSQP every step (`docs/references.md`) |")
+    a("| `mpc-per-corner` | four airfoils (`AeroFullCar-v0`) | each corner's `tire_deflection` | idem | the quarter "
+      "car's `mpc` at every corner (`PerCorner`; what `mpc` was on the full car before `mpc-fullcar`) |")
     a("| `clairvoyant` | airfoil | **full_state** [0:13] and **the whole future road** (privileged) | idem, for the "
       "environment's condition | the non-causal ceiling: QPs over windows of the known road; not realisable "
       "(`docs/references.md`) |")

@@ -51,7 +51,7 @@ from baselines.rti_full_car import full_car_rti, linearised_qp, residual_increme
 
 HORIZON = 10  # steps (0.05 s at 200 Hz)
 EFFORT_WEIGHT = LQG_EFFORT_WEIGHT
-RTI = False  # the lift curve linearised along the previous plan every step (baselines.rti_full_car)
+RTI = True  # the lift curve linearised along the previous plan every step (baselines.rti_full_car)
 N_COMMANDS = 4  # the four airfoils, FL, FR, RL, RR
 
 
@@ -81,9 +81,13 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         The filter's measurement noise relative to each sensor's passive RMS (``lqg-fullcar``'s).
     adapt : bool
         Re-design for the environment's condition in ``check_config`` (``lqg-fullcar``'s).
+    rti : bool
+        The lift curve in the prediction by real-time iteration (:mod:`baselines.rti_full_car`); False: the
+        linear-lift MPC (H fixed per condition).
     timing : bool
-        Append the wall time [s] of every car's solve (update + warm start + solve) to
-        :attr:`solve_times` and its OSQP iterations to :attr:`iterations`.
+        Append the wall time [s] of every car's solve (Hessian update + warm start + solve) to
+        :attr:`solve_times`, its OSQP iterations to :attr:`iterations` and (``rti``) the batch's linearisation
+        time per car to :attr:`linearise_times`.
     speed_kmh, iri, airfoil_area : float
         The design condition used outside the evaluator (km/h, m/km, m^2).
 
@@ -104,6 +108,7 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         self.rti = bool(rti)
         self.timing = bool(timing)
         self.solve_times: list[float] = []
+        self.linearise_times: list[float] = []
         self.iterations: list[int] = []
         super().__init__(control_hz=control_hz, effort_weight=effort_weight, meas_noise_rel=meas_noise_rel,
                          adapt=adapt, speed_kmh=speed_kmh, iri=iri, airfoil_area=airfoil_area)
@@ -139,7 +144,10 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         gduals = np.zeros((n, width)) if fresh else np.where(starts[:, None], 0.0, shifted(duals, N_COMMANDS))
         xf = self._estimate(batch, xp)
         if self.linearisation is not None:  # the QP linearised along the guess (baselines.rti_full_car)
+            t0 = time.perf_counter()
             H, q = linearised_qp(self.linearisation, xf, guess)
+            if self.timing:
+                self.linearise_times.append((time.perf_counter() - t0) / n)
         else:
             H, q = None, (xf / self.qp.d) @ self.qp.F.T
         new_plans, new_duals = self._solve_all(q, guess, gduals, H)

@@ -47,10 +47,12 @@ def run(policy, seeds, kw) -> dict:
     wall = time.perf_counter() - t0
     ts = np.array(getattr(policy, "solve_times", None) or [np.nan]) * 1e6
     iters = getattr(policy, "iterations", None) or [np.nan]
+    lin = np.array(getattr(policy, "linearise_times", None) or [np.nan]) * 1e6
     return {"fl": np.array([r["fl_road_holding_improvement_pct"] for r in recs]),
             "cm": np.array([r["corner_mean_road_holding_improvement_pct"] for r in recs]),
             "comfort": np.mean([r["fl_comfort_improvement_pct"] for r in recs]),
-            "wall": wall, "med_us": np.median(ts), "p99_us": np.percentile(ts, 99), "iters": np.median(iters)}
+            "wall": wall, "med_us": np.median(ts), "p99_us": np.percentile(ts, 99), "iters": np.median(iters),
+            "lin_med_us": np.median(lin), "lin_p99_us": np.percentile(lin, 99)}
 
 
 def sweep(a, seeds) -> None:
@@ -89,8 +91,9 @@ def conditions(a, seeds) -> None:
     names = ["lqg", "mpc"] + (["lqg-per-corner", "mpc-per-corner"] if a.per_corner else [])
     print(f"AeroFullCar-v0, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s")
     print("| condition | policy | FL RH % | corner mean RH % | FL comfort % | minus lqg, FL (paired) | "
-          "minus lqg, corner mean (paired) | solve us median | p99 | wall s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "minus lqg, corner mean (paired) | solve us median | p99 | linearisation us per car, median | p99 | "
+          "wall s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for cond in (list(conds) if a.conditions == ["all"] else a.conditions):
         kw = {"duration_s": a.duration_s, **conds[cond]}
         ref = None
@@ -99,7 +102,8 @@ def conditions(a, seeds) -> None:
                    else registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name))
             r = run(pol, seeds, kw)
             ref = ref or r
-            timing = f"{r['med_us']:.0f} | {r['p99_us']:.0f}" if name == "mpc" else "- | -"
+            timing = (f"{r['med_us']:.0f} | {r['p99_us']:.0f} | {r['lin_med_us']:.0f} | {r['lin_p99_us']:.0f}"
+                      if name == "mpc" else "- | - | - | -")
             print(f"| {cond} | {name} ({pol.name}) | {_fmt(r['fl'])} | {_fmt(r['cm'])} | {r['comfort']:+.2f} | "
                   f"{_fmt(r['fl'] - ref['fl'], 3)} | {_fmt(r['cm'] - ref['cm'], 3)} | {timing} | {r['wall']:.1f} |",
                   flush=True)

@@ -126,7 +126,7 @@ def test_beats_lqg_on_the_corner_mean_on_every_road():
     lqg = add_corner_means(evaluate_policy(FullCarLQGPolicy(), seeds, kw))
     mpc = add_corner_means(evaluate_policy(FullCarMPCPolicy(), seeds, kw))
     d = np.array([m["corner_mean_road_holding_improvement_pct"] - r["corner_mean_road_holding_improvement_pct"]
-                  for m, r in zip(mpc, lqg)])
+                  for m, r in zip(mpc, lqg, strict=True)])
     # measured (seeds 1000-1002, 8 s): see docs/references.md; the bar of issue 13 is on the leaderboard's roads
     assert np.all(d > 0.1), d
 
