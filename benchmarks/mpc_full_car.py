@@ -12,6 +12,7 @@ period (5 ms at 200 Hz).
     python benchmarks/mpc_full_car.py --sweep                   # horizon x rho (x eps) at nominal, dev roads
     python benchmarks/mpc_full_car.py --conditions all --seeds 20 --first-seed 1000000 --duration-s 60
     python benchmarks/mpc_full_car.py --per-corner              # also mpc-per-corner and lqg-per-corner
+    python benchmarks/mpc_full_car.py --timing --seeds 3        # solve times one car at a time
 """
 
 from __future__ import annotations
@@ -109,6 +110,24 @@ def conditions(a, seeds) -> None:
                   flush=True)
 
 
+def timing(a, seeds) -> None:
+    """mpc-fullcar's compute, one car at a time (as on a car: no batch to share the linearisation over)."""
+    from baselines.mpc_full_car import FullCarMPCPolicy
+
+    pol = FullCarMPCPolicy(timing=True)
+    for seed in seeds:
+        evaluate_policy(pol, [seed], {"duration_s": a.duration_s})
+    ts, lin = np.array(pol.solve_times) * 1e3, np.array(pol.linearise_times) * 1e3
+    tot = ts + lin
+    period_ms = 1e3 / pol.control_hz
+    print(f"mpc-fullcar (horizon {pol.horizon}, rti {pol.rti}, eps {pol.eps_abs:g}), one car, {len(seeds)} roads x "
+          f"{a.duration_s:g} s, {ts.size} steps, ms: solve (Hessian update + warm start + solve) median "
+          f"{np.median(ts):.3f}, p99 {np.percentile(ts, 99):.3f}, max {ts.max():.3f}; linearisation median "
+          f"{np.median(lin):.3f}, p99 {np.percentile(lin, 99):.3f}; both median {np.median(tot):.3f}, p99 "
+          f"{np.percentile(tot, 99):.3f}, max {tot.max():.3f} against the {period_ms:g} ms control period; OSQP "
+          f"iterations median {np.median(pol.iterations):.0f}, p99 {np.percentile(pol.iterations, 99):.0f}")
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", type=int, default=5)
@@ -118,6 +137,7 @@ def main(argv=None) -> None:
                    help="suite v3's full-car condition ids, or 'all'")
     p.add_argument("--per-corner", action="store_true", help="also lqg-per-corner and mpc-per-corner")
     p.add_argument("--sweep", action="store_true", help="the horizon x rho x eps sweep at nominal instead")
+    p.add_argument("--timing", action="store_true", help="mpc-fullcar's solve times one car at a time instead")
     p.add_argument("--horizon", type=int, nargs="+", default=[5, 10, 20, 40])
     p.add_argument("--rho", type=float, nargs="+", default=[0.01, 0.02, 0.04])
     p.add_argument("--eps", type=float, nargs="+", default=[1e-4])
@@ -127,6 +147,8 @@ def main(argv=None) -> None:
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
     if a.sweep:
         sweep(a, seeds)
+    elif a.timing:
+        timing(a, seeds)
     else:
         unknown = set(a.conditions) - set(grid_conditions()) - {"all"}
         if unknown:

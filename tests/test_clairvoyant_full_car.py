@@ -83,7 +83,8 @@ def _rh(policy, seeds, kw):
 
 
 def test_clairvoyant_beats_the_causal_and_full_state_policies_on_every_road():
-    """3 roads x 8 s at nominal: the ceiling above lqr-fullcar, lqg-fullcar and mpc (per corner) on each road, in
+    """3 roads x 8 s at nominal: the ceiling above lqr-fullcar, lqg-fullcar and mpc (now mpc-fullcar; the numbers
+    were written with mpc per corner) on each road, in
     the mean of the 4 corners (when written, road 1000: +23.99, +15.95, +15.52, +10.10 %) and at the front-left
     corner the leaderboard ranks and takes the headroom of (+23.51, +10.50, +9.88, +9.51 %)."""
     from aero_bench import registry
