@@ -62,9 +62,13 @@ def test_active_bounds_plans_in_the_box_and_exact():
     np.testing.assert_array_equal(a, plans[:, :4].astype(np.float32))
 
 
-def test_warm_start_gives_the_cold_start_solution():
+@pytest.mark.parametrize("rti", [False, True])
+def test_warm_start_gives_the_cold_start_solution(rti):
+    from baselines.qp import shifted
+    from baselines.rti_full_car import linearised_qp
+
     eps = 1e-6
-    mpc = FullCarMPCPolicy(eps_abs=eps, eps_rel=eps, timing=True)
+    mpc = FullCarMPCPolicy(eps_abs=eps, eps_rel=eps, rti=rti, timing=True)
     rng = np.random.default_rng(2)
     state, start = None, np.ones(2, bool)
     for _ in range(30):  # a trajectory of saturating measurements: the warm start is the previous plan shifted
@@ -73,23 +77,29 @@ def test_warm_start_gives_the_cold_start_solution():
     xp, plans, duals = state
     obs = _obs(rng, 2, 1.5)
     _, (_, warm, _) = mpc.predict(obs, state=state, episode_start=start)
-    q = (mpc._estimate(obs, xp) / mpc.qp.d) @ mpc.qp.F.T
+    xf = mpc._estimate(obs, xp)
+    if rti:  # this step's QP: linearised along the previous plan shifted one step
+        H, q = linearised_qp(mpc.linearisation, xf, shifted(plans, 4))
+    else:
+        H, q = np.broadcast_to(mpc.qp.H, (2,) + mpc.qp.H.shape), (xf / mpc.qp.d) @ mpc.qp.F.T
     for i in range(2):
-        cold, _ = BoxQPSolver(mpc.qp.H, eps, eps).solve(q[i])
+        cold, _ = BoxQPSolver(H[i], eps, eps).solve(q[i])
         np.testing.assert_allclose(warm[i], cold, atol=50 * eps)
-        np.testing.assert_allclose(warm[i], kkt_box_solve(mpc.qp.H, q[i]), atol=50 * eps)
+        np.testing.assert_allclose(warm[i], kkt_box_solve(H[i], q[i]), atol=50 * eps)
+    assert np.all(np.abs(warm) <= 1.0)
     assert np.any(np.abs(warm) > 1.0 - 1e-6)
 
 
 def test_episode_start_and_single_observation():
-    mpc = FullCarMPCPolicy()
+    mpc = FullCarMPCPolicy(eps_abs=1e-9, eps_rel=1e-9)  # (equal to the solver's tolerance: OSQP after a Hessian
+    # update depends on its history at that level)
     rng = np.random.default_rng(3)
     obs = _obs(rng, 3, 0.2)
     a, s = mpc.predict(obs, episode_start=np.ones(3, bool))
     a1, _ = mpc.predict(obs[1])
-    assert a1.shape == (4,) and np.allclose(a1, a[1], atol=1e-4)
+    assert a1.shape == (4,) and np.allclose(a1, a[1], atol=1e-6)
     a2, _ = mpc.predict(obs, state=s, episode_start=np.array([False, True, False]))
-    assert np.allclose(a2[1], a[1], atol=1e-4) and not np.allclose(a2[0], a[0], atol=1e-3)
+    assert np.allclose(a2[1], a[1], atol=1e-6) and not np.allclose(a2[0], a[0], atol=1e-3)
 
 
 @pytest.mark.parametrize("field, value", [("horizon", 0), ("horizon", -3), ("horizon", 2.5), ("horizon", True),
