@@ -131,14 +131,19 @@ def test_routing_and_per_condition_design():
         p.check_config(make_config())
 
 
-def test_beats_lqg_on_the_corner_mean_on_every_road():
+def test_beats_lqg_on_every_road():
     seeds, kw = [1000, 1001, 1002], {"duration_s": 8.0}
     lqg = add_corner_means(evaluate_policy(FullCarLQGPolicy(), seeds, kw))
     mpc = add_corner_means(evaluate_policy(FullCarMPCPolicy(), seeds, kw))
-    d = np.array([m["corner_mean_road_holding_improvement_pct"] - r["corner_mean_road_holding_improvement_pct"]
-                  for m, r in zip(mpc, lqg, strict=True)])
-    # measured (seeds 1000-1002, 8 s): see docs/references.md; the bar of issue 13 is on the leaderboard's roads
-    assert np.all(d > 0.1), d
+
+    def diff(key):
+        return np.array([m[key] - r[key] for m, r in zip(mpc, lqg, strict=True)])
+
+    # measured when written (seeds 1000-1002, 8 s; lqg corner mean +15.52, +15.27, +15.22 %): corner mean
+    # +0.356, +0.426, +0.351 points, front left +0.074, +0.287, +0.107 (the issue's bar is on the leaderboard's
+    # roads: docs/references.md)
+    assert np.all(diff("corner_mean_road_holding_improvement_pct") > 0.2)
+    assert np.all(diff("fl_road_holding_improvement_pct") > 0.03)
 
 
 # --- the lift curve by real-time iteration (rti=True, baselines/rti_full_car.py) ---
