@@ -267,14 +267,16 @@ def test_scheduled_mpc_designs_for_the_environments_speed_and_area():
 
 
 def test_mpc_runs_at_every_corner_of_the_full_car():
-    """On AeroFullCar-v0 `mpc` is the quarter car's mpc at every corner (PerCorner), one solve per corner, car
-    and step, scheduled on the full car's speed."""
+    """`mpc-per-corner` is the quarter car's mpc at every corner of AeroFullCar-v0 (PerCorner), one solve per
+    corner, car and step, scheduled on the full car's speed (`mpc` there is `mpc-fullcar`:
+    tests/test_mpc_full_car.py); any quarter-car MPC object given to for_env without its name runs so too."""
     from aero_bench import registry
     from aero_env import FULL_CAR_ENV_ID
     from baselines.mpc import MPCPolicy
 
+    assert isinstance(registry.make_policy("mpc-per-corner").policy, MPCPolicy)
     inner = MPCPolicy(timing=True)
-    pol = registry.for_env(inner, FULL_CAR_ENV_ID, "mpc")
+    pol = registry.for_env(inner, FULL_CAR_ENV_ID)
     assert pol.policy is inner and pol.env_id == FULL_CAR_ENV_ID
     recs = evaluate_policy(pol, [1000, 1001], {"duration_s": 3.0, "speed_kmh": 250.0})
     assert len(inner.solve_times) == 4 * 2 * 600
