@@ -24,13 +24,23 @@ The full car's counterpart of the quarter car's :mod:`baselines.mpc`, on ``lqg-f
   plan and duals shifted one step (:func:`baselines.qp.shifted`; zero at an episode's start), with
   adaptive rho off: a solve is a function of its inputs only.
 
-Named choices (``benchmarks/mpc_full_car.py --sweep``, ``docs/references.md``): the lift is linear
-(C_La) in the prediction, no real-time iteration of the lift curve (the quarter car's
-:mod:`baselines.rti`); horizon :data:`HORIZON`, effort weight :data:`EFFORT_WEIGHT` (``lqg-fullcar``'s)
-and the OSQP tolerances :data:`EPS_ABS`, :data:`EPS_REL` (the quarter car's ``mpc``'s) were chosen
-by that sweep on development roads; the stop is on the command (the servo's overshoot past it is
-not constrained); the design is ``lqg-fullcar``'s for the environment's condition (its speed,
-airfoil area and IRI: the IRI sets only the cost's passive normalisers and the filter's road model).
+The lift curve, by real-time iteration (``rti=True``, :mod:`baselines.rti_full_car`): every step the
+prediction is linearised along the previous plan shifted one step (each corner's residual lift
+k_v (C_L - C_La a) and its slope at the predicted sub-step angles), so the QP sees the lift flatten
+towards the stall angle; H and q change every step (OSQP's P updated and refactorised); the filter's
+prediction adds the four corners' residual lift of the applied commands (its gain stays
+``lqg-fullcar``'s).  ``rti=False`` is the linear-lift MPC (H fixed per condition).
+
+Named choices (``benchmarks/mpc_full_car.py --sweep``, development roads 1000.., ``docs/references.md``):
+RTI (the front-left gain over ``lqg`` is about 4x the linear-lift MPC's); horizon :data:`HORIZON` =
+10 steps (0.05 s: it spans the rear wheels' delay L / V = 47 ms at 200 km/h; 5 and 20 are within
+noise of it, 20 and 40 cost 30-60x the wall time with RTI); effort weight :data:`EFFORT_WEIGHT`,
+``lqg-fullcar``'s 0.02 (the same cost; 0.01 was ~0.06 points better at the front left on those roads,
+within noise, and would make the comparison one of two tunings); OSQP tolerances :data:`EPS_ABS`,
+:data:`EPS_REL` = 1e-4, the quarter car's (1e-3 and 1e-5 give the same numbers); the stop is on the
+command (the servo's overshoot past it is not constrained); the design is ``lqg-fullcar``'s for the
+environment's condition (its configuration: speed, airfoil area, IRI, car; ``check_config``).  A solve depends on its inputs to the solver's tolerance:
+OSQP after a Hessian update keeps some history (~1e-4 in a command at eps 1e-4).
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ period (5 ms at 200 Hz).
 
     python benchmarks/mpc_full_car.py --sweep                   # horizon x rho (x eps) at nominal, dev roads
     python benchmarks/mpc_full_car.py --conditions all --seeds 20 --first-seed 1000000 --duration-s 60
+    python benchmarks/mpc_full_car.py --conditions all --seeds 20 --first-seed 1000000 --duration-s 60 --rti 0
     python benchmarks/mpc_full_car.py --per-corner              # also mpc-per-corner and lqg-per-corner
     python benchmarks/mpc_full_car.py --timing --seeds 3        # solve times one car at a time
 """
@@ -86,8 +87,9 @@ def sweep_row(r: dict, ref: dict, rti: int, h: int, rho: float, eps: float) -> N
 def conditions(a, seeds) -> None:
     """Per grid condition: lqg (lqg-fullcar), mpc (mpc-fullcar) and with ``--per-corner`` the per-corner
     policies, each paired against lqg; mpc's solve times."""
-    from baselines.mpc_full_car import FullCarMPCPolicy
+    from baselines.mpc_full_car import RTI, FullCarMPCPolicy
 
+    rti = bool(a.rti[0]) if len(a.rti) == 1 else RTI  # one --rti value: that MPC; else the default
     conds = grid_conditions()
     names = ["lqg", "mpc"] + (["lqg-per-corner", "mpc-per-corner"] if a.per_corner else [])
     print(f"AeroFullCar-v0, seeds {seeds[0]}..{seeds[-1]} x {a.duration_s:g} s")
@@ -99,7 +101,7 @@ def conditions(a, seeds) -> None:
         kw = {"duration_s": a.duration_s, **conds[cond]}
         ref = None
         for name in names:
-            pol = (FullCarMPCPolicy(timing=True) if name == "mpc"
+            pol = (FullCarMPCPolicy(rti=rti, timing=True) if name == "mpc"
                    else registry.for_env(registry.make_policy(name), FULL_CAR_ENV_ID, name))
             r = run(pol, seeds, kw)
             ref = ref or r
@@ -142,7 +144,8 @@ def main(argv=None) -> None:
     p.add_argument("--rho", type=float, nargs="+", default=[0.01, 0.02, 0.04])
     p.add_argument("--eps", type=float, nargs="+", default=[1e-4])
     p.add_argument("--rti", type=int, nargs="+", choices=[0, 1], default=[0, 1],
-                   help="0: the linear-lift MPC, 1: the lift curve by real-time iteration (baselines.rti_full_car)")
+                   help="0: the linear-lift MPC, 1: the lift curve by real-time iteration (baselines.rti_full_car); "
+                   "per condition a single value chooses the mpc row's (default: mpc-fullcar's own)")
     a = p.parse_args(argv)
     seeds = list(range(a.first_seed, a.first_seed + a.seeds))
     if a.sweep:
