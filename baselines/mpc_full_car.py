@@ -39,8 +39,9 @@ noise of it, 20 and 40 cost 30-60x the wall time with RTI); effort weight :data:
 within noise, and would make the comparison one of two tunings); OSQP tolerances :data:`EPS_ABS`,
 :data:`EPS_REL` = 1e-4, the quarter car's (1e-3 and 1e-5 give the same numbers); the stop is on the
 command (the servo's overshoot past it is not constrained); the design is ``lqg-fullcar``'s for the
-environment's condition (its configuration: speed, airfoil area, IRI, car; ``check_config``).  A solve depends on its inputs to the solver's tolerance:
-OSQP after a Hessian update keeps some history (~1e-4 in a command at eps 1e-4).
+environment's condition (its configuration: speed, airfoil area, IRI, car; ``check_config``).  A solve
+depends on its inputs to the solver's tolerance: OSQP after a Hessian update keeps some history (~1e-4
+in a command at eps 1e-4).
 """
 
 from __future__ import annotations
