@@ -101,11 +101,11 @@ def full_car_rti(key: tuple, horizon: int, effort_weight: float) -> FullCarRTI:
     m, idx, N = dm["model"], dm["states"], int(horizon)
     pos = {int(s): i for i, s in enumerate(idx)}
     chain = np.array([pos[s] for cs in m.chain_states for s in cs])
-    af = key[2]
+    af = key[2]  # condition_key's airfoil (as design_model unpacks it)
     kind, p = lift_params(af)
     G_res = np.asarray(m.G_res, float)[:, idx, :]  # (M, n, 4), SI
     rm = ResidualModel(E_mid=np.asarray(m.E_mid, float), G_res=G_res, kv=float(m.kv), kind=int(kind),
-                       p=np.asarray(p, float), amax=float(af.stall_angle))
+                       p=np.asarray(p, float), amax=float(dm["alpha_max"]))
     M = G_res.shape[0]
     A0, T = _chain_maps(dm["Phi"], dm["Gam"], chain, rm.E_mid, rm.amax, N)
     B_r = (G_res / qp.d[None, :, None]).transpose(1, 2, 0).reshape(qp.Phi.shape[0], 4 * M)  # column c M + m
