@@ -154,7 +154,7 @@ class AeroQuarterCarVectorEnv(VectorEnv):
     def _bind_views(self) -> None:
         # contiguous 1-D views of the kernel's action, reward and step-counter rows (the step's
         # prologue and epilogue read and write them; views do not survive pickling)
-        self._action_view = self.core.F[self.core.action_row]
+        self._action_view = self.core.F[self.core.action_rows if self._corners > 1 else self.core.action_row]
         self._reward_view = self.core.F[self.core.reward_row]
         self._t_view = self.core.t
 
@@ -176,13 +176,13 @@ class AeroQuarterCarVectorEnv(VectorEnv):
         arrays of the right size; anything else goes through ``check_action``'s messages)."""
         core = self.core
         a = np.asarray(actions)
-        if self._corners > 1:
-            core.set_actions(check_action(actions, self.num_envs * self._corners))
-            return
-        if a.dtype in (np.float32, np.float64) and a.size == self.num_envs and \
-                kn.load_actions(a.reshape(-1), self._action_view, core.backend):
-            return
-        core.set_actions(check_action(actions, self.num_envs))  # the size or the NaN / inf message
+        m = self.num_envs * self._corners
+        if a.dtype in (np.float32, np.float64) and a.size == m:
+            if self._corners > 1 and kn.load_corner_actions(a.reshape(-1), self._action_view, core.backend):
+                return
+            if self._corners == 1 and kn.load_actions(a.reshape(-1), self._action_view, core.backend):
+                return
+        core.set_actions(check_action(actions, m))  # the size or the NaN / inf message
 
     def step(self, actions):
         if self._rngs is None:

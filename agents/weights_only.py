@@ -51,6 +51,7 @@ Command line (exporting unpickles the model: do it only for files you trust)::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import io
@@ -418,7 +419,7 @@ class WeightsOnlyPolicy(Policy):
             raise ValueError(f"agent {self.name!r} expects observations of size {self.obs_dim} "
                              f"(observation={self.observation_set!r}), got shape {obs.shape}")
         x = torch.as_tensor(self.normalize(batch))
-        with torch.no_grad():
+        with torch.no_grad(), _one_torch_thread(torch):
             u = self.net(x).numpy()
         if self.manifest["output"] == "tanh":
             a = np.tanh(u)
@@ -433,6 +434,22 @@ class WeightsOnlyPolicy(Policy):
         if config.observation.kind != self.observation_set:
             raise ValueError(f"agent {self.name!r} needs observation={self.observation_set!r}, "
                              f"the environment gives {config.observation.kind!r}")
+
+
+@contextlib.contextmanager
+def _one_torch_thread(torch):
+    """One intra-op torch thread for a forward pass (the previous count restored after it).  An agent acts on a few
+    dozen observations at a time; with two threads and the other core busy a predict took 1.1-2.3 ms against
+    70 us with one (the thread pool's hand-offs, not the arithmetic), with one restored around it 130 us."""
+    n = torch.get_num_threads()
+    if n == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n)
 
 
 def load_weights_only(path: str | os.PathLike, agent_dir: str | os.PathLike | None = None) -> WeightsOnlyPolicy:

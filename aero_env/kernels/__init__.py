@@ -94,7 +94,7 @@ if HAVE_NUMBA:
 
     cache.install()  # before any cached kernel function is defined
 
-from aero_env.kernels.epilogue import finish_step, load_actions  # noqa: E402
+from aero_env.kernels.epilogue import finish_step, load_actions, load_corner_actions  # noqa: E402
 from aero_env.kernels.numpy_step import (  # noqa: E402
     step_numpy,
     substep_outputs,
@@ -112,7 +112,7 @@ if HAVE_NUMBA:
 
 __all__ = [
     "BACKENDS", "HAVE_NUMBA", "PARALLEL_MIN_CARS", "AdaptiveStep", "ensure_compiled", "finish_step", "layout",
-    "load_actions",
+    "load_actions", "load_corner_actions",
     "numba", "select_backend", "select_threads", "step_numpy", "substep_outputs", "threaded",
     "unpack_model", "collapsed_advance", "collapsed_outputs", "step_power_rms",
     "observe_numpy",

@@ -1,6 +1,7 @@
 """The vector env's step prologue and epilogue in one compiled pass each (numpy without numba).
 
-:func:`load_actions` checks and copies the actions into the kernel's action row;
+:func:`load_actions` checks and copies the actions into the kernel's action row (:func:`load_corner_actions`:
+the rows of C corners);
 :func:`finish_step` copies the rewards out and sets the truncation flags.
 """
 
@@ -25,6 +26,13 @@ def _load_actions_py(a, dst):
     return True
 
 
+def _load_corner_actions_py(a, dst):
+    if not (math.isfinite(a.max()) and math.isfinite(a.min())):
+        return False
+    dst[:] = a.reshape(dst.shape[1], dst.shape[0]).T
+    return True
+
+
 def _finish_step_py(src, t, limit, reward, truncated):
     reward[:] = src
     np.greater_equal(t, limit, out=truncated)
@@ -40,6 +48,18 @@ if HAVE_NUMBA:
         if ok:
             for i in range(a.size):
                 dst[i] = a[i]
+        return ok
+
+    @njit(cache=True, error_model="numpy")
+    def _load_corner_actions_nb(a, dst):
+        C, n = dst.shape
+        ok = True
+        for i in range(a.size):
+            ok = ok & (abs(np.float64(a[i])) <= _FMAX)
+        if ok:
+            for i in range(n):
+                for c in range(C):
+                    dst[c, i] = a[i * C + c]
         return ok
 
     @njit(cache=True, error_model="numpy")
@@ -60,6 +80,14 @@ def load_actions(a: np.ndarray, dst: np.ndarray, backend: str = "numba") -> bool
     if backend == "numba" and HAVE_NUMBA:
         return bool(_load_actions_nb(a, dst))
     return _load_actions_py(a, dst)
+
+
+def load_corner_actions(a: np.ndarray, dst: np.ndarray, backend: str = "numba") -> bool:
+    """Copy the actions ``a`` (1-D float32 or float64, car-major: car i's C corners at i C .. i C + C - 1) into
+    ``dst`` (C, N) (the kernel's action rows); False (nothing copied) if any is NaN or infinite."""
+    if backend == "numba" and HAVE_NUMBA:
+        return bool(_load_corner_actions_nb(a, dst))
+    return _load_corner_actions_py(a, dst)
 
 
 def finish_step(src: np.ndarray, t: np.ndarray, limit: int, reward: np.ndarray, truncated: np.ndarray,

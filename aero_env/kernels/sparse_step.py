@@ -96,6 +96,7 @@ from aero_env.kernels.sparsity import (
     H_C,
     H_NB_A,
     H_NB_Y,
+    H_NR_Y,
     H_NBODY_M,
     H_NBODY_S,
     H_O_ACOLS,
@@ -109,6 +110,9 @@ from aero_env.kernels.sparsity import (
     H_O_STRSIG,
     H_O_YCOLS,
     H_O_YPTR,
+    H_O_RCOLS,
+    H_O_RPTR,
+    H_O_RROWS,
     H_O_YROWS,
     H_Q,
     H_V_A,
@@ -118,6 +122,7 @@ from aero_env.kernels.sparsity import (
     H_V_LIFT,
     H_V_PW,
     H_V_Y,
+    H_V_YR,
     H_W_ACC,
     H_W_ACT,
     H_W_CMD2,
@@ -207,6 +212,41 @@ def _product_cars(mtab, um, vbase, meta, orows, optr, ocols, nb, Uv, Acc, Out, k
             ro = meta[U(orows + b * BLOCK + i)] * SC
             for k in range(k0, k1):
                 Out[U(ro + k)] = Acc[U(i * SC + k)]
+
+
+@vjit
+def _product_rows(mtab, um, vbase, meta, orows, optr, ocols, nr, Uv, Acc, Out, k0, k1):
+    """Out = the row-sparse product (``sparsity.RowPattern``) of the input rows ``Uv`` for the chunk's cars,
+    each row over its own non-zero columns in order (all SC lanes computed, lanes k0..k1 stored): two rows at
+    a time over their common length (two independent chains of multiply-adds), then the longer one's rest.
+    Compiled on its own with the SLP vectoriser (:func:`aero_env.kernels.jit.vjit`): the lanes' loops are
+    unrolled, and SLP makes them two vectors per row."""
+    for i in range(0, nr, 2):
+        p0, p1 = meta[U(optr + i)], meta[U(optr + i + 1)]
+        q1 = meta[U(optr + i + 2)] if i + 1 < nr else p1
+        n = q1 - p1  # rows are longest first: the second is the shorter
+        for k in range(2 * SC):
+            Acc[U(k)] = 0.0
+        for t in range(n):
+            c = mtab[um, U(vbase + p0 + t)]
+            d = mtab[um, U(vbase + p1 + t)]
+            vo = meta[U(ocols + p0 + t)] * SC
+            wo = meta[U(ocols + p1 + t)] * SC
+            for k in range(SC):
+                Acc[U(k)] += c * Uv[U(vo + k)]
+                Acc[U(SC + k)] += d * Uv[U(wo + k)]
+        for jj in range(p0 + n, p1):
+            c = mtab[um, U(vbase + jj)]
+            vo = meta[U(ocols + jj)] * SC
+            for k in range(SC):
+                Acc[U(k)] += c * Uv[U(vo + k)]
+        ro = meta[U(orows + i)] * SC
+        for k in range(k0, k1):
+            Out[U(ro + k)] = Acc[U(k)]
+        if i + 1 < nr:
+            ro = meta[U(orows + i + 1)] * SC
+            for k in range(k0, k1):
+                Out[U(ro + k)] = Acc[U(SC + k)]
 
 
 _Z8 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -542,8 +582,8 @@ def _run(mtab, m, meta, F, W, ws, ix, lo, k0, k1):
     else:
         _product_cars(mtab, um, meta[H_V_A], meta, meta[H_O_AROWS], meta[H_O_APTR], meta[H_O_ACOLS], meta[H_NB_A],
                       wv[:Q * SC], wv[acc * SC:(acc + BLOCK) * SC], wv[wx * SC:(wx + S + C + 1) * SC], k0, k1)
-        _product_cars(mtab, um, meta[H_V_Y], meta, meta[H_O_YROWS], meta[H_O_YPTR], meta[H_O_YCOLS], meta[H_NB_Y],
-                      wv[wx * SC:(wx + S + C) * SC], wv[acc * SC:(acc + BLOCK) * SC],
+        _product_rows(mtab, um, meta[H_V_YR], meta, meta[H_O_RROWS], meta[H_O_RPTR], meta[H_O_RCOLS], meta[H_NR_Y],
+                      wv[wx * SC:(wx + S + C) * SC], wv[acc * SC:(acc + 2) * SC],
                       wv[wy * SC:(wy + P + 1) * SC], k0, k1)
     _observe(mtab, um, meta, wv, ix, lo, k0, k1, kv, kind, lp)
     _reward(mtab, um, meta, wv, k0, k1)

@@ -46,15 +46,17 @@ CORNER_SIGNALS = (
 N_SIG = len(CORNER_SIGNALS)
 
 # header of the kernel's int table after the layout's meta (``layout.M_HEADER`` entries)
-_H = ("C", "Q", "NB_A", "O_AROWS", "O_APTR", "O_ACOLS", "NB_Y", "O_YROWS", "O_YPTR", "O_YCOLS", "O_CHAIN",
+_H = ("C", "Q", "NB_A", "O_AROWS", "O_APTR", "O_ACOLS", "NB_Y", "O_YROWS", "O_YPTR", "O_YCOLS", "NR_Y", "O_RROWS",
+      "O_RPTR", "O_RCOLS", "O_CHAIN",
       "O_SIG", "NBODY_S", "O_BODY_S", "NBODY_M", "O_BODY_M", "V_A", "V_Y", "V_E", "V_PW", "V_ISC", "V_K", "V_LIFT",
       "W_XN", "W_CMD2", "W_Y", "W_OBS", "W_SN", "W_ACT", "W_RHN", "W_CN", "W_VN", "W_PW", "W_SIG", "W_REW",
-      "W_TROAD", "W_TCOMF", "W_TEFF", "W_ACC", "W_ROWS", "O_RECSIG", "O_STRSIG", "A_ACT", "A_CMD", "A_SIG",
+      "W_TROAD", "W_TCOMF", "W_TEFF", "W_ACC", "W_ROWS", "V_YR", "O_RECSIG", "O_STRSIG", "A_ACT", "A_CMD", "A_SIG",
       "A_RHN", "A_CN", "A_VN", "A_REW", "A_TROAD", "A_TCOMF", "A_TEFF")
-(H_C, H_Q, H_NB_A, H_O_AROWS, H_O_APTR, H_O_ACOLS, H_NB_Y, H_O_YROWS, H_O_YPTR, H_O_YCOLS, H_O_CHAIN,
+(H_C, H_Q, H_NB_A, H_O_AROWS, H_O_APTR, H_O_ACOLS, H_NB_Y, H_O_YROWS, H_O_YPTR, H_O_YCOLS, H_NR_Y, H_O_RROWS,
+ H_O_RPTR, H_O_RCOLS, H_O_CHAIN,
  H_O_SIG, H_NBODY_S, H_O_BODY_S, H_NBODY_M, H_O_BODY_M, H_V_A, H_V_Y, H_V_E, H_V_PW, H_V_ISC, H_V_K, H_V_LIFT,
  H_W_XN, H_W_CMD2, H_W_Y, H_W_OBS, H_W_SN, H_W_ACT, H_W_RHN, H_W_CN, H_W_VN, H_W_PW, H_W_SIG, H_W_REW,
- H_W_TROAD, H_W_TCOMF, H_W_TEFF, H_W_ACC, H_W_ROWS, H_O_RECSIG, H_O_STRSIG, H_A_ACT, H_A_CMD, H_A_SIG,
+ H_W_TROAD, H_W_TCOMF, H_W_TEFF, H_W_ACC, H_W_ROWS, H_V_YR, H_O_RECSIG, H_O_STRSIG, H_A_ACT, H_A_CMD, H_A_SIG,
  H_A_RHN, H_A_CN, H_A_VN, H_A_REW, H_A_TROAD, H_A_TCOMF, H_A_TEFF) = range(kl.M_HEADER, kl.M_HEADER + len(_H))
 H_END = kl.M_HEADER + len(_H)
 
@@ -139,6 +141,51 @@ def block_pattern(mask: np.ndarray) -> BlockPattern:
     return BlockPattern(mask.shape, rows, np.array(ptr, dtype=np.int64), np.array(cols, dtype=np.int64))
 
 
+@dataclass(frozen=True)
+class RowPattern:
+    """Chosen rows of a sparse matrix, each with its own non-zero columns (the outputs' product of the
+    vector env, :func:`aero_env.kernels.sparse_step._product_rows`).
+
+    ``rows`` (nr,): the rows, longest first; ``ptr`` (nr + 1,): row i's columns are ``cols[ptr[i]:ptr[i + 1]]``
+    (ascending, so that each entry's sum has the block pattern's order without its zero terms: the same bits)."""
+
+    shape: tuple[int, int]
+    rows: np.ndarray
+    ptr: np.ndarray
+    cols: np.ndarray
+
+    def values(self, a: np.ndarray) -> np.ndarray:
+        """The coefficients of ``a`` at the pattern's entries, (len(cols),)."""
+        a = np.asarray(a, dtype=float)
+        if a.shape != self.shape:
+            raise ValueError(f"matrix of shape {a.shape} does not fit the pattern's {self.shape}")
+        row_of = np.repeat(self.rows, np.diff(self.ptr))
+        if np.count_nonzero(a[self.rows]) != np.count_nonzero(a[row_of, self.cols]):
+            raise ValueError("the matrix has non-zeros outside the batch's row pattern")
+        return a[row_of, self.cols]
+
+
+def row_pattern(mask: np.ndarray, rows) -> RowPattern:
+    """The non-zero columns of the ``rows`` of ``mask`` (rows, cols), the rows longest first."""
+    mask = np.asarray(mask, dtype=bool)
+    rows = sorted({int(r) for r in rows}, key=lambda r: (-int(mask[r].sum()), r))
+    cols = [np.flatnonzero(mask[r]) for r in rows]
+    ptr = np.concatenate([[0], np.cumsum([c.size for c in cols])]).astype(np.int64)
+    return RowPattern(mask.shape, np.array(rows, dtype=np.int64), ptr,
+                      np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, dtype=np.int64))
+
+
+def read_output_rows(m, store_outputs: bool) -> np.ndarray:
+    """The output rows a step needs: every one when the outputs are stored, else those the kernel reads
+    (:data:`CORNER_SIGNALS` of each corner, the body's sensors and metric signals)."""
+    if store_outputs:
+        return np.arange(m.C_out.shape[0])
+    sig = corner_signal_rows(m)
+    rows = set(sig[sig >= 0].tolist()) | set(getattr(m, "body_sensor_rows", ()))
+    rows |= set(getattr(m, "body_metric_rows", ()))
+    return np.array(sorted(rows), dtype=np.int64)
+
+
 def corner_signal_rows(m) -> np.ndarray:
     """(C, N_SIG) output rows of :data:`CORNER_SIGNALS` per corner (-1: not an output of this model)."""
     C = len(m.chain_states)
@@ -177,7 +224,9 @@ def pack_sparse(lay: kl.Layout, meta0: np.ndarray, models: list, scales: np.ndar
     A = [transition_matrix(m, R) for m in models]
     Y = [output_matrix(m) for m in models]
     pa = block_pattern(np.any([a != 0 for a in A], axis=0))
-    py = block_pattern(np.any([y != 0 for y in Y], axis=0))
+    ymask = np.any([y != 0 for y in Y], axis=0)
+    py = block_pattern(ymask)
+    pr = row_pattern(ymask, read_output_rows(m0, meta0[kl.M_STORE_Y] != 0))
     Q = A[0].shape[1]
     ints: list[np.ndarray] = []
     head = np.zeros(H_END - kl.M_HEADER, dtype=np.int64)
@@ -208,6 +257,9 @@ def pack_sparse(lay: kl.Layout, meta0: np.ndarray, models: list, scales: np.ndar
     put(H_O_YROWS, np.where(py.rows >= 0, py.rows, w["PAD_Y"] - w["Y"]))
     put(H_O_YPTR, py.ptr)
     put(H_O_YCOLS, py.cols)
+    put(H_O_RROWS, pr.rows)
+    put(H_O_RPTR, pr.ptr)
+    put(H_O_RCOLS, pr.cols)
     put(H_O_CHAIN, np.asarray(m0.chain_states, dtype=np.int64))
     sig = corner_signal_rows(m0)
     put(H_O_SIG, sig)
@@ -229,16 +281,17 @@ def pack_sparse(lay: kl.Layout, meta0: np.ndarray, models: list, scales: np.ndar
                    (H_A_CN, aux.cn), (H_A_VN, aux.vn), (H_A_REW, aux.rew), (H_A_TROAD, aux.troad),
                    (H_A_TCOMF, aux.tcomf), (H_A_TEFF, aux.teff)):
         head[key - kl.M_HEADER] = v
-    for key, v in ((H_C, C), (H_Q, Q), (H_NB_A, pa.n_blocks), (H_NB_Y, py.n_blocks), (H_NBODY_S, len(body_s)),
-                   (H_NBODY_M, len(body_m)), (H_W_ROWS, n_rows)):
+    for key, v in ((H_C, C), (H_Q, Q), (H_NB_A, pa.n_blocks), (H_NB_Y, py.n_blocks), (H_NR_Y, pr.rows.size),
+                   (H_NBODY_S, len(body_s)), (H_NBODY_M, len(body_m)), (H_W_ROWS, n_rows)):
         head[key - kl.M_HEADER] = v
     for name in ("XN", "CMD2", "Y", "OBS", "SN", "ACT", "RHN", "CN", "VN", "PW", "SIG", "REW", "TROAD", "TCOMF",
                  "TEFF", "ACC"):
         head[globals()[f"H_W_{name}"] - kl.M_HEADER] = w[name]
-    # float rows: block values of both products, midpoint maps, 1 / scales, constants, lift curve
+    # float rows: block values of both products, the outputs' row values, midpoint maps, 1 / scales, constants,
+    # lift curve
     n_a, n_y = pa.cols.size * BLOCK, py.cols.size * BLOCK
-    offs = np.cumsum([0, n_a, n_y, M * C * 5, M * C * 10, D, kl.N_K])
-    for key, o in zip((H_V_A, H_V_Y, H_V_E, H_V_PW, H_V_ISC, H_V_K, H_V_LIFT), offs, strict=True):
+    offs = np.cumsum([0, n_a, n_y, pr.cols.size, M * C * 5, M * C * 10, D, kl.N_K])
+    for key, o in zip((H_V_A, H_V_Y, H_V_YR, H_V_E, H_V_PW, H_V_ISC, H_V_K, H_V_LIFT), offs, strict=True):
         head[key - kl.M_HEADER] = o
     K = int(offs[-1]) + lift.size
     mtab = np.zeros((len(models), max(K, 1)))
@@ -246,7 +299,7 @@ def pack_sparse(lay: kl.Layout, meta0: np.ndarray, models: list, scales: np.ndar
     for i, (m, k) in enumerate(zip(models, consts, strict=True)):
         E = np.asarray(m.E_mid, dtype=float).reshape(M, C, 5)
         Ep = np.asarray(m.E_power, dtype=float).reshape(M, C, 2, 5)
-        row = [pa.values(A[i]), py.values(Y[i]), E.reshape(-1), Ep.reshape(-1), inv_scales,
+        row = [pa.values(A[i]), py.values(Y[i]), pr.values(Y[i]), E.reshape(-1), Ep.reshape(-1), inv_scales,
                np.array([k[name] for name in kl.CONSTANTS], dtype=float), np.asarray(lift, dtype=float)]
         mtab[i, :K] = np.concatenate(row)
     meta = np.concatenate([np.asarray(meta0, dtype=np.int64), head] + ints)

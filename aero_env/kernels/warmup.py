@@ -8,7 +8,7 @@ import numpy as np
 
 from aero_env.kernels.backend import HAVE_NUMBA
 from aero_env.kernels.draws import car_streams
-from aero_env.kernels.epilogue import finish_step, load_actions
+from aero_env.kernels.epilogue import finish_step, load_actions, load_corner_actions
 
 
 def warm_up(parallel: bool = False) -> float:
@@ -31,6 +31,7 @@ def warm_up(parallel: bool = False) -> float:
         fc.step(np.zeros((2, fc.C)))
         for dt in (np.float32, np.float64):  # the vector env's prologue, for both action dtypes
             load_actions(np.zeros(2, dtype=dt), core.F[core.action_row])
+            load_corner_actions(np.zeros(2 * fc.C, dtype=dt), fc.F[fc.action_rows])
         finish_step(core.F[core.reward_row], core.t, 1, np.empty(2), np.empty(2, dtype=bool))
     return time.perf_counter() - t0
 
@@ -48,8 +49,8 @@ def ensure_compiled() -> None:
 
     _READY = True  # (set first: the warm-up's own batch comes back here)
     if cache.compile_expected():
-        print("aero-env: compiling the numba step kernel (first use of this version on this machine; about a "
-              "minute, cached afterwards; AERO_ENV_BACKEND=numpy skips it)", file=sys.stderr, flush=True)
+        print("aero-env: compiling the numba step kernels (first use of this version on this machine; 3-4 "
+              "minutes, cached afterwards; AERO_ENV_BACKEND=numpy skips it)", file=sys.stderr, flush=True)
         warm_up()
         warm_up(parallel=True)
         cache.mark_compiled()
