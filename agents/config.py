@@ -340,6 +340,15 @@ class RunSettings:
         in the training condition itself (with ``randomize``, a random draw per road).  For a
         generalist trained with ``randomize``: select on the grid it is scored on (agents/README.md,
         "A generalist").
+    action_range : float or None
+        SAC / TD3 only: the policy acts in ``[-action_range, action_range]`` instead of the env's
+        ``[-1, 1]``; :class:`agents.envs.ActionRangeVecEnv` clips its actions to the stop (``[-1, 1]``)
+        before the env sees them.  With ``action_range > 1`` the squashed actor reaches the stop with
+        a finite pre-tanh mean, so a saturated command no longer costs entropy (agents/README.md,
+        "SAC: action range").  The saved model's action space is the wider Box; its weights-only
+        export stores it as ``action_low`` / ``action_high`` and every evaluation env clips to the
+        stop, so the evaluated actions are the trained ones.  Default None: the env's bounds.
+        rl_zoo3 ignores it.
     """
 
     eval_freq: int = 50_000
@@ -356,6 +365,14 @@ class RunSettings:
     action_distribution: str = "gaussian"
     learning_rate_floor: list[float] | None = None
     eval_conditions: list[dict[str, float]] | None = None
+    action_range: float | None = None
+
+
+def c_action_range(v: Any) -> float:
+    desc = "a finite number > 0 (the policy's action bound; the env clips to its stop at 1)"
+    if not _is_num(v) or not math.isfinite(float(v)) or float(v) <= 0.0:
+        raise _Bad(desc)
+    return float(v)
 
 
 def c_learning_rate_floor(v: Any) -> list[float]:
@@ -398,6 +415,7 @@ _RUN_KEYS = {
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
+    "action_range": c_optional(c_action_range),
 }
 
 
@@ -652,6 +670,9 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
     if run.action_distribution != "gaussian" and algo != "ppo":
         raise errors.err(f"{RUN_SECTION}.action_distribution",
                          f"only for ppo ({algo}'s actor is squashed already); remove it")
+    if run.action_range is not None and algo not in ("sac", "td3"):
+        raise errors.err(f"{RUN_SECTION}.action_range",
+                         f"only for sac and td3 (a squashed actor), got algo {algo!r}; remove it")
     _check_learning_rate_floor(run, hyper, algo, errors)
     for i, cond in enumerate(run.eval_conditions or []):
         _check_env_kwargs(eval_condition(env_kwargs, cond), f"{RUN_SECTION}.eval_conditions[{i}]", errors.err, env_id)

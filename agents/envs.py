@@ -80,7 +80,7 @@ TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
                           backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None,
-                          corner_weights: Sequence[float] | None = None):
+                          corner_weights: Sequence[float] | None = None, action_range: float | None = None):
     """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
@@ -88,7 +88,9 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     ``reward_baseline="passive_twin"`` subtracts the reward of a passive car on the same road:
     each env in :class:`PassiveBaselineReward` (dummy backend), or :class:`PassiveTwinVecEnv`
     around the native adapter.  ``corner_weights`` (full car, native backend): weights of the
-    corners' road-holding terms (:class:`PassiveTwinVecEnv`).
+    corners' road-holding terms (:class:`PassiveTwinVecEnv`).  ``action_range``: the policy's
+    actions in ``[-action_range, action_range]``, clipped to the env's bounds
+    (:class:`ActionRangeVecEnv`).
     """
     import aero_env  # noqa: F401  (registers the env id)
 
@@ -100,8 +102,11 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
         raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     if reward_baseline not in ("none", "passive_twin"):
         raise ValueError(f"reward_baseline must be 'none' or 'passive_twin', got {reward_baseline!r}")
+    if action_range is not None and not (np.isfinite(action_range) and action_range > 0):
+        raise ValueError(f"action_range must be a finite number > 0, got {action_range!r}")
     if backend == "native":
-        return _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
+        venv = _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
+        return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
     if corner_weights is not None:
         raise ValueError("corner_weights need backend='native'")
     from stable_baselines3.common.monitor import Monitor
@@ -118,7 +123,67 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     venv = DummyVecEnv([make_one] * n_envs)
     if seed is not None:
         venv.seed(seed)
-    return venv
+    return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
+
+
+class ActionRangeVecEnv:
+    """The policy acts in ``[-r, r]`` (``r = action_range``); the env receives ``clip(a, low, high)``.
+
+    The wrapped env's action space is ``[low, high]`` (``[-1, 1]``: the airfoil's +-15 deg stop);
+    this wrapper's is ``[-r, r]`` per dimension, so SB3's squashed actors (SAC, TD3) rescale their
+    ``tanh`` output to it.  With ``r > 1`` the stop is reached at ``tanh(u) = 1 / r``, a finite
+    pre-squash value, instead of ``u -> inf``, where SAC's log-probability (its entropy bonus) falls
+    without bound: saturating the airfoil no longer costs entropy.  The clip is the env's own
+    (it clips actions outside the stop, ``aero_env/env.py``), so an evaluation env fed the
+    model's unclipped actions acts alike: the exported weights-only agent stores ``[-r, r]`` as
+    ``action_low`` / ``action_high`` and reproduces the trained actions.  A ``VecEnvWrapper``
+    subclass built on first use (stable-baselines3 is imported then).
+    """
+
+    def __new__(cls, venv, action_range: float):
+        return _action_range_class()(venv, action_range)
+
+
+def _action_range_class():
+    global _ActionRange
+    if _ActionRange is not None:
+        return _ActionRange
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Range(VecEnvWrapper):
+        __doc__ = ActionRangeVecEnv.__doc__
+
+        def __init__(self, venv, action_range: float) -> None:
+            inner = venv.action_space
+            if not isinstance(inner, spaces.Box):
+                raise ValueError(f"action_range needs a Box action space, got {inner}")
+            r = float(action_range)
+            if not (np.isfinite(r) and r > 0):
+                raise ValueError(f"action_range must be a finite number > 0, got {action_range!r}")
+            self.range = r
+            self.env_low, self.env_high = inner.low.astype(np.float32), inner.high.astype(np.float32)
+            space = spaces.Box(-r, r, shape=inner.shape, dtype=np.float32)
+            super().__init__(venv, action_space=space)
+
+        def to_env(self, actions: np.ndarray) -> np.ndarray:
+            """The env's action of the policy's ``actions``: clipped to the env's bounds (the stop)."""
+            return np.clip(np.asarray(actions, dtype=np.float32), self.env_low, self.env_high)
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self.venv.step_async(self.to_env(actions))
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+    _ActionRange = _Range
+    return _Range
+
+
+_ActionRange = None
 
 
 def _native_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None, env_id: str,

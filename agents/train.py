@@ -630,7 +630,8 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
     try:
         venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
                                      backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline,
-                                     env_id=cfg.env_id, corner_weights=cfg.run.corner_weights)
+                                     env_id=cfg.env_id, corner_weights=cfg.run.corner_weights,
+                                     action_range=cfg.run.action_range)
         if plan.latest is None:
             (model, venv), progress = _new_model(plan, venv), _Progress()
         else:
