@@ -210,6 +210,7 @@ _OFF_POLICY_COMMON = {
     "train_freq": c_train_freq,
     "gradient_steps": c_int(1, also=(-1,)),
     "optimize_memory_usage": c_bool,
+    "n_steps": c_int(1),   # n-step returns (SB3 >= 2.6's NStepReplayBuffer); default 1
     "stats_window_size": c_int(1),
     "noise_type": c_optional(c_choice(*NOISE_TYPES)),   # rl_zoo3's action-noise keys
     "noise_std": c_float(0.0),

@@ -99,3 +99,14 @@ def test_weights_only_export_reproduces_the_wider_box():
     np.testing.assert_allclose(got, want, atol=1e-5)
     assert np.abs(want).max() > 1.0  # beyond the stop: the env clips it (the wrapper in training)
     venv.close()
+
+
+def test_off_policy_n_steps_key(tmp_path):
+    data = {ENV: {"n_timesteps": 1000, "policy": "MlpPolicy", "n_steps": 10}}
+    p = tmp_path / "n.yml"
+    p.write_text(yaml.safe_dump(data))
+    assert load_config(p, "sac").hyperparams["n_steps"] == 10
+    data[ENV]["n_steps"] = 0
+    p.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match=r"AeroQuarterCar-v0\.n_steps.*0"):
+        load_config(p, "td3")
