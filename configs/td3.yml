@@ -1,5 +1,8 @@
-# TD3 for AeroQuarterCar-v0, in rl-baselines3-zoo's hyperparameter format (untuned; same
-# collection / update ratio as configs/sac.yml).
+# TD3 for AeroQuarterCar-v0, in rl-baselines3-zoo's hyperparameter format (same collection / update
+# ratio as configs/sac.yml).  Issue 14 (agents/README.md, "SAC: n-step returns and the action range"):
+# configs/sac.yml's changes (n_steps 10, was 1; gamma 0.99, was 0.98; backend native, was dummy;
+# reward_baseline passive_twin, was none; action_range 2, was none), trained with
+#   aero-bench train --algo td3 --config configs/td3.yml --seed 0 --max-minutes 10
 #   aero-bench train --algo td3 --config configs/td3.yml --seed 0
 #   python -m rl_zoo3.train --algo td3 --env AeroQuarterCar-v0 --gym-packages aero_env --conf-file configs/td3.yml
 AeroQuarterCar-v0:
@@ -18,9 +21,10 @@ AeroQuarterCar-v0:
   learning_starts: 10000
   batch_size: 256
   learning_rate: !!float 1e-3
-  gamma: 0.98
+  gamma: 0.99                     # was 0.98
   train_freq: 1
   gradient_steps: 1
+  n_steps: 10                     # n-step returns (was 1)
   noise_type: 'normal'
   noise_std: 0.1
   policy_kwargs: "dict(net_arch=[64, 64])"
@@ -33,4 +37,6 @@ aero-bench:
   keep_checkpoints: 1
   torch_threads: 1
   device: cpu
-  backend: dummy
+  backend: native                  # was dummy
+  reward_baseline: passive_twin    # was none
+  action_range: 2.0                # was none ([-1, 1])
