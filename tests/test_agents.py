@@ -197,7 +197,10 @@ def test_tiny_training_run_gives_an_evaluable_policy(tmp_path, algo):
         recs = evaluate_policy(agent, LEADERBOARD, {"duration_s": 1.0})
         assert len(recs) == 2 and all(math.isfinite(r["J_RH"]) for r in recs)
         a1, _ = agent.predict(np.zeros(8, dtype=np.float32), deterministic=True)
-        assert a1.shape == (1,) and -1 <= float(a1[0]) <= 1
+        # the policy's bounds: [-1, 1], or +-action_range (SAC/TD3; the env clips to the stop)
+        r = load_config(rd / "config.yml", algo).run.action_range or 1.0
+        assert agent.low.tolist() == [-r] and agent.high.tolist() == [r]
+        assert a1.shape == (1,) and -r <= float(a1[0]) <= r
 
 
 def test_loaded_policy_normalises_like_vecnormalize(tmp_path):
