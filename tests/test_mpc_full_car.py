@@ -126,7 +126,9 @@ def test_routing_and_per_condition_design():
     p.check_config(make_config(vehicle="full_car", speed_kmh=150.0))
     assert p.n == 70 and p.qp.H.shape == (16, 16) and p.qp.Phi.shape == (70, 70)
     ref = FullCarLQGPolicy(speed_kmh=150.0)
-    np.testing.assert_allclose(p.qp.K / p.qp.d[None, :], ref.K, rtol=1e-10, atol=1e-12 * np.abs(ref.K).max())
+    # the same Riccati design by two code paths (the QP's DARE on the scaled model, lqg's on the unscaled one); gains
+    # reach 3e8 at 150 km/h, and a fresh clone's CI saw 2.7e-9 relative on 7 of 280 entries (1e-10 locally)
+    np.testing.assert_allclose(p.qp.K / p.qp.d[None, :], ref.K, rtol=1e-7, atol=1e-12 * np.abs(ref.K).max())
     with pytest.raises(ValueError, match="full_car"):
         p.check_config(make_config())
 
