@@ -19,6 +19,7 @@ Backends
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -144,10 +145,8 @@ class ActionRangeVecEnv:
         return _action_range_class()(venv, action_range)
 
 
+@functools.cache
 def _action_range_class():
-    global _ActionRange
-    if _ActionRange is not None:
-        return _ActionRange
     from gymnasium import spaces
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
@@ -179,11 +178,7 @@ def _action_range_class():
         def step_wait(self):
             return self.venv.step_wait()
 
-    _ActionRange = _Range
     return _Range
-
-
-_ActionRange = None
 
 
 def _native_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None, env_id: str,
@@ -246,12 +241,9 @@ def _weight_offsets(corner_weights: Sequence[float], inner) -> np.ndarray:
     return w * C / w.sum() - 1.0
 
 
+@functools.cache
 def _passive_twin_class():
     from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    global _PassiveTwin
-    if _PassiveTwin is not None:
-        return _PassiveTwin
 
     from gymnasium.vector import AutoresetMode
 
@@ -305,11 +297,9 @@ def _passive_twin_class():
                 self.twin.close()
             self.venv.close()
 
-    _PassiveTwin = _Twin
     return _Twin
 
 
-_PassiveTwin = None
 
 
 def _generator(state: dict[str, Any]) -> np.random.Generator:
