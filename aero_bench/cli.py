@@ -12,6 +12,8 @@ import sys
 import time
 from collections.abc import Sequence
 
+from aero_bench.interrupts import interrupts_never_lost
+
 #: ``aero-bench figures``' default output directory (relative to the working directory; never the tracked docs).
 FIGURES_OUT = "results/figures"
 
@@ -375,10 +377,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = None
     try:
-        args = build_parser().parse_args(argv)
-        args.argv = argv
-        check_outputs(args)
-        return args.func(args)
+        with interrupts_never_lost():  # a Ctrl-C while numba compiles is not dropped
+            args = build_parser().parse_args(argv)
+            args.argv = argv
+            check_outputs(args)
+            return args.func(args)
     except KeyboardInterrupt as exc:  # SIGINT: one line, no traceback
         print(interrupted_message(args, exc, argv), file=sys.stderr)
         return 130

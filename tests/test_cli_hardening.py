@@ -187,6 +187,11 @@ def test_sigint_during_leaderboard_says_how_to_resume(monkeypatch, tmp_path, cap
     assert "interrupted" in err and "resume with the same command" in err and "\n" not in err
 
 
+def _interrupt_lines(err: str) -> list[str]:
+    """stderr's lines but the kernels' one-line compile notice (printed on a machine's first use)."""
+    return [line for line in err.strip().splitlines() if not line.startswith("aero-env: compiling")]
+
+
 def test_real_sigint_in_a_subprocess_exits_130_without_traceback(tmp_path):
     """A real SIGINT while evaluating (a long episode): one line on stderr, exit 130, no file."""
     import signal
@@ -216,8 +221,50 @@ def test_real_sigint_in_a_subprocess_exits_130_without_traceback(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, err
-    assert "Traceback" not in err and "interrupted" in err and len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in err and "interrupted" in err and len(_interrupt_lines(err)) == 1, err
     assert not out.exists()
+
+
+def test_sigint_swallowed_by_a_c_callback_is_delivered_again(tmp_path):
+    """A Ctrl-C that lands in a callback called from C (numba's compiler calls llvmlite's object cache so
+    while it compiles the kernels) is reported by CPython as unraisable and dropped; ``main`` delivers it
+    again, so the command stops with 130 and one line instead of running on to exit 0 (seen in CI)."""
+    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "import ctypes, sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
+            "orig = ev.evaluate_policy\n"
+            "def ctrl_c(): raise KeyboardInterrupt\n"
+            "callback = ctypes.CFUNCTYPE(None)(ctrl_c)\n"
+            "def compiling(*a, **k):\n"
+            "    callback()  # the interrupt, swallowed where C called Python\n"
+            "    print('swallowed', flush=True)\n"
+            "    return orig(*a, **k)\n"
+            "ev.evaluate_policy = compiling\n"
+            "sys.exit(c.main(sys.argv[1:]))\n")
+    out = tmp_path / "e.json"
+    proc = subprocess.run([sys.executable, "-c", code, "evaluate", "--policy", "passive", "--seeds", "1",
+                           "--duration-s", "3000", "--json", str(out)], cwd=ROOT, text=True, capture_output=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=900)
+    assert proc.stdout.startswith("swallowed"), proc.stdout  # it was swallowed, and the command went on
+    assert proc.returncode == 130, proc.stderr
+    assert "Traceback" not in proc.stderr and len(_interrupt_lines(proc.stderr)) == 1, proc.stderr
+    assert "interrupted" in proc.stderr and not out.exists()
+
+
+def test_interrupts_never_lost_passes_other_unraisables_on_and_stops_its_thread(monkeypatch):
+    import threading
+
+    from aero_bench.interrupts import interrupts_never_lost
+
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    before = threading.active_count()
+    with interrupts_never_lost():
+        class Unraisable:
+            exc_type = RuntimeError
+        sys.unraisablehook(Unraisable)
+        assert threading.active_count() == before + 1
+    assert seen == [Unraisable] and sys.unraisablehook == seen.append  # restored
+    assert threading.active_count() == before
 
 
 # ---------------------------------------------------------------------- 4. run.json status
