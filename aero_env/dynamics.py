@@ -33,7 +33,9 @@ import numpy as np
 import scipy.linalg
 
 from aero_env.airfoil import dynamic_pressure_area
+from aero_env.arrays import one_blas_thread
 from aero_env.linear_model import aero_chain, band_weight_filter, quarter_car
+from aero_env.lyapunov import reduced_lyapunov
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams
 
 N_STATES = 21
@@ -214,13 +216,14 @@ def van_loan_covariance(A: np.ndarray, g: np.ndarray, intensity: float, T: float
     return 0.5 * (Qd + Qd.T)
 
 
-def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13, canonical: bool = False) -> np.ndarray:
+def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13) -> np.ndarray:
     """L (n, r) with L L^T = Q up to eigenvalues below ``rel_tol`` times the largest.
 
-    ``canonical``: each column's sign such that its projection on the fixed direction
-    ``canonical_direction`` is positive, so that the factor does not depend on the sign LAPACK happens to
-    give an eigenvector (which may change with the BLAS thread count or build): the same seed then gives
-    the same road on any machine.  (Off for the quarter car, whose published realisations predate it.)
+    Canonical: each column's sign is such that its projection on the fixed direction
+    :func:`canonical_direction` is positive, so that the factor does not depend on the sign LAPACK happens to
+    give an eigenvector (which changes with the BLAS kernels, i.e. the CPU, and their thread count): the same
+    seed then gives the same road and initial state on any machine.  (The quarter car's factors took
+    LAPACK's signs until 0.x: its realisations changed once when they became canonical, CHANGELOG.)
     """
     w, V = np.linalg.eigh(Q)
     keep = w > rel_tol * max(w.max(), 0.0)
@@ -228,9 +231,7 @@ def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13, canonical: bool = F
         return np.zeros((Q.shape[0], 1))
     order = np.argsort(w[keep])[::-1]
     L = V[:, keep][:, order] * np.sqrt(w[keep][order])
-    if canonical:
-        L *= np.where(canonical_direction(L.shape[0]) @ L < 0.0, -1.0, 1.0)
-    return L
+    return L * np.where(canonical_direction(L.shape[0]) @ L < 0.0, -1.0, 1.0)
 
 
 def canonical_direction(n: int) -> np.ndarray:
@@ -246,6 +247,7 @@ def _mask(n: int, blk: slice) -> np.ndarray:
     return m
 
 
+@one_blas_thread
 def build_discrete_model(
     car: QuarterCarParams,
     airfoil: AirfoilParams,
@@ -303,10 +305,10 @@ def build_discrete_model(
     E_mid, E_power = chain_midpoint_maps(aero_chain(airfoil, servo, speed_mps), substeps, h)
     rh_norm = comfort_norm = 0.0
     if not profile_road:
-        P = scipy.linalg.solve_continuous_lyapunov(A, -2.0 * a_t * np.outer(cp["b_noise"], cp["b_noise"]))
         C = cp["C_out"]
-        rh_norm = float(C[OUT["road_holding_signal"]] @ P @ C[OUT["road_holding_signal"]])
-        comfort_norm = float(C[OUT["comfort_signal"]] @ P @ C[OUT["comfort_signal"]])
+        rows = C[[OUT["road_holding_signal"], OUT["comfort_signal"]]]
+        rh_norm, comfort_norm = (float(v) for v in np.diag(reduced_lyapunov(A, cp["b_noise"][:, None], rows,
+                                                                            2.0 * a_t)))
     return DiscreteModel(
         Ad=Ad, Bu=Bu, G_res=G_res, G_slope=G_slope, noise_factor=L, E_mid=E_mid, E_power=E_power,
         C_out=cp["C_out"], D_u=cp["D_u"], kv=float(cp["kv"]), rh_norm=rh_norm, comfort_norm=comfort_norm,
@@ -342,6 +344,7 @@ def chain_midpoint_maps(chain, substeps: int, h: float) -> tuple[np.ndarray, np.
     return E_mid, E_power
 
 
+@one_blas_thread
 def stationary_covariance(
     car: QuarterCarParams,
     airfoil: AirfoilParams,
@@ -352,11 +355,13 @@ def stationary_covariance(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Stationary covariance of the passive augmented state on the eq. (6) road (Lyapunov).
 
-    Returns (P, C_out): E[x x^T] = P and the output matrix, so E[y y^T] = C P C^T.
+    Returns (P, C_out): E[x x^T] = P and the output matrix, so E[y y^T] = C P C^T.  Solved balanced
+    (:func:`aero_env.lyapunov.reduced_lyapunov`; the states the noise does not reach are 0).
     """
     a_t = alpha_r * speed_mps
     cp = continuous_plant(car, airfoil, servo, speed_mps, a_t, a_t)
-    P = scipy.linalg.solve_continuous_lyapunov(cp["A"], -2.0 * a_t * sigma**2 * np.outer(cp["b_noise"], cp["b_noise"]))
+    n = cp["A"].shape[0]
+    P = reduced_lyapunov(cp["A"], cp["b_noise"][:, None], np.eye(n), 2.0 * a_t * sigma**2)
     return P, cp["C_out"]
 
 

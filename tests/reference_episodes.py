@@ -7,9 +7,14 @@ Each case is (env id, backend, vector or single, keywords); actions are a fixed
 pseudo-random sequence (seeded numpy ``Generator``) so that the stall, the servo and the
 saturation all take part.
 
-One column was re-recorded since, by a named change: ``power_rms_w`` moved from the control
-instants to every physics sample (issue 11; ``python tests/reference_episodes.py --power``
-rewrites that column only, every other number stays as recorded before the redesign).
+Every case was re-recorded on 2026-12-24 (``python tests/reference_episodes.py``, OpenBLAS's ``Haswell``
+kernels, an AMD Zen 5), when the quarter car's passive normalisers and observation scales moved to the
+balanced Lyapunov solve and its noise factors to canonical signs (CHANGELOG): on a CPU whose OpenBLAS kernels
+differ from the recording's (``blas_architecture`` in the file) the episodes agree to round-off, not bit for
+bit (``tests/test_reference_episodes.py``).
+
+Before that, one column was re-recorded by a named change: ``power_rms_w`` moved from the control
+instants to every physics sample (issue 11, by a ``--power`` option since removed).
 
 The ``fullcar_*`` cases (``AeroFullCar-v0``, four actions per step) were added when the full car got
 its numba kernel (issue 12, ``kernels.sparse_step``): recorded on that commit by
@@ -95,8 +100,16 @@ def run_case(env_id: str, backend: str | None, n: int, kwargs: dict) -> dict[str
     return {"obs": np.asarray(o), "reward": np.asarray(r, dtype=float), "metrics": _metrics(info)}
 
 
+def blas_architecture() -> str:
+    """The BLAS kernels numpy runs (OpenBLAS picks them by CPU: ``Haswell``, ``SkylakeX`` ...), or ``unknown``."""
+    from threadpoolctl import threadpool_info
+
+    archs = sorted({str(i.get("architecture")) for i in threadpool_info() if i.get("user_api") == "blas"})
+    return ",".join(archs) or "unknown"
+
+
 def record() -> None:
-    out = {}
+    out = {"blas_architecture": np.array(blas_architecture())}
     for name, case in CASES.items():
         for key, val in run_case(*case).items():
             out[f"{name}/{key}"] = val
@@ -105,19 +118,12 @@ def record() -> None:
     print(f"wrote {DATA} ({len(CASES)} cases)")
 
 
-def record_power() -> None:
-    """Re-record the ``power_rms_w`` column of every case's metrics, nothing else."""
-    ref = dict(np.load(DATA))
-    col = METRIC_KEYS.index("power_rms_w")
-    for name, case in CASES.items():
-        ref[f"{name}/metrics"][..., col] = run_case(*case)["metrics"][..., col]
-    np.savez_compressed(DATA, **ref)
-    print(f"rewrote the power_rms_w column of {DATA} ({len(CASES)} cases)")
-
-
 def record_missing() -> None:
     """Record the cases the file does not hold yet; every stored number stays as it is."""
     ref = dict(np.load(DATA))
+    if str(ref.get("blas_architecture")) != blas_architecture():
+        raise SystemExit(f"{DATA} was recorded on the {ref.get('blas_architecture')} BLAS kernels, this machine runs "
+                         f"{blas_architecture()}: record every case (no argument) instead")
     added = [name for name in CASES if f"{name}/obs" not in ref]
     for name in added:
         for key, val in run_case(*CASES[name]).items():
@@ -128,4 +134,4 @@ def record_missing() -> None:
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    sys.exit(record_power() if args == ["--power"] else record_missing() if args == ["--missing"] else record())
+    sys.exit(record_missing() if args == ["--missing"] else record())

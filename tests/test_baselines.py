@@ -149,10 +149,24 @@ def test_stored_matrices_match_a_fresh_synthesis():
             warnings.simplefilter("ignore", FutureWarning)
             fresh = hinf.synthesize(name)
         assert fresh["order"] == stored["order"]
-        assert fresh["gamma"] == pytest.approx(stored["gamma"], rel=1e-9)
+        # (the optimal gamma to 1e-7: slycot's iteration ends 3e-8 apart on OpenBLAS's Haswell and SkylakeX kernels)
+        assert fresh["gamma"] == pytest.approx(stored["gamma"], rel=1e-7)
         assert compare(stored, fresh) < 1e-6
+        aligned = _state_signs_aligned(fresh, stored)
         for k in "ABCD":
-            np.testing.assert_allclose(fresh[k], stored[k], rtol=1e-7, atol=1e-9 * np.abs(stored[k]).max())
+            np.testing.assert_allclose(aligned[k], stored[k], rtol=1e-7, atol=1e-9 * np.abs(stored[k]).max())
+
+
+def _state_signs_aligned(fresh: dict, stored: dict) -> dict:
+    """``fresh`` under the state sign flips diag(s), s = +-1, that match its B and C to ``stored``'s.
+
+    A realisation is unique only up to a similarity: slycot's may flip a state's sign with the BLAS kernels (seen
+    on OpenBLAS's Haswell kernels against SkylakeX's, state 15 of a design), the same controller."""
+    B, C = np.asarray(fresh["B"]), np.asarray(fresh["C"])
+    ref = np.hstack([np.asarray(stored["B"]), np.asarray(stored["C"]).T])
+    s = np.where(np.einsum("ij,ij->i", np.hstack([B, C.T]), ref) < 0.0, -1.0, 1.0)
+    return {"A": s[:, None] * np.asarray(fresh["A"]) * s[None, :], "B": s[:, None] * B, "C": C * s[None, :],
+            "D": np.asarray(fresh["D"])}
 
 
 @pytest.mark.parametrize("name", LINEAR)

@@ -34,10 +34,10 @@ def test_canonical_factor_does_not_depend_on_the_eigenvector_signs():
     rng = np.random.default_rng(0)
     G = rng.normal(size=(6, 3))
     Q = G @ G.T
-    L = covariance_factor(Q, canonical=True)
+    L = covariance_factor(Q)
     np.testing.assert_allclose(L @ L.T, Q, atol=1e-12)
     # the same covariance, its eigenvectors computed in another basis order: the same canonical factor
     P = np.eye(6)[[3, 1, 5, 0, 2, 4]]
-    L2 = P.T @ covariance_factor(P @ Q @ P.T, canonical=False)
+    L2 = P.T @ covariance_factor(P @ Q @ P.T)  # canonical in the permuted basis: re-signed in this one
     L2 *= np.where(1.0 / np.sqrt(np.arange(6) + 2.0) @ L2 < 0.0, -1.0, 1.0)
     np.testing.assert_allclose(L2, L, atol=1e-12)

@@ -12,6 +12,7 @@ import scipy.signal
 from aero_env.dynamics import OUT, build_discrete_model, continuous_plant
 from aero_env.full_car.blocks import full_car, mass_stiffness_damping
 from aero_env.full_car.discrete import build_full_car_discrete_model, passive_output_covariance, reduced_lyapunov
+from aero_env.lyapunov import balancing
 from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
 from aero_env.full_car.plant import continuous_full_car_plant
 from aero_env.full_car.road import two_track_road
@@ -219,7 +220,10 @@ def test_lyapunov_variances_of_the_passive_default_car_against_a_long_simulation
     y = _simulate(m, chains, steps, 1000, 7, rows)
     var_sim = (y**2).mean(axis=(0, 1))
     # exact autocovariance of the discrete chain: R_k = c Ad^k P c^T, P its stationary covariance
-    P = scipy.linalg.solve_discrete_lyapunov(m.Ad, m.noise_factor @ m.noise_factor.T)
+    # (solved balanced, as the continuous one is: unbalanced, it loses ~2e-6 with OpenBLAS's Haswell kernels)
+    t = balancing(m.Ad)
+    Lb = m.noise_factor / t[:, None]
+    P = scipy.linalg.solve_discrete_lyapunov(m.Ad / t[:, None] * t[None, :], Lb @ Lb.T) * np.outer(t, t)
     R, Z = [], P @ rows.T
     for _ in range(400):  # 2 s: the slowest mode (-2.9 1/s) has decayed by e^-5.8
         R.append(np.einsum("ij,ji->i", rows, Z))

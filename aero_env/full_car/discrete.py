@@ -4,7 +4,7 @@ As :func:`aero_env.dynamics.build_discrete_model` does for the quarter car: the 
 dynamics by zero-order hold (:func:`aero_env.dynamics.zoh`) at the physics sub-step, the
 road noise by Van Loan's method over the control period
 (:func:`aero_env.dynamics.van_loan_covariance`, one term per independent noise), both on
-the diagonally balanced plant (:func:`balancing`; exact powers-of-2 scaling), the
+the diagonally balanced plant (:func:`aero_env.lyapunov.balancing`; exact powers-of-2 scaling), the
 alpha_eff midpoint maps of each corner's chain, and the passive normalisers by Lyapunov
 (:func:`passive_mean_squares`).
 Entries that are structurally zero (no path in the continuous plant's graph) are set to
@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from aero_env.arrays import one_blas_thread
-import scipy.linalg
 
 from aero_env.dynamics import chain_midpoint_maps, covariance_factor, van_loan_covariance, zoh
 from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
 from aero_env.full_car.plant import OUTPUT_NAMES, FullCarPlant, continuous_full_car_plant
 from aero_env.linear_model import aero_chain
+from aero_env.lyapunov import balancing, reachability, reduced_lyapunov
 from aero_env.params import AirfoilParams, ServoParams
 
 
@@ -128,26 +128,6 @@ class FullCarDiscreteModel:
         return self.output_names.index(name)
 
 
-def reachability(A: np.ndarray) -> np.ndarray:
-    """R[i, j]: state i depends on state j through the graph of A (R[i, i] True)."""
-    R = (A != 0.0) | np.eye(A.shape[0], dtype=bool)
-    while True:
-        nxt = (R.astype(np.int64) @ R.astype(np.int64)) > 0
-        if (nxt == R).all():
-            return R
-        R = nxt
-
-
-def balancing(A: np.ndarray) -> np.ndarray:
-    """Diagonal t (powers of 2, so scaling by it is exact) with diag(t)^-1 A diag(t) balanced.
-
-    The augmented plant's 1-norm is ~2.5e8 (the weight filters' input gains and the linear
-    lift's), balanced ~2e3: the matrix exponential's error scales with the norm, so the
-    discretisation and the Lyapunov solves run on the balanced matrices.
-    """
-    return np.diag(scipy.linalg.matrix_balance(A, permute=False, separate=False)[1]).copy()
-
-
 def _sub_step_responses(cp: FullCarPlant, h: float, substeps: int, t: np.ndarray):
     """Ad, Bu (n, 4), G_res (M, n, 4) from the sub-step zoh (on the balanced plant)."""
     n = cp.A.shape[0]
@@ -175,7 +155,7 @@ def per_input_factor(covariances: list[np.ndarray], width: int | None = None, re
     unique up to round-off.  The two tracks' noises are mirror images, so the sum's eigenvalues come in
     pairs and its eigenvectors are any rotation within each pair: LAPACK's choice changes with the BLAS
     thread count, and with it the road a seed gives."""
-    parts = [covariance_factor(Q, rel_tol, canonical=True) for Q in covariances]
+    parts = [covariance_factor(Q, rel_tol) for Q in covariances]
     if width is not None:
         parts = [noise_factor_of_rank(L, width) for L in parts]
     return np.concatenate(parts, axis=1)
@@ -237,26 +217,6 @@ def passive_output_covariance(cp: FullCarPlant, rows: np.ndarray, road_pole: flo
         alpha_r V [1/s] (the noises' intensity is 2 alpha_r V sigma^2).
     """
     return reduced_lyapunov(cp.A, cp.b_noise, rows, 2.0 * road_pole * sigma**2)
-
-
-def reduced_lyapunov(A: np.ndarray, B: np.ndarray, rows: np.ndarray, intensity: float) -> np.ndarray:
-    """Covariance (k, k) of ``rows @ x`` for dx/dt = A x + B w, w white of ``intensity`` per column.
-
-    Solved on the states that the noise reaches and the rows depend on, after diagonal
-    balancing (:func:`passive_output_covariance`); any augmented plant (the quarter car's too).
-    """
-    rows = np.atleast_2d(rows)
-    R = reachability(A)
-    noisy = (R @ (B != 0)).any(axis=1)
-    keep = np.flatnonzero(noisy & R[(rows != 0).any(axis=0)].any(axis=0))
-    Ak, Bk = A[np.ix_(keep, keep)], B[keep]
-    t = balancing(Ak)
-    Ab = Ak / t[:, None] * t[None, :]
-    Bb = Bk / t[:, None]
-    P = scipy.linalg.solve_continuous_lyapunov(Ab, -intensity * Bb @ Bb.T)
-    Cr = rows[:, keep] * t
-    out = Cr @ P @ Cr.T
-    return 0.5 * (out + out.T)
 
 
 def passive_mean_squares(cp: FullCarPlant, rows: np.ndarray, road_pole: float, sigma: float = 1.0) -> np.ndarray:
