@@ -1,7 +1,8 @@
 """Bit-identity with the stored reference episodes (re-recorded on 2026-12-24, see tests/reference_episodes.py).
 
 On a machine whose BLAS kernels are the recording's: the numba kernel (the default backend) and the damper
-env reproduce the recorded episodes bit for bit.  The numpy backend now evaluates the same documented functions as the kernel
+env reproduce the recorded episodes bit for bit.  The numpy backend now evaluates the same documented
+functions as the kernel
 (``airfoil.lift_residual_force_of`` multiplies by 1 / (3 a_s^2) where the old numpy copy
 divided by 3 a_s^2), so its rewards moved by round-off: they are held to 1e-12 relative, its
 observations still bit for bit.  The damper variant now runs on the one batch core: its initial
