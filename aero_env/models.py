@@ -12,10 +12,13 @@ import functools
 
 from aero_env import dynamics as dyn
 from aero_env.airfoil import hinge_gain, inverse_drag_denominator
+from aero_env.arrays import one_blas_thread
 from aero_env.config import EnvConfig
 from aero_env.params import replace_checked
 
+
 @functools.lru_cache(maxsize=512)
+@one_blas_thread
 def cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
     return dyn.build_discrete_model(
         car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz
@@ -23,12 +26,14 @@ def cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, 
 
 
 @functools.lru_cache(maxsize=512)
+@one_blas_thread
 def cached_streaming_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
     m = cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz)
     return dyn.streaming_model(m)
 
 
 @functools.lru_cache(maxsize=512)
+@one_blas_thread
 def stationary_factor(car, airfoil, servo, speed_mps, alpha_r):
     """Factor of the passive car's stationary state covariance for sigma = 1 m (cached)."""
     P, _ = dyn.stationary_covariance(car, airfoil, servo, speed_mps, alpha_r, 1.0)
@@ -36,6 +41,7 @@ def stationary_factor(car, airfoil, servo, speed_mps, alpha_r):
 
 
 @functools.lru_cache(maxsize=64)
+@one_blas_thread
 def sigma_for_iri(iri: float, alpha_r: float) -> float:
     """Road standard deviation sigma [m] of eq. (6) for a target IRI [m/km] (analytic)."""
     from aero_env import road

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from aero_env import dynamics as dyn
+from aero_env.arrays import one_blas_thread
 from aero_env.dynamics import OUT
 from aero_env.elementwise import elementwise
 
@@ -83,6 +84,7 @@ def observation_dim(kind: str) -> int:
 
 
 @functools.cache
+@one_blas_thread
 def observation_scales(kind: str) -> np.ndarray:
     """Scale of each entry (the observation is the physical value divided by it)."""
     from aero_env.core import sigma_for_iri

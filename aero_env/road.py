@@ -34,12 +34,14 @@ from __future__ import annotations
 import math
 import os
 import re
-from functools import lru_cache
 from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
+
+from aero_env.arrays import one_blas_thread
 
 from .params import ISO8608_CLASSES
 
@@ -145,6 +147,7 @@ def _golden_car_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=64)
+@one_blas_thread
 def _golden_car_discrete(dx_m: float) -> tuple[np.ndarray, np.ndarray]:
     """State-transition matrix ``ST = expm(A dt)`` and ``PR = A^-1 (ST - I) B``, dt = dx / v.
 
@@ -161,6 +164,7 @@ def _golden_car_discrete(dx_m: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=64)
+@one_blas_thread
 def _iri_sections(dx_m: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """Parallel real second-order sections from smoothed slope to ``Z_3 - Z_1``.
 
@@ -293,6 +297,7 @@ def iri(elevation_m: Sequence[float] | np.ndarray, dx_m: float) -> float | np.nd
 # eq. (6) road and its IRI calibration
 # =====================================================================================
 @lru_cache(maxsize=256)
+@one_blas_thread
 def _iri_per_sigma_continuous(alpha_r: float) -> float:
     """Expected IRI of a unit-sigma eq. (6) road, continuous profile (dx -> 0) [m/km]."""
     a, b, c = _golden_car_matrices()
@@ -314,6 +319,7 @@ def _iri_per_sigma_continuous(alpha_r: float) -> float:
 
 
 @lru_cache(maxsize=256)
+@one_blas_thread
 def _iri_per_sigma_sampled(alpha_r: float, dx_m: float) -> float:
     """Expected IRI of a unit-sigma eq. (6) road sampled at dx, as :func:`iri` computes it."""
     st, pr = _golden_car_discrete(dx_m)

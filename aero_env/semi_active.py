@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aero_env import dynamics as dyn
+from aero_env.arrays import one_blas_thread
 from aero_env.dynamics import OUT, DiscreteModel
 from aero_env.elementwise import elementwise
 from aero_env.params import DamperParams
@@ -159,6 +160,7 @@ class DamperModel:
 
 
 @functools.lru_cache(maxsize=256)
+@one_blas_thread
 def damper_model(car, airfoil, servo, speed_mps: float, alpha_r: float, control_dt: float, substeps: int,
                  band_hz: float, streaming: bool, damper: DamperParams) -> DamperModel:
     """The sequential-scheme model of the damper car at one condition (cached)."""

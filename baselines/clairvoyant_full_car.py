@@ -35,6 +35,7 @@ import functools
 import numpy as np
 
 from aero_env import FULL_CAR_ENV_ID
+from aero_env.arrays import one_blas_thread
 from aero_env.params import TaskParams
 from aero_env.policy import PrivilegedPolicy
 from baselines.clairvoyant import RecedingWindow
@@ -48,6 +49,7 @@ RESOLVE_EVERY = 10  # steps between solves
 
 
 @functools.lru_cache(maxsize=16)
+@one_blas_thread
 def full_car_qp(key: tuple, window: int, effort_weight: float) -> CondensedQP:
     """The condensed QP of a condition (:func:`baselines.lqg_full_car.condition_key`) over ``window``
     steps: four commands per step, the J_RH-shaped cost of ``lqr-fullcar`` (cached)."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aero_env.airfoil import lift_params, lift_residual_force_of
+from aero_env.arrays import one_blas_thread
 
 DESIGN_STATES = np.arange(13)
 CHAIN = slice(5, 9)
@@ -43,6 +44,7 @@ class ResidualModel:
 
 
 @functools.lru_cache(maxsize=32)
+@one_blas_thread
 def residual_model(control_hz: float = 200.0, speed_kmh: float = 200.0, airfoil_area: float = 0.1,
                    physics_hz: float = 1000.0) -> ResidualModel:
     """The :class:`ResidualModel` of a condition (the environment's own discrete model)."""

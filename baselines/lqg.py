@@ -45,6 +45,7 @@ import numpy as np
 import scipy.linalg
 
 from aero_env import dynamics as dyn
+from aero_env.arrays import one_blas_thread
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams, TaskParams
 from baselines.policies import ClassicalPolicy
 
@@ -54,6 +55,7 @@ MEAS_NOISE_REL = 1e-2  # measurement-noise std of the filter, relative to the pa
 
 
 @functools.lru_cache(maxsize=64)
+@one_blas_thread
 def design_model(control_hz: float = 200.0, speed_kmh: float = 200.0, iri: float = 3.5,
                  airfoil_area: float = 0.1, alpha_r: float = 0.15, band_hz: float = 20.0) -> dict[str, Any]:
     """Exact ZOH model of the 13 design states at ``control_hz``.

@@ -44,6 +44,7 @@ import numpy as np
 import scipy.linalg
 
 from aero_env import FULL_CAR_ENV_ID
+from aero_env.arrays import one_blas_thread
 from aero_env.params import TaskParams
 from aero_env.policy import PerCorner, Policy
 from baselines.lqg import EFFORT_WEIGHT, MEAS_NOISE_REL, LQGPolicy
@@ -175,6 +176,7 @@ def kalman_gain(dm: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = ME
 
 
 @functools.lru_cache(maxsize=64)
+@one_blas_thread
 def design(key: tuple, effort_weight: float = EFFORT_WEIGHT, meas_noise_rel: float = MEAS_NOISE_REL,
            body_imu: bool = False) -> dict[str, Any]:
     """The gains of a condition (:func:`condition_key`), cached: ``K`` (4, n), ``M`` (n, k), ``Rv``,

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
+from aero_env.arrays import one_blas_thread
 from aero_env.params import TaskParams
 from baselines.lqg import EFFORT_WEIGHT, MEAS_NOISE_REL
 from baselines.lqg_full_car import CORNERS, FullCarLQGPolicy, condition_key, design, design_model
@@ -100,6 +101,7 @@ def kalman_gain(am: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = ME
 
 
 @functools.lru_cache(maxsize=64)
+@one_blas_thread
 def preview_design(key: tuple, effort_weight: float = EFFORT_WEIGHT, meas_noise_rel: float = MEAS_NOISE_REL
                    ) -> dict[str, Any]:
     """The gains of a condition, cached: ``K`` (4, n + 2 D) (``lqg``'s, zeros on the delay line), the

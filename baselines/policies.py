@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from aero_env.arrays import one_blas_thread
 from aero_env.policy import Policy
 
 
@@ -174,9 +175,9 @@ def known_policies() -> list[str]:
 
 
 def make_policy(name: str, **kwargs: Any) -> ClassicalPolicy:
-    """A classical policy by name; an unknown name lists the known ones."""
+    """A classical policy by name, designed on one BLAS thread; an unknown name lists the known ones."""
     try:
         cls = POLICIES[name]
     except KeyError:
         raise ValueError(f"unknown policy {name!r}; known policies: {', '.join(known_policies())}") from None
-    return cls(**kwargs)
+    return one_blas_thread(cls)(**kwargs)  # a design's bits do not depend on the BLAS thread count

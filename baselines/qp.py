@@ -33,6 +33,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
+from aero_env.arrays import one_blas_thread
+
 #: OSQP settings shared by the MPC and the clairvoyant (tolerances chosen by benchmarks/mpc_sweep.py).
 OSQP_BASE = {"verbose": False, "polishing": False, "warm_starting": True, "adaptive_rho": False,
              "check_termination": 5, "max_iter": 4000}
@@ -158,6 +160,7 @@ def stacked_response(Phi: np.ndarray, B: np.ndarray, horizon: int) -> tuple[np.n
 
 
 @functools.lru_cache(maxsize=16)
+@one_blas_thread
 def causal_qp(control_hz: float, horizon: int, effort_weight: float, disturbance: bool = False) -> CondensedQP:
     """The causal MPC's QP at the nominal design condition (cached; ``disturbance``: with G)."""
     from baselines.lqg import design_model

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aero_env.airfoil import lift_params, lift_residual_force_of
+from aero_env.arrays import one_blas_thread
 from baselines.clairvoyant_full_car import full_car_qp
 from baselines.lift_residual import ResidualModel
 from baselines.lqg_full_car import design
@@ -94,6 +95,7 @@ def _chain_maps(Phi: np.ndarray, Gam: np.ndarray, chain: np.ndarray, E_mid: np.n
 
 
 @functools.lru_cache(maxsize=16)
+@one_blas_thread
 def full_car_rti(key: tuple, horizon: int, effort_weight: float) -> FullCarRTI:
     """The :class:`FullCarRTI` of a condition (:func:`baselines.lqg_full_car.condition_key`), cached."""
     dm = design(key, effort_weight)["dm"]

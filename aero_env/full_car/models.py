@@ -18,7 +18,6 @@ import functools
 import numpy as np
 
 from aero_env.arrays import one_blas_thread
-
 from aero_env.full_car.discrete import build_full_car_discrete_model, per_input_factor, reduced_lyapunov
 from aero_env.full_car.params import CORNERS, FullCarParams, TwoTrackRoadParams
 from aero_env.full_car.plant import BODY_SENSORS, OUTPUT_NAMES, continuous_full_car_plant
@@ -28,6 +27,7 @@ from aero_env.params import AirfoilParams, ServoParams
 
 
 @functools.lru_cache(maxsize=128)
+@one_blas_thread
 def cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, band_hz):
     """:func:`aero_env.full_car.discrete.build_full_car_discrete_model`, cached per condition."""
     return build_full_car_discrete_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps,
@@ -35,6 +35,7 @@ def cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r, control
 
 
 @functools.lru_cache(maxsize=128)
+@one_blas_thread
 def cached_full_car_streaming_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, band_hz):
     """:func:`cached_full_car_model` with the twin's weight filters (the streaming metrics)."""
     from aero_env.full_car.discrete import full_car_streaming_model
@@ -61,6 +62,7 @@ def observation_names() -> tuple[str, ...]:
 
 
 @functools.cache
+@one_blas_thread
 def observation_scales() -> np.ndarray:
     """The quarter car's sensor scales at every corner, the body sensors' passive RMS at nominal."""
     from aero_env.models import sigma_for_iri
@@ -88,6 +90,7 @@ def full_state_names(car: FullCarParams, road: TwoTrackRoadParams) -> tuple[str,
 
 
 @functools.lru_cache(maxsize=16)
+@one_blas_thread
 def full_state_scales(car: FullCarParams, road: TwoTrackRoadParams) -> np.ndarray:
     """Each state's passive stationary RMS at nominal (chains: the quarter car's chain scales), 1 per action."""
     from aero_env.models import sigma_for_iri
