@@ -32,12 +32,12 @@ import functools
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from aero_env.arrays import one_blas_thread
 from aero_env.params import TaskParams
 from baselines.lqg import EFFORT_WEIGHT, MEAS_NOISE_REL
 from baselines.lqg_full_car import CORNERS, FullCarLQGPolicy, condition_key, design, design_model
+from baselines.riccati import solve_dare
 
 #: The preview entries the filter reads (the front tyre deflections passed back), rear-left then rear-right.
 PREVIEW_ENTRIES = ("rl_preview_tire_deflection", "rr_preview_tire_deflection")
@@ -95,7 +95,7 @@ def kalman_gain(am: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = ME
     C = am["C_y"][rows] * d[None, :]
     Qw = am["Qw"] / np.outer(d, d) + 1e-12 * np.eye(d.size)
     Rv = np.diag(meas_noise_rel**2 * am["y_var"][rows])
-    P = scipy.linalg.solve_discrete_are(Phi.T, C.T, Qw, Rv)
+    P = solve_dare(Phi.T, C.T, Qw, Rv)  # (scipy's, or doubling where its reordering fails: baselines/riccati.py)
     M = np.linalg.solve(C @ P @ C.T + Rv, C @ P).T
     return M * d[:, None], Rv, P * np.outer(d, d)
 
