@@ -148,10 +148,15 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
     observation = cfg.env_config().observation.kind
 
     def evaluate(model) -> dict[str, Any]:
+        import torch
+
         # the model's deterministic actor as the weights-only policy it ships as (the same actions to
-        # float32 round-off, agents.weights_only.verify_against_sb3), without SB3's per-call overhead
-        agent = policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo, observation=observation,
-                                env_id=cfg.env_id)
+        # float32 round-off, agents.weights_only.verify_against_sb3), without SB3's per-call overhead; built
+        # with the global torch generator forked (building the actor's modules draws from it), so that an
+        # evaluation does not change the training's action noise: the run is the same at any eval_freq
+        with torch.random.fork_rng(devices=[]):
+            agent = policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo, observation=observation,
+                                    env_id=cfg.env_id)
         records = [r for kwargs in conditions for r in evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)]
         return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 

@@ -203,6 +203,26 @@ def test_tiny_training_run_gives_an_evaluable_policy(tmp_path, algo):
         assert a1.shape == (1,) and -r <= float(a1[0]) <= r
 
 
+def test_periodic_evaluation_does_not_change_the_training(tmp_path):
+    """The same PPO run with evaluations every 1000 steps and every 4000: the same weights.  (Building the
+    evaluated actor draws from torch's global generator, which PPO's action noise also draws from; the
+    evaluator forks it.  Before, a run's result changed with its eval_freq.)"""
+    import torch
+
+    from stable_baselines3 import PPO
+
+    weights = []
+    for freq in (1000, 4000):
+        cfg = tiny_config(tmp_path, "ppo", steps=3072, name=f"ppo_{freq}.yml", eval_freq=freq)
+        res = train(algo="ppo", config=cfg, seed=0, run_dir=tmp_path / f"run{freq}", progress_bar=False,
+                    argv=["test"], log=quiet)
+        latest = res.run_dir / json.loads((res.run_dir / "latest.json").read_text())["path"]
+        weights.append(PPO.load(latest / "model.zip", device="cpu").policy.state_dict())
+    assert weights[0].keys() == weights[1].keys()
+    for k in weights[0]:
+        assert torch.equal(weights[0][k], weights[1][k]), k
+
+
 def test_loaded_policy_normalises_like_vecnormalize(tmp_path):
     """The loaded agent's predict == model.predict on VecNormalize-normalised observations."""
     cfg = tiny_config(tmp_path, "ppo", steps=1024)
