@@ -4,8 +4,8 @@ The one place that knows both :mod:`baselines` and :mod:`agents` (neither import
 
 * a name of :func:`baselines.policies.known_policies` (``passive``, ``lqg``, ...) builds that
   baseline, for the environment's control rate when it is rate-specific;
-* ``ppo`` / ``sac`` / ``td3`` / ``ppo-fullcar`` (:data:`agents.zoo.SHIPPED_NAMES`) load the shipped agent (its
-  weights-only files);
+* ``ppo`` / ``sac`` / ``td3`` / ``ppo-generalist`` / ``ppo-fullcar`` (:data:`agents.zoo.SHIPPED_NAMES`) load the
+  shipped agent (its weights-only files);
 * an existing path loads that agent with the one agent loader of every command,
   :func:`agents.weights_only.load_agent`: a weights-only agent (``NAME.json`` +
   ``NAME.safetensors``, or a directory holding ``policy.json``) by default; SB3 pickles (a run

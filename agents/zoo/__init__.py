@@ -1,4 +1,4 @@
-"""Learned agents as policies: shipped ones by name (``ppo``, ``sac``, ``td3``) or any run/model path.
+"""Learned agents as policies: shipped ones by name (``ppo``, ``sac``, ``td3``, ``ppo-generalist``) or a path.
 
 ``load_agent(ref, trust_pickle=True)`` returns a :class:`LearnedAgent`, an object with stable-baselines3's
 ``predict(observation, state, episode_start, deterministic)`` that applies the saved
@@ -43,12 +43,15 @@ from aero_env.policy import Policy
 
 #: The shipped agents' directories (this package's data: ``agents/zoo/<name>/``).
 ZOO_DIR = Path(str(resources.files(__name__)))
-#: The shipped quarter-car agents (``AeroQuarterCar-v0``; the leaderboard's): name = directory.
-SHIPPED = ("ppo", "sac", "td3")
+#: The shipped quarter-car agents (``AeroQuarterCar-v0``; the leaderboard's).  ``ppo-generalist``: PPO trained
+#: over the paper's grid (``configs/ppo_generalist.yml``; directory ``ppo_generalist``).
+SHIPPED = ("ppo", "sac", "td3", "ppo-generalist")
 #: Shipped agents of other environments: name -> directory (``ppo-fullcar``: ``AeroFullCar-v0``, 4 actions).
 SHIPPED_OTHER = {"ppo-fullcar": "ppo_fullcar"}
 #: Every name that refers to a shipped agent (a name whose directory is absent is "not shipped yet").
 SHIPPED_NAMES = SHIPPED + tuple(SHIPPED_OTHER)
+#: Directories that are not the name itself (hyphens are not package-data directory names).
+_DIRECTORIES = {"ppo-generalist": "ppo_generalist", **SHIPPED_OTHER}
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 META_FILE = "meta.json"
@@ -59,7 +62,7 @@ def shipped_dir(name: str) -> Path:
     """The directory of shipped agent ``name`` (it may not exist: see :func:`shipped_agents`)."""
     if name not in SHIPPED_NAMES:
         raise ValueError(f"unknown shipped agent {name!r}; shipped names: {', '.join(SHIPPED_NAMES)}")
-    return ZOO_DIR / SHIPPED_OTHER.get(name, name)
+    return ZOO_DIR / _DIRECTORIES.get(name, name)
 
 
 def shipped_agents() -> list[str]:
