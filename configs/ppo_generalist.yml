@@ -2,8 +2,9 @@
 # (each episode of each car draws speed, IRI and airfoil area uniformly from the ranges below) and
 # selected on the 7 grid conditions (aero-bench.eval_conditions; agents/README.md, "A generalist").
 #   aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 0
-# Everything else is configs/ppo.yml's (see its comments).  Not shipped: its best model (seed 0) beats
-# hinf-wheelhop at all 7 conditions but not the nominal-only ppo off-nominal (agents/README.md).
+# Everything else is configs/ppo.yml's (see its comments).  Shipped as ppo-generalist (agents/zoo/ppo_generalist,
+# seed 0's best model): ahead of hinf-wheelhop at all 7 conditions and of the nominal-only ppo off-nominal
+# (agents/README.md; its run record's config_sha256 is this file's before this comment was updated).
 # Conditions are env_kwargs (keyword arguments of gym.make; see aero_env/config.py:make_config).
 # The reward is the env's default j_rh reward (mean reward of an episode ~ -J_RH) and the policy
 # sees the default sensor observation.  What made it fast and stable (agents/README.md, "Fast PPO"):
