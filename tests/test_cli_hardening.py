@@ -192,26 +192,31 @@ def _interrupt_lines(err: str) -> list[str]:
     return [line for line in err.strip().splitlines() if not line.startswith("aero-env: compiling")]
 
 
+def _long_evaluation(out, before: str) -> tuple[list[str], dict]:
+    """(argv, keywords) of a subprocess running ``aero-bench evaluate`` of a long episode into ``out``, with
+    ``before`` (indented code) run as the evaluation starts.  (Python's own SIGINT handler restored first: a
+    process started in the background by a non-interactive shell inherits SIGINT ignored, and Python then never
+    raises KeyboardInterrupt; a terminal's Ctrl-C is what the callers simulate.)"""
+    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "import sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
+            "orig = ev.evaluate_policy\n"
+            "def instrumented(*a, **k):\n" + before +
+            "    return orig(*a, **k)\n"
+            "ev.evaluate_policy = instrumented\n"
+            "sys.exit(c.main(sys.argv[1:]))\n")
+    argv = [sys.executable, "-c", code, "evaluate", "--policy", "passive", "--seeds", "1", "--duration-s", "3000",
+            "--json", str(out)]
+    return argv, {"cwd": ROOT, "env": {**os.environ, "PYTHONPATH": str(ROOT)}}
+
+
 def test_real_sigint_in_a_subprocess_exits_130_without_traceback(tmp_path):
     """A real SIGINT while evaluating (a long episode): one line on stderr, exit 130, no file."""
     import signal
     import time
 
-    # (Python's own SIGINT handler restored first: a process started in the background by a non-interactive
-    # shell inherits SIGINT ignored, and Python then never raises KeyboardInterrupt; a terminal's Ctrl-C is
-    # what this simulates)
-    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
-            "import sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
-            "orig = ev.evaluate_policy\n"
-            "def slow(*a, **k):\n"
-            "    print('started', flush=True)\n"
-            "    return orig(*a, **k)\n"
-            "ev.evaluate_policy = slow\n"
-            "sys.exit(c.main(sys.argv[1:]))\n")
     out = tmp_path / "e.json"
-    proc = subprocess.Popen([sys.executable, "-c", code, "evaluate", "--policy", "passive", "--seeds", "1",
-                             "--duration-s", "3000", "--json", str(out)], cwd=ROOT, text=True,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    argv, kw = _long_evaluation(out, "    print('started', flush=True)\n")
+    proc = subprocess.Popen(argv, **kw, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert proc.stdout.readline().strip() == "started"
         time.sleep(0.5)
@@ -229,21 +234,13 @@ def test_sigint_swallowed_by_a_c_callback_is_delivered_again(tmp_path):
     """A Ctrl-C that lands in a callback called from C (numba's compiler calls llvmlite's object cache so
     while it compiles the kernels) is reported by CPython as unraisable and dropped; ``main`` delivers it
     again, so the command stops with 130 and one line instead of running on to exit 0 (seen in CI)."""
-    code = ("import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
-            "import ctypes, sys, aero_bench.cli as c, aero_env.evaluation as ev\n"
-            "orig = ev.evaluate_policy\n"
-            "def ctrl_c(): raise KeyboardInterrupt\n"
-            "callback = ctypes.CFUNCTYPE(None)(ctrl_c)\n"
-            "def compiling(*a, **k):\n"
-            "    callback()  # the interrupt, swallowed where C called Python\n"
-            "    print('swallowed', flush=True)\n"
-            "    return orig(*a, **k)\n"
-            "ev.evaluate_policy = compiling\n"
-            "sys.exit(c.main(sys.argv[1:]))\n")
     out = tmp_path / "e.json"
-    proc = subprocess.run([sys.executable, "-c", code, "evaluate", "--policy", "passive", "--seeds", "1",
-                           "--duration-s", "3000", "--json", str(out)], cwd=ROOT, text=True, capture_output=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=900)
+    hook = ("    import ctypes\n"
+            "    def ctrl_c(): raise KeyboardInterrupt\n"
+            "    ctypes.CFUNCTYPE(None)(ctrl_c)()  # the interrupt, swallowed where C called Python\n"
+            "    print('swallowed', flush=True)\n")
+    argv, kw = _long_evaluation(out, hook)
+    proc = subprocess.run(argv, **kw, text=True, capture_output=True, timeout=900)
     assert proc.stdout.startswith("swallowed"), proc.stdout  # it was swallowed, and the command went on
     assert proc.returncode == 130, proc.stderr
     assert "Traceback" not in proc.stderr and len(_interrupt_lines(proc.stderr)) == 1, proc.stderr
