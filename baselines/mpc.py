@@ -29,7 +29,6 @@ effective angles are off and the linearised lift misleads the QP (worse than lqg
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -37,7 +36,7 @@ from aero_env.params import TaskParams
 from baselines.lqg import EFFORT_WEIGHT as LQG_EFFORT_WEIGHT
 from baselines.lqg import MEAS_NOISE_REL, LQGPolicy
 from baselines.lift_residual import CHAIN, plan_residual_response, residual_model
-from baselines.qp import BoxQPSolver, causal_qp, disturbance_term
+from baselines.qp import BoxQPSolver, SolverBank, causal_qp, disturbance_term
 from baselines.rti import linearised_qp
 
 HORIZON = 10  # steps (0.05 s at 200 Hz)
@@ -50,7 +49,7 @@ SCHEDULED = True  # the design for the environment's speed and airfoil area (Fal
 SQP_ITERATIONS = 1  # linearise-and-solve passes per step with rti (1: real-time iteration)
 
 
-class MPCPolicy(LQGPolicy):
+class MPCPolicy(SolverBank, LQGPolicy):
     """``mpc``: the constrained QP's first move on lqg's Kalman estimate x_{k|k}.
 
     ``state`` is ``(x_{k|k-1} (N, 13), plans (N, H), duals (N, H))``; every solve is warm-started
@@ -99,12 +98,6 @@ class MPCPolicy(LQGPolicy):
         self.residual = residual_model(self.control_hz, speed, area) if self.residual is not None else None
         self._solvers = []
 
-    def _solver(self, i: int) -> BoxQPSolver:
-        """Car i's OSQP problem (set up once: its KKT factorisation is reused by every solve)."""
-        while len(self._solvers) <= i:
-            self._solvers.append(BoxQPSolver(self.qp.H, self.eps_abs, self.eps_rel))
-        return self._solvers[i]
-
     def _act(self, obs, state, episode_start):
         n, N = obs.shape[0], self.horizon
         xp_in, plans, duals = state if isinstance(state, tuple) and len(state) == 3 else (None, None, None)
@@ -115,7 +108,8 @@ class MPCPolicy(LQGPolicy):
         guess = np.zeros((n, N)) if fresh else np.where(starts[:, None], 0.0, _shift_rows(plans))
         gduals = np.zeros((n, N)) if fresh else np.where(starts[:, None], 0.0, _shift_rows(duals))
         for _ in range(self.sqp_iterations if self.rti else 1):
-            guess, gduals = self._solve_all(*self._qp_terms(xf, guess), guess, gduals)
+            H, q = self._qp_terms(xf, guess)
+            guess, gduals = self._solve_all(q, guess, gduals, H)
         return guess[:, :1].copy(), (self._predict(xf, guess[:, 0]), guess, gduals)
 
     def _qp_terms(self, xf, guess):
@@ -128,20 +122,6 @@ class MPCPolicy(LQGPolicy):
                                        self.qp.d)
             q += disturbance_term(self.qp, z)
         return None, q
-
-    def _solve_all(self, H, q, warm_x, warm_y):
-        """Every car's OSQP solve (warm-started from ``warm_x``, ``warm_y``): (plans, duals)."""
-        new_plans, new_duals = np.zeros_like(warm_x), np.zeros_like(warm_x)
-        for i in range(q.shape[0]):
-            solver = self._solver(i)
-            t0 = time.perf_counter()
-            if H is not None:
-                solver.update_hessian(H[i])
-            new_plans[i], new_duals[i] = solver.solve(q[i], warm_x[i], warm_y[i])
-            if self.timing:
-                self.solve_times.append(time.perf_counter() - t0)
-                self.iterations.append(solver.last_iter)
-        return new_plans, new_duals
 
     def _predict(self, xf, a) -> np.ndarray:
         """lqg's one-step prediction plus (``lift_map``, ``rti``) the residual lift of the applied command."""

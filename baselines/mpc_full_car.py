@@ -57,7 +57,7 @@ from baselines.lqg import EFFORT_WEIGHT as LQG_EFFORT_WEIGHT
 from baselines.lqg import MEAS_NOISE_REL
 from baselines.lqg_full_car import CORNERS, FullCarLQGPolicy, condition_key
 from baselines.mpc import EPS_ABS, EPS_REL, MPCPolicy
-from baselines.qp import BoxQPSolver, shifted
+from baselines.qp import BoxQPSolver, SolverBank, shifted
 from baselines.rti_full_car import full_car_rti, linearised_qp, residual_increment
 
 HORIZON = 10  # steps (0.05 s at 200 Hz)
@@ -75,7 +75,7 @@ def _check_settings(horizon, effort_weight, eps_abs, eps_rel) -> None:
             raise ValueError(f"mpc-fullcar: {field} must be a positive finite number, got {v!r}")
 
 
-class FullCarMPCPolicy(FullCarLQGPolicy):
+class FullCarMPCPolicy(SolverBank, FullCarLQGPolicy):
     """``mpc-fullcar`` (and ``mpc`` on ``AeroFullCar-v0``): the centralised constrained MPC (module doc).
 
     Parameters
@@ -132,12 +132,6 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         self.linearisation = full_car_rti(key, self.horizon, self.effort_weight) if self.rti else None
         self._solvers: list[BoxQPSolver] = []
 
-    def _solver(self, i: int) -> BoxQPSolver:
-        """Car i's OSQP problem (set up once per condition: its KKT factorisation is reused by every solve)."""
-        while len(self._solvers) <= i:
-            self._solvers.append(BoxQPSolver(self.qp.H, self.eps_abs, self.eps_rel))
-        return self._solvers[i]
-
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """(4,) or (N, 4) float32 commands from (35,) or (N, 35) observations: each car's plan's first move."""
         from baselines.policies import ClassicalPolicy
@@ -165,22 +159,6 @@ class FullCarMPCPolicy(FullCarLQGPolicy):
         a = new_plans[:, :N_COMMANDS].copy()
         out = a.astype(np.float32)
         return (out[0] if single else out), (self._predict(xf, a), new_plans, new_duals)
-
-    def _solve_all(self, q: np.ndarray, warm_x: np.ndarray, warm_y: np.ndarray, H: np.ndarray | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
-        """Every car's OSQP solve of the linear terms ``q`` (n, 4 N) (and Hessians ``H`` (n, 4 N, 4 N) when
-        given), warm-started: (plans, duals)."""
-        plans, duals = np.empty_like(q), np.empty_like(q)
-        for i in range(q.shape[0]):
-            solver = self._solver(i)
-            t0 = time.perf_counter()
-            if H is not None:
-                solver.update_hessian(H[i])
-            plans[i], duals[i] = solver.solve(q[i], warm_x[i], warm_y[i])
-            if self.timing:
-                self.solve_times.append(time.perf_counter() - t0)
-                self.iterations.append(solver.last_iter)
-        return plans, duals
 
     def _predict(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``lqg-fullcar``'s prediction, plus with ``rti`` the four corners' residual lift of the applied commands."""

@@ -26,6 +26,7 @@ cost sum_c y_rh,c^2 / rh_norm_c + rho |u_j|^2 (:func:`baselines.lqg_full_car.sca
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -284,3 +285,34 @@ def shifted(v: np.ndarray, m: int = 1) -> np.ndarray:
     """The warm start of the next step: the plan(s) ``v`` (..., N m), time-major with m commands per step,
     moved one step on along the last axis, the last step's m moves repeated."""
     return np.concatenate([v[..., m:], v[..., -m:]], axis=-1)
+
+
+class SolverBank:
+    """One :class:`BoxQPSolver` per car on the policy's QP ``self.qp``, and every car's warm-started solve.
+
+    For the MPC policies (quarter car and full car). The class using it sets ``qp``, ``eps_abs``, ``eps_rel``,
+    ``timing``, and the empty lists ``_solvers``, ``solve_times`` [s] and ``iterations``.
+    """
+
+    def _solver(self, i: int) -> BoxQPSolver:
+        """Car i's OSQP problem (set up once: its KKT factorisation is reused by every solve)."""
+        while len(self._solvers) <= i:
+            self._solvers.append(BoxQPSolver(self.qp.H, self.eps_abs, self.eps_rel))
+        return self._solvers[i]
+
+    def _solve_all(self, q: np.ndarray, warm_x: np.ndarray, warm_y: np.ndarray, H: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Every car's solve of the linear terms ``q`` (n, m) (after updating its Hessian to ``H[i]`` when
+        given), warm-started from ``warm_x``, ``warm_y``: (plans, duals); with ``timing`` each solve's wall
+        time and OSQP iterations are appended to ``solve_times`` and ``iterations``."""
+        plans, duals = np.empty_like(q), np.empty_like(q)
+        for i in range(q.shape[0]):
+            solver = self._solver(i)
+            t0 = time.perf_counter()
+            if H is not None:
+                solver.update_hessian(H[i])
+            plans[i], duals[i] = solver.solve(q[i], warm_x[i], warm_y[i])
+            if self.timing:
+                self.solve_times.append(time.perf_counter() - t0)
+                self.iterations.append(solver.last_iter)
+        return plans, duals
