@@ -223,7 +223,7 @@ def covariance_factor(Q: np.ndarray, rel_tol: float = 1e-13) -> np.ndarray:
     :func:`canonical_direction` is positive, so that the factor does not depend on the sign LAPACK happens to
     give an eigenvector (which changes with the BLAS kernels, i.e. the CPU, and their thread count): the same
     seed then gives the same road and initial state on any machine.  (The quarter car's factors took
-    LAPACK's signs until 0.x: its realisations changed once when they became canonical, CHANGELOG.)
+    LAPACK's signs before 2026-12-24: its realisations changed once then, CHANGELOG, Unreleased, Fixed.)
     """
     w, V = np.linalg.eigh(Q)
     keep = w > rel_tol * max(w.max(), 0.0)

@@ -52,7 +52,6 @@ import numpy as np
 from scipy import signal as _signal
 from scipy.integrate import trapezoid as _trapezoid
 
-from aero_env.arrays import one_blas_thread
 
 __all__ = [
     "METRIC_CONVENTIONS",
@@ -221,7 +220,6 @@ def welch_psd(x, fs: float, segment_s: float = DEFAULT_SEGMENT_S, axis: int = -1
 
 
 @functools.lru_cache(maxsize=16)
-@one_blas_thread
 def _hann(n: int) -> np.ndarray:
     """The periodic Hann window of ``n`` samples (``scipy.signal.get_window("hann", n)``), read-only."""
     w = _signal.get_window("hann", n)

@@ -16,9 +16,7 @@ from aero_env.arrays import one_blas_thread
 from aero_env.config import EnvConfig
 from aero_env.params import replace_checked
 
-
 @functools.lru_cache(maxsize=512)
-@one_blas_thread
 def cached_model(car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz):
     return dyn.build_discrete_model(
         car, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, profile_road, band_hz

@@ -16,7 +16,7 @@ car (4), road height (1), airfoil chain (4: servo angle and rate, two Jones lag 
 the road-holding weight filter (4), 13 states; the comfort filter and the passive twin are
 dropped (they do not feed back).  It is discretised exactly (zero-order hold of the command
 over the control period, road noise by Van Loan) at the control rate, and the gains are the
-discrete-time Riccati solutions (``scipy.linalg.solve_discrete_are``) of that model, at the
+discrete-time Riccati solutions (``baselines.riccati.solve_dare``: scipy's) of that model, at the
 nominal condition (200 km/h, IRI 3.5 m/km, S = 0.1 m^2) unless told otherwise.  Linear lift
 slope C_La (the cubic lift map's slope at 0); the saturation is not in the design, rho is
 chosen by a time-domain sweep to maximise road holding *under* saturation
@@ -48,6 +48,7 @@ from aero_env import dynamics as dyn
 from aero_env.arrays import one_blas_thread
 from aero_env.params import AirfoilParams, QuarterCarParams, ServoParams, TaskParams
 from baselines.policies import ClassicalPolicy
+from baselines.riccati import solve_dare
 
 DESIGN_STATES = np.arange(13)  # car 0-3, road 4, aero 5-8, road-holding filter 9-12
 EFFORT_WEIGHT = 0.02  # rho, chosen by the sweep of docs/baselines.md (best J_RH under saturation)
@@ -119,7 +120,7 @@ def lqr_gain(model: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> np.
     c = model["c_rh"] * d
     Q = np.outer(c, c) / model["rh_norm"] + 1e-12 * np.eye(c.size)
     R = np.array([[float(effort_weight)]])
-    X = scipy.linalg.solve_discrete_are(Phi, Gam, Q, R)
+    X = solve_dare(Phi, Gam, Q, R)
     K = np.linalg.solve(R + Gam.T @ X @ Gam, Gam.T @ X @ Phi).reshape(-1)
     return K / d
 
@@ -136,7 +137,7 @@ def kalman_gain(model: dict[str, Any], meas_noise_rel: float = MEAS_NOISE_REL) -
     Qw = model["Qw"] / np.outer(d, d)
     Qw = 0.5 * (Qw + Qw.T) + 1e-12 * np.eye(d.size)
     Rv = (meas_noise_rel**2) * model["zdef_var"]
-    P = scipy.linalg.solve_discrete_are(Phi.T, c, Qw, np.array([[Rv]]))
+    P = solve_dare(Phi.T, c, Qw, np.array([[Rv]]))
     M = (P @ c) / (c.T @ P @ c + Rv).item()
     return M.reshape(-1) * d, Rv
 

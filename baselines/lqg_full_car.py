@@ -13,7 +13,7 @@ The quarter car's :mod:`baselines.lqg` on the coupled model of :mod:`aero_env.fu
 * **Cost** the quarter car's J_RH-shaped one summed over the corners,
   sum_c y_rh,c^2 / E_passive[y_rh,c^2] + rho a_c^2 (the full car's reward is its mean over the
   corners, with ``effort_weight = rho``), rho = :data:`baselines.lqg.EFFORT_WEIGHT`;
-  ``scipy.linalg.solve_discrete_are`` on the 66-state model.
+  ``baselines.riccati.solve_dare`` (scipy's) on the 66-state model.
 * **Filter.** Kalman filter in filter form (x_{k|k}, the current measurement) on the same model,
   process noise the exact Van Loan road-noise covariance of the model (both tracks and the delay
   chains), fed the quarter car's measurement at every corner: the four tyre deflections
@@ -41,13 +41,13 @@ import functools
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from aero_env import FULL_CAR_ENV_ID
 from aero_env.arrays import one_blas_thread
 from aero_env.params import TaskParams
 from aero_env.policy import PerCorner, Policy
 from baselines.lqg import EFFORT_WEIGHT, MEAS_NOISE_REL, LQGPolicy
+from baselines.riccati import solve_dare
 
 CORNERS = ("fl", "fr", "rl", "rr")
 DESIGN_BLOCKS = ("CAR", "ROAD", "AERO", "RH")
@@ -144,7 +144,7 @@ def scaled_lq(dm: dict[str, Any], effort_weight: float = EFFORT_WEIGHT) -> dict[
     C = dm["C_rh"] * d[None, :]
     Q = C.T @ (C / dm["rh_norm"][:, None]) + 1e-12 * np.eye(d.size)
     R = float(effort_weight) * np.eye(Gam.shape[1])
-    X = scipy.linalg.solve_discrete_are(Phi, Gam, Q, R)
+    X = solve_dare(Phi, Gam, Q, R)
     K = np.linalg.solve(R + Gam.T @ X @ Gam, Gam.T @ X @ Phi)
     return {"d": d, "Phi": Phi, "Gam": Gam, "Q": Q, "R": R, "P": 0.5 * (X + X.T), "K": K}
 
@@ -170,7 +170,7 @@ def kalman_gain(dm: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = ME
     C = dm["C_y"][rows] * d[None, :]
     Qw = dm["Qw"] / np.outer(d, d) + 1e-12 * np.eye(d.size)
     Rv = np.diag(meas_noise_rel**2 * dm["y_var"][rows])
-    P = scipy.linalg.solve_discrete_are(Phi.T, C.T, Qw, Rv)
+    P = solve_dare(Phi.T, C.T, Qw, Rv)
     M = np.linalg.solve(C @ P @ C.T + Rv, C @ P).T
     return M * d[:, None], Rv, P * np.outer(d, d)
 

@@ -95,7 +95,7 @@ def kalman_gain(am: dict[str, Any], rows: np.ndarray, meas_noise_rel: float = ME
     C = am["C_y"][rows] * d[None, :]
     Qw = am["Qw"] / np.outer(d, d) + 1e-12 * np.eye(d.size)
     Rv = np.diag(meas_noise_rel**2 * am["y_var"][rows])
-    P = solve_dare(Phi.T, C.T, Qw, Rv)  # (scipy's, or doubling where its reordering fails: baselines/riccati.py)
+    P = solve_dare(Phi.T, C.T, Qw, Rv)
     M = np.linalg.solve(C @ P @ C.T + Rv, C @ P).T
     return M * d[:, None], Rv, P * np.outer(d, d)
 

@@ -35,6 +35,7 @@ import scipy.linalg
 import scipy.sparse
 
 from aero_env.arrays import one_blas_thread
+from baselines.riccati import solve_dare
 
 #: OSQP settings shared by the MPC and the clairvoyant (tolerances chosen by benchmarks/mpc_sweep.py).
 OSQP_BASE = {"verbose": False, "polishing": False, "warm_starting": True, "adaptive_rho": False,
@@ -95,7 +96,7 @@ def scaled_cost(model: dict[str, Any], effort_weight: float) -> dict[str, np.nda
     c = model["c_rh"] * d
     Q = np.outer(c, c) / model["rh_norm"] + 1e-12 * np.eye(c.size)
     R = np.array([[float(effort_weight)]])
-    P = scipy.linalg.solve_discrete_are(Phi, Gam[:, None], Q, R)
+    P = solve_dare(Phi, Gam[:, None], Q, R)
     K = np.linalg.solve(R + Gam[None, :] @ P @ Gam[:, None], Gam[None, :] @ P @ Phi).reshape(-1)
     return {"d": d, "Phi": Phi, "Gam": Gam, "Q": Q, "P": 0.5 * (P + P.T), "K": K}
 

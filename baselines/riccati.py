@@ -3,7 +3,9 @@
 ``scipy.linalg.solve_discrete_are`` orders a generalised Schur form; on an ill-conditioned pencil the
 reordering fails ("would be too far from generalized Schur form"), and whether it does depends on the BLAS
 kernels: ``lqg-preview``'s filter at airfoil area 0.05 m^2 failed on OpenBLAS's Haswell kernels and solved on
-SkylakeX's.  :func:`solve_dare` then solves the same equation by the structure-preserving doubling algorithm
+SkylakeX's.  Every Riccati equation of the baselines goes through :func:`solve_dare` (``lqg``, ``lqg-fullcar``,
+``lqg-preview``, the MPCs' terminal weight): scipy's solution wherever scipy solves, and otherwise the same
+equation by the structure-preserving doubling algorithm
 (Chu, Fan, Lin, Wang, "Structure-preserving algorithms for periodic discrete-time algebraic Riccati
 equations", Int. J. Control 77(8), 2004), which needs no reordering and converges quadratically for a
 stabilisable, detectable pair.

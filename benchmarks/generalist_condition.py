@@ -37,9 +37,8 @@ from aero_env.evaluation import evaluate_policy  # noqa: E402
 from aero_env.policy import Policy  # noqa: E402
 from agents.envs import make_training_vec_env  # noqa: E402
 from agents.policies import BoundedMeanMlpPolicy  # noqa: E402
+from grid_paired import CONDITIONS  # noqa: E402  (benchmarks/grid_paired.py)
 
-CONDITIONS = {"nominal": {}, "v150": {"speed_kmh": 150.0}, "v250": {"speed_kmh": 250.0}, "iri2": {"iri": 2.0},
-              "iri5": {"iri": 5.0}, "s005": {"airfoil_area": 0.05}, "s015": {"airfoil_area": 0.15}}
 ENV_KWARGS = {"speed_kmh": 200.0, "iri": 3.5, "airfoil_area": 0.1, "control_hz": 200.0, "duration_s": 10.0,
               "record_metrics": False,
               "randomize": {"speed_kmh": [150.0, 250.0], "iri": [2.0, 5.0], "airfoil_area": [0.05, 0.15]}}
@@ -82,13 +81,13 @@ class ConditionVecEnv(VecEnvWrapper):
 
 
 class ConditionPolicy(Policy):
-    """A trained model (and its VecNormalize statistics) acting on a fixed-condition environment: the condition
+    """A trained model (and its VecNormalize) acting on a fixed-condition environment: the condition
     features from the configuration (``check_config``), appended when ``sighted``."""
 
     name = "generalist"
 
-    def __init__(self, model, obs_rms, sighted: bool) -> None:
-        self.model, self.rms, self.sighted = model, obs_rms, sighted
+    def __init__(self, model, vec_normalize, sighted: bool) -> None:
+        self.model, self.vec_normalize, self.sighted = model, vec_normalize, sighted
         self.features = None
 
     def check_config(self, config) -> None:
@@ -98,9 +97,13 @@ class ConditionPolicy(Policy):
         obs = np.asarray(observation, dtype=np.float32)
         if self.sighted:
             obs = np.concatenate([obs, np.broadcast_to(self.features, (obs.shape[0], 2))], axis=1)
-        z = np.clip((obs - self.rms.mean) / np.sqrt(self.rms.var + 1e-8), -10, 10).astype(np.float32)
-        a, _ = self.model.predict(z, deterministic=True)
+        a, _ = self.model.predict(self.vec_normalize.normalize_obs(obs), deterministic=True)
         return a.astype(np.float32), None
+
+
+def _normal_half_width(d: np.ndarray) -> float:
+    """95 % half-width of the mean of ``d``, normal approximation."""
+    return 1.96 * d.std(ddof=1) / np.sqrt(len(d))
 
 
 def grid_rh(policy, seeds, duration_s: float) -> dict[str, np.ndarray]:
@@ -124,7 +127,7 @@ def train(sighted: bool, timesteps: int, seed: int, out: str) -> tuple[PPO, obje
     while done < timesteps:
         model.learn(262144, reset_num_timesteps=False)
         done += 262144
-        rh = grid_rh(ConditionPolicy(model, venv.obs_rms, sighted), sel, 10.0)
+        rh = grid_rh(ConditionPolicy(model, venv, sighted), sel, 10.0)
         j = -np.mean([v.mean() for v in rh.values()])  # (the mean RH over the grid: same order as mean J_RH)
         print(f"{tag} {done:>8d} {time.time() - t0:5.0f} s  grid mean RH {-j:+.3f} %", flush=True)
         if j < best[0]:
@@ -133,8 +136,9 @@ def train(sighted: bool, timesteps: int, seed: int, out: str) -> tuple[PPO, obje
             venv.save(os.path.join(out, f"{tag}_best_vecnormalize.pkl"))
     print(f"{tag}: best at {best[1]} steps, grid mean RH {-best[0]:+.3f} % (selection roads)", flush=True)
     m = PPO.load(os.path.join(out, f"{tag}_best"), device="cpu")
-    rms = VecNormalize.load(os.path.join(out, f"{tag}_best_vecnormalize.pkl"), venv).obs_rms
-    return m, rms, time.time() - t0
+    vn = VecNormalize.load(os.path.join(out, f"{tag}_best_vecnormalize.pkl"), venv)
+    vn.training = False
+    return m, vn, time.time() - t0
 
 
 def main(argv=None) -> None:
@@ -148,8 +152,8 @@ def main(argv=None) -> None:
     lb = list(range(1000000, 1000020))
     rows = {}
     for sighted in (False, True):
-        m, rms, wall = train(sighted, int(a.timesteps), a.seed, a.out)
-        rows["sighted" if sighted else "blind"] = grid_rh(ConditionPolicy(m, rms, sighted), lb, 60.0)
+        m, vn, wall = train(sighted, int(a.timesteps), a.seed, a.out)
+        rows["sighted" if sighted else "blind"] = grid_rh(ConditionPolicy(m, vn, sighted), lb, 60.0)
     from aero_bench.registry import make_policy
 
     rows["ppo (shipped, nominal-only)"] = grid_rh(make_policy("ppo"), lb, 60.0)
@@ -165,9 +169,9 @@ def main(argv=None) -> None:
     for other in ("blind", "ppo (shipped, nominal-only)"):
         d = {c: rows["sighted"][c] - rows[other][c] for c in CONDITIONS}
         doff = np.mean([d[c] for c in off], axis=0)
-        half = lambda x: 1.96 * x.std(ddof=1) / np.sqrt(len(x))  # noqa: E731
-        print(f"  sighted - {other}: " + ", ".join(f"{c} {d[c].mean():+.3f} ± {half(d[c]):.3f}" for c in CONDITIONS)
-              + f"; off-nominal mean {doff.mean():+.3f} ± {half(doff):.3f}")
+        print(f"  sighted - {other}: " + ", ".join(f"{c} {d[c].mean():+.3f} ± {_normal_half_width(d[c]):.3f}"
+                                                    for c in CONDITIONS)
+              + f"; off-nominal mean {doff.mean():+.3f} ± {_normal_half_width(doff):.3f}")
 
 
 if __name__ == "__main__":

@@ -93,8 +93,8 @@ class Residual(VecEnvWrapper):
 class ResidualPolicy(Policy):
     name = "ppo-residual"
 
-    def __init__(self, model, rms):
-        self.model, self.rms, self.base = model, rms, Base()
+    def __init__(self, model, vec_normalize):
+        self.model, self.vec_normalize, self.base = model, vec_normalize, Base()
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
@@ -102,7 +102,7 @@ class ResidualPolicy(Policy):
         start = np.ones(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(-1)
         xp = state
         f, xf, a0 = self.base.features(obs, xp, start)
-        z = np.clip((f - self.rms.mean) / np.sqrt(self.rms.var + 1e-8), -10, 10).astype(np.float32)
+        z = self.vec_normalize.normalize_obs(f)
         r, _ = self.model.predict(z, deterministic=True)
         a = self.base.applied(a0, r)
         return a[:, None].astype(np.float32), self.base.lqg._predict(xf, a)
@@ -133,7 +133,7 @@ done = 0
 while done < STEPS:
     model.learn(chunk, reset_num_timesteps=False)
     done += chunk
-    pol = ResidualPolicy(model, venv.obs_rms)
+    pol = ResidualPolicy(model, venv)
     v = rh(pol, sel, 10.0)
     d = v - lqg_sel
     print(f"{done:>8d} {time.time()-t0:6.0f}s sel {v.mean():+.3f} vs lqg {d.mean():+.3f} +- {half(d):.3f}",
@@ -146,7 +146,7 @@ print("best", best)
 m = PPO.load(BEST, device="cpu")
 vn = VecNormalize.load(BEST + "_vecnormalize.pkl", venv)
 lb = list(range(1000000, 1000020))
-a = rh(ResidualPolicy(m, vn.obs_rms), lb, 60.0)
+a = rh(ResidualPolicy(m, vn), lb, 60.0)
 b = rh(LQGPolicy(), lb, 60.0)
 d = a - b
 print(f"leaderboard roads, nominal: residual {a.mean():+.3f} %, lqg {b.mean():+.3f} %, paired {d.mean():+.3f} "

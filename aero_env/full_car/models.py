@@ -27,7 +27,6 @@ from aero_env.params import AirfoilParams, ServoParams
 
 
 @functools.lru_cache(maxsize=128)
-@one_blas_thread
 def cached_full_car_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps, band_hz):
     """:func:`aero_env.full_car.discrete.build_full_car_discrete_model`, cached per condition."""
     return build_full_car_discrete_model(car, road, airfoil, servo, speed_mps, alpha_r, control_dt, substeps,
