@@ -341,6 +341,13 @@ class RunSettings:
         in the training condition itself (with ``randomize``, a random draw per road).  For a
         generalist trained with ``randomize``: select on the grid it is scored on (agents/README.md,
         "A generalist").
+    critic_observation : {"sensors", "state"}
+        PPO with ``backend: native`` only: what the value network reads.  ``"sensors"`` (default): the
+        policy's observation, as SB3 does.  ``"state"``: the observation followed by the simulator's
+        states of the car and of its passive twin (:class:`agents.envs.PrivilegedCriticVecEnv`); the
+        actor still reads the observation alone (:class:`agents.policies.ActorCriticExtractor`), so
+        the trained and exported policy needs only the sensors (agents/README.md, "A privileged
+        critic").  rl_zoo3 ignores it.
     action_range : float or None
         SAC / TD3 only: the policy acts in ``[-action_range, action_range]`` instead of the env's
         ``[-1, 1]``; :class:`agents.envs.ActionRangeVecEnv` clips its actions to the stop (``[-1, 1]``)
@@ -367,6 +374,7 @@ class RunSettings:
     learning_rate_floor: list[float] | None = None
     eval_conditions: list[dict[str, float]] | None = None
     action_range: float | None = None
+    critic_observation: str = "sensors"
 
 
 def c_action_range(v: Any) -> float:
@@ -416,7 +424,7 @@ _RUN_KEYS = {
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
-    "action_range": c_optional(c_action_range),
+    "action_range": c_optional(c_action_range), "critic_observation": c_choice("sensors", "state"),
 }
 
 
@@ -466,8 +474,9 @@ class TrainConfig:
         :class:`agents.policies.SquashedMlpPolicy` for ``action_distribution: squashed_gaussian``."""
         from agents import policies
 
+        gaussian = policies.PrivilegedCriticMlpPolicy if self.run.critic_observation == "state" else self.policy
         return {"squashed_gaussian": policies.SquashedMlpPolicy,
-                "bounded_mean_gaussian": policies.BoundedMeanMlpPolicy}.get(self.run.action_distribution, self.policy)
+                "bounded_mean_gaussian": policies.BoundedMeanMlpPolicy}.get(self.run.action_distribution, gaussian)
 
     def policy_kwargs(self) -> dict[str, Any]:
         return parse_policy_kwargs(self.policy_kwargs_text) if self.policy_kwargs_text else {}
@@ -674,6 +683,10 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
     if run.action_range is not None and algo not in ("sac", "td3"):
         raise errors.err(f"{RUN_SECTION}.action_range",
                          f"only for sac and td3 (a squashed actor), got algo {algo!r}; remove it")
+    if run.critic_observation != "sensors" and (algo != "ppo" or run.backend != "native"):
+        raise errors.err(f"{RUN_SECTION}.critic_observation",
+                         f"{run.critic_observation!r} only for ppo with backend: native (got algo {algo!r}, "
+                         f"backend {run.backend!r}); remove it")
     _check_learning_rate_floor(run, hyper, algo, errors)
     for i, cond in enumerate(run.eval_conditions or []):
         _check_env_kwargs(eval_condition(env_kwargs, cond), f"{RUN_SECTION}.eval_conditions[{i}]", errors.err, env_id)

@@ -15,6 +15,8 @@ Backends
     (:func:`aero_env.sb3.make_sb3_vec_env`): one core for all cars, what makes many-car (and
     full-car) training fast; with ``reward_baseline="passive_twin"`` a passive vector env runs in
     lockstep (:class:`PassiveTwinVecEnv`), and a ``VecMonitor`` records the episode returns.
+    ``critic_observation="state"`` appends what only the simulator knows for a privileged critic
+    (:class:`PrivilegedCriticVecEnv`).
 """
 
 from __future__ import annotations
@@ -75,13 +77,17 @@ class PassiveBaselineReward(gym.Wrapper):
         return obs, reward - passive, terminated, truncated, info
 
 
+#: What the critic reads besides the policy's observation (``aero-bench.critic_observation``).
+CRITIC_OBSERVATIONS = ("sensors", "state")
+
 #: The environments ``aero-bench train`` trains on (a config's section names one).
 TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 
 
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
                           backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None,
-                          corner_weights: Sequence[float] | None = None, action_range: float | None = None):
+                          corner_weights: Sequence[float] | None = None, action_range: float | None = None,
+                          critic_observation: str = "sensors"):
     """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
@@ -91,7 +97,8 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     around the native adapter.  ``corner_weights`` (full car, native backend): weights of the
     corners' road-holding terms (:class:`PassiveTwinVecEnv`).  ``action_range``: the policy's
     actions in ``[-action_range, action_range]``, clipped to the env's bounds
-    (:class:`ActionRangeVecEnv`).
+    (:class:`ActionRangeVecEnv`).  ``critic_observation="state"`` (native backend): the observation
+    is followed by the simulator's states (:class:`PrivilegedCriticVecEnv`), for a privileged critic.
     """
     import aero_env  # noqa: F401  (registers the env id)
 
@@ -105,8 +112,14 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
         raise ValueError(f"reward_baseline must be 'none' or 'passive_twin', got {reward_baseline!r}")
     if action_range is not None and not (np.isfinite(action_range) and action_range > 0):
         raise ValueError(f"action_range must be a finite number > 0, got {action_range!r}")
+    if critic_observation not in CRITIC_OBSERVATIONS:
+        raise ValueError(f"critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, got {critic_observation!r}")
+    if critic_observation == "state" and backend != "native":
+        raise ValueError(f"critic_observation='state' needs backend='native' (the simulator's states), got {backend!r}")
     if backend == "native":
         venv = _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
+        if critic_observation == "state":
+            venv = PrivilegedCriticVecEnv(venv)
         return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
     if corner_weights is not None:
         raise ValueError("corner_weights need backend='native'")
@@ -227,6 +240,65 @@ class PassiveTwinVecEnv:
 
     def __new__(cls, venv, twin: bool = True, corner_weights: Sequence[float] | None = None):
         return _passive_twin_class()(venv, twin, corner_weights)
+
+
+class PrivilegedCriticVecEnv:
+    """The observation (the sensors), then the car's simulator states and, with the passive-twin
+    baseline, its passive twin's: ``[obs, core.x, twin.core.x]`` (float32), for a privileged critic.
+
+    The reward is made of states the sensors do not show (the road height, the airfoil's chain, the
+    road-holding weight filter, and the twin's, whose reward is subtracted); a critic that reads them
+    estimates the advantages the actor learns from far better (agents/README.md, "A privileged
+    critic").  The actor reads the first ``sensor_dim`` entries only (:class:`agents.policies.
+    ActorCriticExtractor`), so the trained policy needs nothing a car cannot measure.  A terminal
+    observation (an episode's end, for the bootstrap of a truncation) carries the states one step
+    before the end: the adapter has reset the car by the time the step returns.  Native backend
+    only (it reads the cores).  Built as a ``VecEnvWrapper`` subclass on first use.
+    """
+
+    def __new__(cls, venv):
+        return _privileged_class()(venv)
+
+
+@functools.cache
+def _privileged_class():
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Privileged(VecEnvWrapper):
+        __doc__ = PrivilegedCriticVecEnv.__doc__
+
+        def __init__(self, venv) -> None:
+            chain = _chain(venv)
+            cores = [v.core for v in chain if "core" in vars(v)]
+            twins = [v.twin for v in chain if vars(v).get("twin") is not None]
+            if len(cores) != 1:
+                raise ValueError("PrivilegedCriticVecEnv needs the native backend (one simulator core)")
+            self.cores = cores + [t.core for t in twins]
+            self.sensor_dim = int(venv.observation_space.shape[0])
+            d = self.sensor_dim + sum(c.x.shape[1] for c in self.cores)
+            super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))
+            self._before: np.ndarray | None = None
+
+        def _state(self) -> np.ndarray:
+            return np.concatenate([c.x for c in self.cores], axis=1).astype(np.float32)
+
+        def reset(self):
+            return np.concatenate([self.venv.reset(), self._state()], axis=1)
+
+        def step_async(self, actions) -> None:
+            self._before = self._state()
+            self.venv.step_async(actions)
+
+        def step_wait(self):
+            obs, reward, dones, infos = self.venv.step_wait()
+            for i in np.flatnonzero(dones):
+                t = infos[i].get("terminal_observation")
+                if t is not None:
+                    infos[i]["terminal_observation"] = np.concatenate([t, self._before[i]])
+            return np.concatenate([obs, self._state()], axis=1), reward, dones, infos
+
+    return _Privileged
 
 
 def _weight_offsets(corner_weights: Sequence[float], inner) -> np.ndarray:

@@ -19,16 +19,24 @@ no closed form (SB3 then uses ``-mean(log p)``, which with ``ent_coef: 0`` is no
 
 Chosen by ``action_distribution: squashed_gaussian`` in a config's ``aero-bench`` section
 (:class:`agents.config.RunSettings`; rl_zoo3 ignores that section and trains the clipped Gaussian).
+
+A privileged critic (``critic_observation: state``): every policy class here takes ``actor_inputs=k``.
+The observation is then the sensors (its first k entries) followed by what only the simulator knows
+(:class:`agents.envs.PrivilegedCriticVecEnv`); :class:`ActorCriticExtractor` feeds the actor the first k
+entries and the value network all of them (an asymmetric actor-critic), so the actor, which is what is
+deployed and exported, reads the sensors alone.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch as th
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.preprocessing import get_action_dim
+from stable_baselines3.common.torch_layers import MlpExtractor
 
 LOG2 = math.log(2.0)
 
@@ -42,6 +50,68 @@ def atanh_clamped(a: th.Tensor) -> th.Tensor:
     """``atanh(a)`` with ``a`` clamped to ``[-1 + eps, 1 - eps]`` (eps: the dtype's machine epsilon)."""
     eps = th.finfo(a.dtype).eps
     return th.atanh(a.clamp(-1.0 + eps, 1.0 - eps))
+
+
+class ActorCriticExtractor(th.nn.Module):
+    """SB3's ``MlpExtractor`` with the actor on the first ``actor_inputs`` features, the critic on all.
+
+    ``policy_net`` and ``value_net`` are SB3's own MLPs (so :func:`agents.weights_only.sb3_actor` reads the
+    actor as it reads ``MlpExtractor``'s); ``net_arch`` is ``dict(pi=[...], vf=[...])`` or a list (both).
+    """
+
+    def __init__(self, feature_dim: int, actor_inputs: int, net_arch, activation_fn, device="auto") -> None:
+        super().__init__()
+        if not 0 < actor_inputs <= feature_dim:
+            raise ValueError(f"actor_inputs must be in [1, {feature_dim}] (the observation's size), got {actor_inputs}")
+        if isinstance(net_arch, dict):
+            pi, vf = net_arch.get("pi", []), net_arch.get("vf", [])
+        else:
+            pi = vf = net_arch
+        actor = MlpExtractor(actor_inputs, dict(pi=list(pi), vf=[]), activation_fn, device)
+        critic = MlpExtractor(feature_dim, dict(pi=[], vf=list(vf)), activation_fn, device)
+        self.actor_inputs = int(actor_inputs)
+        self.policy_net, self.value_net = actor.policy_net, critic.value_net
+        self.latent_dim_pi, self.latent_dim_vf = actor.latent_dim_pi, critic.latent_dim_vf
+
+    def forward(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: th.Tensor) -> th.Tensor:
+        return self.policy_net(features[:, :self.actor_inputs])
+
+    def forward_critic(self, features: th.Tensor) -> th.Tensor:
+        return self.value_net(features)
+
+
+class ActorInputsMixin:
+    """``actor_inputs=k`` (default None: SB3's shared-input MLPs): :class:`ActorCriticExtractor`."""
+
+    def __init__(self, *args, actor_inputs: int | None = None, **kwargs) -> None:
+        self.actor_inputs = None if actor_inputs is None else int(actor_inputs)
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        if self.actor_inputs is None:
+            super()._build_mlp_extractor()
+            return
+        if not self.share_features_extractor:
+            raise ValueError("actor_inputs needs share_features_extractor=True (one flat observation)")
+        self.mlp_extractor = ActorCriticExtractor(self.features_dim, self.actor_inputs, self.net_arch,
+                                                  self.activation_fn, self.device)
+
+    def _get_constructor_parameters(self) -> dict:
+        return {**super()._get_constructor_parameters(), "actor_inputs": self.actor_inputs}
+
+
+def with_critic_entries(obs, model):
+    """``obs`` (N, d) with zeros appended up to ``model``'s observation size: the entries a privileged
+    critic reads after the sensors (:class:`ActorCriticExtractor`'s actor ignores them); ``obs`` itself
+    when the sizes agree."""
+    obs = np.asarray(obs)
+    extra = int(model.observation_space.shape[0]) - obs.shape[-1]
+    if extra <= 0:
+        return obs
+    return np.concatenate([obs, np.zeros(obs.shape[:-1] + (extra,), dtype=obs.dtype)], axis=-1)
 
 
 class TanhGaussianDistribution(DiagGaussianDistribution):
@@ -66,13 +136,17 @@ class TanhGaussianDistribution(DiagGaussianDistribution):
         return th.tanh(super().mode())
 
 
-class SquashedMlpPolicy(ActorCriticPolicy):
+class PrivilegedCriticMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` (clipped Gaussian) that takes ``actor_inputs`` (:class:`ActorInputsMixin`)."""
+
+
+class SquashedMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
     """SB3's ``MlpPolicy`` (actor-critic, separate MLPs) with :class:`TanhGaussianDistribution`.
 
     The action space must be [-1, 1] in every dimension (the env's): ``squash_output`` is set, so
     SB3 maps the policy's output to the bounds with ``unscale_action`` (the identity there) instead
     of clipping it.  Takes ``MlpPolicy``'s keyword arguments (``net_arch``, ``activation_fn``,
-    ``log_std_init``, ...; not ``use_sde`` or ``squash_output``).
+    ``log_std_init``, ..., ``actor_inputs``; not ``use_sde`` or ``squash_output``).
     """
 
     def __init__(self, observation_space, action_space, lr_schedule, **kwargs) -> None:
@@ -88,7 +162,7 @@ class SquashedMlpPolicy(ActorCriticPolicy):
         super()._build(lr_schedule)
 
 
-class BoundedMeanMlpPolicy(ActorCriticPolicy):
+class BoundedMeanMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
     """SB3's ``MlpPolicy`` (clipped Gaussian) whose mean is ``tanh`` of the action head: ``mu in (-1, 1)``.
 
     The samples ``mu + sigma eps`` are still clipped to the bounds by SB3, so the log-density is

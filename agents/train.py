@@ -515,10 +515,13 @@ def _new_model(plan: RunPlan, venv):
     from agents.algos import algo_class
 
     cfg = plan.cfg
+    kwargs = cfg.sb3_kwargs()
+    if cfg.run.critic_observation == "state":  # the actor reads the sensors, the first entries
+        kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "actor_inputs": venv.sensor_dim}
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
     model = algo_class(plan.algo)(cfg.policy_class(), venv, seed=plan.seed, device=cfg.run.device,
-                                  tensorboard_log=str(plan.run_path / "tb"), verbose=0, **cfg.sb3_kwargs())
+                                  tensorboard_log=str(plan.run_path / "tb"), verbose=0, **kwargs)
     return model, venv
 
 
@@ -636,7 +639,8 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
         venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
                                      backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline,
                                      env_id=cfg.env_id, corner_weights=cfg.run.corner_weights,
-                                     action_range=cfg.run.action_range)
+                                     action_range=cfg.run.action_range,
+                                     critic_observation=cfg.run.critic_observation)
         if plan.latest is None:
             (model, venv), progress = _new_model(plan, venv), _Progress()
         else:

@@ -567,6 +567,7 @@ def sb3_actor(model) -> dict[str, Any]:
         if not isinstance(policy.action_dist, DiagGaussianDistribution):
             raise AgentFormatError(f"unsupported action distribution {type(policy.action_dist).__name__}")
         hidden, act = _parse_mlp(policy.mlp_extractor.policy_net)
+        actor_inputs = getattr(policy.mlp_extractor, "actor_inputs", None)  # agents.policies.ActorCriticExtractor
         import torch.nn as nn
 
         head = list(policy.action_net) if isinstance(policy.action_net, nn.Sequential) else [policy.action_net]
@@ -574,13 +575,13 @@ def sb3_actor(model) -> dict[str, Any]:
         out, _ = _parse_mlp(policy.action_net, final_tanh=bounded_mean)
         output = "tanh" if (policy.squash_output or bounded_mean) else "clip"
     elif hasattr(policy, "actor") and hasattr(policy.actor, "latent_pi"):  # SAC
-        actor = policy.actor
+        actor, actor_inputs = policy.actor, None
         _check_flatten(actor.features_extractor)
         hidden, act = _parse_mlp(actor.latent_pi)
         out, _ = _parse_mlp(actor.mu)
         output = "tanh"
     elif hasattr(policy, "actor") and hasattr(policy.actor, "mu"):  # TD3 / DDPG
-        actor = policy.actor
+        actor, actor_inputs = policy.actor, None
         _check_flatten(actor.features_extractor)
         layers, act = _parse_mlp(actor.mu, final_tanh=True)
         hidden, out = layers[:-1], layers[-1:]
@@ -593,7 +594,9 @@ def sb3_actor(model) -> dict[str, Any]:
         act = "relu"  # unreachable for SB3 MLPs; keeps the manifest valid
     return {
         "algo": algo, "hidden": hidden, "out": out[0], "activation": act or "tanh", "output": output,
-        "observation_dim": int(model.observation_space.shape[0]), "action_dim": int(model.action_space.shape[0]),
+        # a privileged critic's extra entries follow the actor's: the actor reads the first ones only
+        "observation_dim": int(actor_inputs or model.observation_space.shape[0]),
+        "action_dim": int(model.action_space.shape[0]),
         "action_low": [float(v) for v in model.action_space.low],
         "action_high": [float(v) for v in model.action_space.high],
     }
@@ -614,8 +617,9 @@ def to_weights_only(model, vec_normalize=None, name: str | None = None, observat
         rms = vec_normalize.obs_rms
         if isinstance(rms, dict):
             raise AgentFormatError("dict observations are not supported")
-        tensors["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)
-        tensors["obs_var"] = np.asarray(rms.var, dtype=np.float64)
+        d = a["observation_dim"]  # (the actor's entries: the first d)
+        tensors["obs_mean"] = np.asarray(rms.mean, dtype=np.float64)[:d]
+        tensors["obs_var"] = np.asarray(rms.var, dtype=np.float64)[:d]
         norm = {"clip_obs": float(vec_normalize.clip_obs), "epsilon": float(vec_normalize.epsilon)}
     manifest = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "name": name or a["algo"].lower(), "algo": a["algo"],
@@ -638,7 +642,11 @@ def policy_from_sb3(model, vec_normalize=None, name: str | None = None,
 
 
 def sb3_reference_actions(model, vec_normalize, obs: np.ndarray) -> np.ndarray:
-    """SB3's own deterministic actions for raw observations ``obs`` (N, d)."""
+    """SB3's own deterministic actions for raw observations ``obs`` (N, d); a model with a privileged
+    critic (more inputs than the actor reads) gets the extra entries as zeros, which its actor ignores."""
+    from agents.policies import with_critic_entries
+
+    obs = with_critic_entries(obs, model)
     x = vec_normalize.normalize_obs(obs) if (vec_normalize is not None and vec_normalize.norm_obs) else obs
     actions, _ = model.predict(x, deterministic=True)
     return np.asarray(actions)

@@ -232,12 +232,19 @@ def test_loaded_policy_normalises_like_vecnormalize(tmp_path):
 
     from agents.envs import make_training_vec_env
 
-    vn = VecNormalize.load(str(Path(agent.path) / "vecnormalize.pkl"), make_training_vec_env({"duration_s": 1.0}, 1, 0))
+    from agents.policies import with_critic_entries
+
+    # configs/ppo.yml's privileged critic: the model's observation is the 8 sensors and the simulator's states
+    venv = make_training_vec_env({"duration_s": 1.0}, 1, 0, backend="native", reward_baseline="passive_twin",
+                                 critic_observation="state")
+    vn = VecNormalize.load(str(Path(agent.path) / "vecnormalize.pkl"), venv)
     vn.training = False
     obs = np.random.default_rng(0).normal(size=(5, 8)).astype(np.float32) * 3
-    np.testing.assert_allclose(agent.normalizer(obs), vn.normalize_obs(obs), rtol=1e-6, atol=1e-6)
+    full = with_critic_entries(obs, agent.model)
+    assert full.shape == (5, venv.observation_space.shape[0]) and full.shape[1] > 8
+    np.testing.assert_allclose(agent.normalizer(full), vn.normalize_obs(full), rtol=1e-6, atol=1e-6)
     a, _ = agent.predict(obs)
-    b, _ = agent.model.predict(vn.normalize_obs(obs), deterministic=True)
+    b, _ = agent.model.predict(vn.normalize_obs(full), deterministic=True)
     np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
     assert np.abs(agent.normalizer.mean).sum() > 0  # statistics were learned, not defaults
 

@@ -144,7 +144,9 @@ class LearnedAgent(Policy):
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """SB3's ``predict`` on the normalised observation (see :meth:`aero_env.policy.Policy.predict`)."""
-        obs = np.asarray(observation, dtype=np.float32)
+        from agents.policies import with_critic_entries
+
+        obs = with_critic_entries(np.asarray(observation, dtype=np.float32), self.model)  # (a privileged critic's)
         if self.normalizer is not None:
             obs = self.normalizer(obs)
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
