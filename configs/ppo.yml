@@ -24,7 +24,7 @@ AeroQuarterCar-v0:
   batch_size: 1024
   n_epochs: 5
   gamma: 0.995                    # horizon ~200 steps = 1 s: the body mode (~1.3 Hz) is in it
-  gae_lambda: 0.95
+  gae_lambda: 0.99                # with the privileged critic (below): +9.74 against +9.61 at 0.95 (agents/README.md)
   learning_rate: !!float 3e-4     # constant (no decay to 0)
   clip_range: 0.2
   ent_coef: 0.0
@@ -42,6 +42,8 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
+  critic_observation: state       # the value network also reads the simulator's states (the actor the sensors only):
+                                  # a privileged critic, agents/README.md "A privileged critic"
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
   action_distribution: bounded_mean_gaussian   # the clipped Gaussian with a tanh-bounded mean (agents/policies.py):
                                   # with an unbounded mean the policy crept into saturation after its peak
