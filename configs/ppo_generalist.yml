@@ -29,7 +29,7 @@ AeroQuarterCar-v0:
   batch_size: 1024
   n_epochs: 5
   gamma: 0.995                    # horizon ~200 steps = 1 s: the body mode (~1.3 Hz) is in it
-  gae_lambda: 0.95
+  gae_lambda: 0.99                # with the privileged critic (below), as configs/ppo.yml
   learning_rate: !!float 3e-4     # constant (no decay to 0)
   clip_range: 0.2
   ent_coef: 0.0
@@ -47,6 +47,7 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
+  critic_observation: state       # the privileged critic, as configs/ppo.yml (agents/README.md, "A privileged critic")
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
   eval_conditions:                # suite v3's quarter-car grid (nominal, then the six off-nominal ones)
     - {speed_kmh: 200.0}
