@@ -1,4 +1,4 @@
-# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 0 --run-dir runs/ppo_s0
+# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 4 --run-dir runs/ppo_s4
 AeroQuarterCar-v0:
   n_timesteps: 3000000
   policy: MlpPolicy
@@ -10,7 +10,7 @@ AeroQuarterCar-v0:
   batch_size: 1024
   n_epochs: 5
   gamma: 0.995
-  gae_lambda: 0.95
+  gae_lambda: 0.99
   learning_rate: 0.0003
   clip_range: 0.2
   ent_coef: 0.0
@@ -19,4 +19,5 @@ AeroQuarterCar-v0:
   policy_kwargs: dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)
 aero-bench: {eval_freq: 65536, n_eval_episodes: 20, eval_duration_s: 10.0, checkpoint_freq: 262144,
   keep_checkpoints: 2, save_replay_buffer: true, torch_threads: 1, device: cpu, backend: native,
-  reward_baseline: passive_twin, corner_weights: null, action_distribution: bounded_mean_gaussian}
+  reward_baseline: passive_twin, corner_weights: null, action_distribution: bounded_mean_gaussian,
+  learning_rate_floor: null, eval_conditions: null, action_range: null, critic_observation: state}

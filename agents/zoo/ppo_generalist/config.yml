@@ -1,4 +1,4 @@
-# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 0 --run-dir runs/gen0
+# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 1 --run-dir runs/gen_priv1
 AeroQuarterCar-v0:
   n_timesteps: 3000000
   policy: MlpPolicy
@@ -19,7 +19,7 @@ AeroQuarterCar-v0:
   batch_size: 1024
   n_epochs: 5
   gamma: 0.995
-  gae_lambda: 0.95
+  gae_lambda: 0.99
   learning_rate: 0.0003
   clip_range: 0.2
   ent_coef: 0.0
@@ -49,3 +49,4 @@ aero-bench:
   - {airfoil_area: 0.05}
   - {airfoil_area: 0.15}
   action_range: null
+  critic_observation: state
