@@ -242,52 +242,39 @@ class PassiveTwinVecEnv:
         return _passive_twin_class()(venv, twin, corner_weights)
 
 
-class PrivilegedCriticVecEnv:
-    """The observation (the sensors), then the car's simulator states and, with the passive-twin
-    baseline, its passive twin's: ``[obs, core.x, twin.core.x]`` (float32), for a privileged critic.
+class AppendedObservationVecEnv:
+    """The observation followed by ``features()`` (N, k) float32, per-car entries read after each step.
 
-    The reward is made of states the sensors do not show (the road height, the airfoil's chain, the
-    road-holding weight filter, and the twin's, whose reward is subtracted); a critic that reads them
-    estimates the advantages the actor learns from far better (agents/README.md, "A privileged
-    critic").  The actor reads the first ``sensor_dim`` entries only (:class:`agents.policies.
-    ActorCriticExtractor`), so the trained policy needs nothing a car cannot measure.  A terminal
-    observation (an episode's end, for the bootstrap of a truncation) carries the states one step
-    before the end: the adapter has reset the car by the time the step returns.  Native backend
-    only (it reads the cores).  Built as a ``VecEnvWrapper`` subclass on first use.
+    A terminal observation (an episode's end, for the bootstrap of a truncation) gets the features read
+    before the step: the adapter has reset the car by the time the step returns.  Built as a
+    ``VecEnvWrapper`` subclass on first use.
     """
 
-    def __new__(cls, venv):
-        return _privileged_class()(venv)
+    def __new__(cls, venv, features, k: int):
+        return _appended_class()(venv, features, k)
 
 
 @functools.cache
-def _privileged_class():
+def _appended_class():
     from gymnasium import spaces
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    class _Privileged(VecEnvWrapper):
-        __doc__ = PrivilegedCriticVecEnv.__doc__
+    class _Appended(VecEnvWrapper):
+        __doc__ = AppendedObservationVecEnv.__doc__
 
-        def __init__(self, venv) -> None:
-            chain = _chain(venv)
-            cores = [v.core for v in chain if "core" in vars(v)]
-            twins = [v.twin for v in chain if vars(v).get("twin") is not None]
-            if len(cores) != 1:
-                raise ValueError("PrivilegedCriticVecEnv needs the native backend (one simulator core)")
-            self.cores = cores + [t.core for t in twins]
+        def __init__(self, venv, features, k: int) -> None:
             self.sensor_dim = int(venv.observation_space.shape[0])
-            d = self.sensor_dim + sum(c.x.shape[1] for c in self.cores)
-            super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))
-            self._before: np.ndarray | None = None
+            super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (self.sensor_dim + k,), np.float32))
+            self.features, self._before = features, None
 
-        def _state(self) -> np.ndarray:
-            return np.concatenate([c.x for c in self.cores], axis=1).astype(np.float32)
+        def _features(self) -> np.ndarray:
+            return np.asarray(self.features(), dtype=np.float32)
 
         def reset(self):
-            return np.concatenate([self.venv.reset(), self._state()], axis=1)
+            return np.concatenate([self.venv.reset(), self._features()], axis=1)
 
         def step_async(self, actions) -> None:
-            self._before = self._state()
+            self._before = self._features()
             self.venv.step_async(actions)
 
         def step_wait(self):
@@ -296,9 +283,37 @@ def _privileged_class():
                 t = infos[i].get("terminal_observation")
                 if t is not None:
                     infos[i]["terminal_observation"] = np.concatenate([t, self._before[i]])
-            return np.concatenate([obs, self._state()], axis=1), reward, dones, infos
+            return np.concatenate([obs, self._features()], axis=1), reward, dones, infos
 
-    return _Privileged
+    return _Appended
+
+
+def native_core(venv):
+    """The simulator core under a native-backend chain (ValueError for another backend)."""
+    cores = [v.core for v in _chain(venv) if "core" in vars(v)]
+    if len(cores) != 1:
+        raise ValueError("needs the native backend (one simulator core)")
+    return cores[0]
+
+
+def PrivilegedCriticVecEnv(venv):  # noqa: N802  (a wrapper's constructor)
+    """The observation (the sensors), then the car's simulator states and, with the passive-twin
+    baseline, its passive twin's: ``[obs, core.x, twin.core.x]`` (:class:`AppendedObservationVecEnv`),
+    for a privileged critic.
+
+    The reward is made of states the sensors do not show (the road height, the airfoil's chain, the
+    road-holding weight filter, and the twin's, whose reward is subtracted); a critic that reads them
+    estimates the advantages the actor learns from far better (agents/README.md, "A privileged
+    critic").  The actor reads the first ``sensor_dim`` entries only (:class:`agents.policies.
+    ActorCriticExtractor`), so the trained policy needs nothing a car cannot measure.  A terminal
+    observation carries the states one step before the episode's end.  Native backend only.
+    """
+    twins = [v.twin for v in _chain(venv) if vars(v).get("twin") is not None]
+    cores = [native_core(venv)] + [t.core for t in twins]
+    wrapped = AppendedObservationVecEnv(venv, lambda: np.concatenate([c.x for c in cores], axis=1),
+                                        sum(c.x.shape[1] for c in cores))
+    wrapped.cores = cores
+    return wrapped
 
 
 def _weight_offsets(corner_weights: Sequence[float], inner) -> np.ndarray:

@@ -27,15 +27,14 @@ import time
 
 import numpy as np
 import torch as th
-from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import VecNormalize
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from aero_env.evaluation import evaluate_policy  # noqa: E402
 from aero_env.policy import Policy  # noqa: E402
-from agents.envs import make_training_vec_env  # noqa: E402
+from agents.envs import AppendedObservationVecEnv, make_training_vec_env, native_core  # noqa: E402
 from agents.policies import BoundedMeanMlpPolicy  # noqa: E402
 from grid_paired import CONDITIONS  # noqa: E402  (benchmarks/grid_paired.py)
 
@@ -49,35 +48,11 @@ def condition_features(speed_kmh: np.ndarray, area: np.ndarray) -> np.ndarray:
     return np.stack([np.asarray(speed_kmh) / 200.0 - 1.0, np.asarray(area) / 0.1 - 1.0], axis=1).astype(np.float32)
 
 
-class ConditionVecEnv(VecEnvWrapper):
+def ConditionVecEnv(venv):  # noqa: N802  (a wrapper's constructor)
     """The observation plus each car's :func:`condition_features`, read from the native core (the condition of
     the episode the observation starts or continues; a terminal observation gets its own episode's)."""
-
-    def __init__(self, venv) -> None:
-        d = venv.observation_space.shape[0] + 2
-        super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))
-        v = venv
-        while not hasattr(v, "core"):
-            v = v.venv
-        self.core = v.core
-
-    def _features(self) -> np.ndarray:
-        return condition_features(self.core.speed_kmh, self.core.area)
-
-    def reset(self):
-        return np.concatenate([self.venv.reset(), self._features()], axis=1)
-
-    def step_async(self, actions) -> None:
-        self._before = self._features()  # the episode's condition, before an auto-reset draws the next
-        self.venv.step_async(actions)
-
-    def step_wait(self):
-        obs, rew, dones, infos = self.venv.step_wait()
-        for i in np.flatnonzero(dones):
-            t = infos[i].get("terminal_observation")
-            if t is not None:
-                infos[i]["terminal_observation"] = np.concatenate([t, self._before[i]])
-        return np.concatenate([obs, self._features()], axis=1), rew, dones, infos
+    core = native_core(venv)
+    return AppendedObservationVecEnv(venv, lambda: condition_features(core.speed_kmh, core.area), 2)
 
 
 class ConditionPolicy(Policy):
