@@ -341,6 +341,12 @@ class RunSettings:
         in the training condition itself (with ``randomize``, a random draw per road).  For a
         generalist trained with ``randomize``: select on the grid it is scored on (agents/README.md,
         "A generalist").
+    residual_on : {"lqg"} or None
+        PPO on ``AeroQuarterCar-v0`` only: learn a residual on ``lqg`` (:mod:`agents.residual`): the policy reads
+        the sensors, ``lqg``'s command and its Kalman estimate, and the command is ``clip(a_lqg + residual_scale r,
+        -1, 1)``; the agent starts as ``lqg``.  Default None: the policy's output is the command.  rl_zoo3 ignores it.
+    residual_scale : float
+        The residual's scale (> 0; default 1: ``r`` spans the whole command range).
     critic_observation : {"sensors", "state"}
         PPO with ``backend: native`` only: what the value network reads.  ``"sensors"`` (default): the
         policy's observation, as SB3 does.  ``"state"``: the observation followed by the simulator's
@@ -375,6 +381,13 @@ class RunSettings:
     eval_conditions: list[dict[str, float]] | None = None
     action_range: float | None = None
     critic_observation: str = "sensors"
+    residual_on: str | None = None
+    residual_scale: float = 1.0
+
+    @property
+    def residual(self) -> dict[str, Any] | None:
+        """The run's residual as the weights-only manifest records it (:func:`agents.residual.residual_of`)."""
+        return None if self.residual_on is None else {"base": self.residual_on, "scale": self.residual_scale}
 
 
 def c_action_range(v: Any) -> float:
@@ -425,6 +438,7 @@ _RUN_KEYS = {
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
     "action_range": c_optional(c_action_range), "critic_observation": c_choice("sensors", "state"),
+    "residual_on": c_optional(c_choice("lqg")), "residual_scale": c_float(0.0, lo_open=True),
 }
 
 
@@ -687,6 +701,10 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
         raise errors.err(f"{RUN_SECTION}.critic_observation",
                          f"{run.critic_observation!r} only for ppo with backend: native (got algo {algo!r}, "
                          f"backend {run.backend!r}); remove it")
+    if run.residual_on is not None and (algo != "ppo" or env_id != "AeroQuarterCar-v0"):
+        raise errors.err(f"{RUN_SECTION}.residual_on",
+                         f"{run.residual_on!r} only for ppo on AeroQuarterCar-v0 (got algo {algo!r}, {env_id}); "
+                         f"remove it")
     _check_learning_rate_floor(run, hyper, algo, errors)
     for i, cond in enumerate(run.eval_conditions or []):
         _check_env_kwargs(eval_condition(env_kwargs, cond), f"{RUN_SECTION}.eval_conditions[{i}]", errors.err, env_id)

@@ -87,7 +87,7 @@ TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
                           backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None,
                           corner_weights: Sequence[float] | None = None, action_range: float | None = None,
-                          critic_observation: str = "sensors"):
+                          critic_observation: str = "sensors", residual: dict[str, Any] | None = None):
     """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
@@ -99,6 +99,8 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     actions in ``[-action_range, action_range]``, clipped to the env's bounds
     (:class:`ActionRangeVecEnv`).  ``critic_observation="state"`` (native backend): the observation
     is followed by the simulator's states (:class:`PrivilegedCriticVecEnv`), for a privileged critic.
+    ``residual={"base": "lqg", "scale": s}`` (native backend): the policy observes and acts as a residual on
+    ``lqg`` (:class:`agents.residual.ResidualVecEnv`; inside the privileged critic's entries).
     """
     import aero_env  # noqa: F401  (registers the env id)
 
@@ -114,10 +116,16 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
         raise ValueError(f"action_range must be a finite number > 0, got {action_range!r}")
     if critic_observation not in CRITIC_OBSERVATIONS:
         raise ValueError(f"critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, got {critic_observation!r}")
+    if residual is not None and backend != "native":
+        raise ValueError(f"residual needs backend='native', got {backend!r}")
     if critic_observation == "state" and backend != "native":
         raise ValueError(f"critic_observation='state' needs backend='native' (the simulator's states), got {backend!r}")
     if backend == "native":
         venv = _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
+        if residual is not None:
+            from agents.residual import ResidualVecEnv, residual_of
+
+            venv = ResidualVecEnv(venv, residual_of(residual))
         if critic_observation == "state":
             venv = PrivilegedCriticVecEnv(venv)
         return venv if action_range is None else ActionRangeVecEnv(venv, action_range)

@@ -141,7 +141,7 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
     through :func:`agents.weights_only.policy_from_sb3` (its deterministic actor, as shipped)."""
     from aero_env.evaluation import add_corner_means, evaluate_policy, summarize, summarize_corners
 
-    from agents.weights_only import policy_from_sb3
+    from agents.weights_only import as_agent, policy_from_sb3
 
     seeds = eval_seeds(cfg.run.n_eval_episodes)
     conditions = eval_conditions_kwargs(cfg)
@@ -155,8 +155,8 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
         # with the global torch generator forked (building the actor's modules draws from it), so that an
         # evaluation does not change the training's action noise: the run is the same at any eval_freq
         with torch.random.fork_rng(devices=[]):
-            agent = policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo, observation=observation,
-                                    env_id=cfg.env_id)
+            agent = as_agent(policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo,
+                                             observation=observation, env_id=cfg.env_id, residual=cfg.run.residual))
         records = [r for kwargs in conditions for r in evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)]
         return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 
@@ -460,7 +460,8 @@ class RunRecord:
         p, cfg = self.plan, self.plan.cfg
         return {"algo": p.algo, "env_id": cfg.env_id, "num_timesteps": int(model.num_timesteps), "seed": p.seed,
                 "policy": cfg.policy, "env_kwargs": cfg.env_kwargs,
-                "normalize": asdict(cfg.normalize) if cfg.normalize else None, "run_dir": str(p.run_path)}
+                "normalize": asdict(cfg.normalize) if cfg.normalize else None, "run_dir": str(p.run_path),
+                "residual": cfg.run.residual}
 
     def event(self, msg: str) -> None:
         """Log ``msg`` and append it to ``train.log``."""
@@ -640,7 +641,7 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
                                      backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline,
                                      env_id=cfg.env_id, corner_weights=cfg.run.corner_weights,
                                      action_range=cfg.run.action_range,
-                                     critic_observation=cfg.run.critic_observation)
+                                     critic_observation=cfg.run.critic_observation, residual=cfg.run.residual)
         if plan.latest is None:
             (model, venv), progress = _new_model(plan, venv), _Progress()
         else:

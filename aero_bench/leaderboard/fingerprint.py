@@ -6,7 +6,7 @@ and the files of the simulator and the baselines, found through the imported pac
 
 * ``aero_env/**/*.py`` except the reporting modules :data:`REPORTING_FILES`;
 * ``baselines/**`` sources and data (:data:`BASELINE_SUFFIXES`);
-* ``agents/weights_only.py`` (the agents' actor).
+* ``agents/weights_only.py`` and ``agents/residual.py`` (the agents' actor, and the residual on ``lqg`` around it).
 
 Each file enters with its name relative to its package's parent (``aero_env/core.py``).
 """
@@ -33,6 +33,7 @@ def _package_dir(module: ModuleType) -> Path:
 def fingerprint_files() -> list[tuple[str, Path]]:
     """(relative name, path) of every file of the fingerprint, sorted by name."""
     import aero_env
+    import agents.residual
     import agents.weights_only
     import baselines
 
@@ -43,8 +44,9 @@ def fingerprint_files() -> list[tuple[str, Path]]:
     base_dir = _package_dir(baselines)
     out += [(f"baselines/{f.relative_to(base_dir).as_posix()}", f) for f in base_dir.rglob("*")
             if f.is_file() and f.suffix in BASELINE_SUFFIXES]
-    wo = Path(agents.weights_only.__file__).resolve()
-    out.append(("agents/weights_only.py", wo))
+    for mod in (agents.weights_only, agents.residual):
+        f = Path(mod.__file__).resolve()
+        out.append((f"agents/{f.name}", f))
     return sorted((n, f) for n, f in out if "__pycache__" not in f.parts)
 
 

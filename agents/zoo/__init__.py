@@ -44,14 +44,15 @@ from aero_env.policy import Policy
 #: The shipped agents' directories (this package's data: ``agents/zoo/<name>/``).
 ZOO_DIR = Path(str(resources.files(__name__)))
 #: The shipped quarter-car agents (``AeroQuarterCar-v0``; the leaderboard's).  ``ppo-generalist``: PPO trained
-#: over the paper's grid (``configs/ppo_generalist.yml``; directory ``ppo_generalist``).
-SHIPPED = ("ppo", "sac", "td3", "ppo-generalist")
+#: over the paper's grid (``configs/ppo_generalist.yml``; directory ``ppo_generalist``).  ``ppo-residual``: PPO's
+#: residual on ``lqg`` (``configs/ppo_residual.yml``, :mod:`agents.residual`; directory ``ppo_residual``).
+SHIPPED = ("ppo", "sac", "td3", "ppo-generalist", "ppo-residual")
 #: Shipped agents of other environments: name -> directory (``ppo-fullcar``: ``AeroFullCar-v0``, 4 actions).
 SHIPPED_OTHER = {"ppo-fullcar": "ppo_fullcar"}
 #: Every name that refers to a shipped agent (a name whose directory is absent is "not shipped yet").
 SHIPPED_NAMES = SHIPPED + tuple(SHIPPED_OTHER)
 #: Directories that are not the name itself (hyphens are not package-data directory names).
-_DIRECTORIES = {"ppo-generalist": "ppo_generalist", **SHIPPED_OTHER}
+_DIRECTORIES = {"ppo-generalist": "ppo_generalist", "ppo-residual": "ppo_residual", **SHIPPED_OTHER}
 MODEL_FILE = "model.zip"
 VECNORM_FILE = "vecnormalize.pkl"
 META_FILE = "meta.json"

@@ -1,0 +1,148 @@
+"""A learned residual on ``lqg``: the action parameterisation ``a = clip(a_lqg + scale r, -1, 1)``.
+
+``a_lqg = -K x_{k|k}`` is :class:`baselines.lqg.LQGPolicy`'s command on its own Kalman estimate, which is fed
+the applied (clipped) command, as ``lqg`` feeds its own.  The learned policy reads the features
+
+    f = [sensors (8), a_lqg, x_{k|k} / state scale (13)]            (22 entries)
+
+and outputs ``r``; with ``r = 0`` (a bounded-mean policy at initialisation) the agent *is* ``lqg``, bit for bit.
+Everything a car needs is ``lqg``'s (the tyre deflection and the command it applied) plus the sensors.
+
+One definition of the features and of the command (:class:`LQGResidual`) serves the three places that use them:
+the training wrapper (:class:`ResidualVecEnv`, ``aero-bench.residual_on: lqg``), the evaluated and shipped agent
+(:class:`ResidualAgent` around the weights-only actor of the features; the manifest's ``residual`` entry) and the
+study ``benchmarks/ppo_residual_lqg.py``.  agents/README.md, "PPO as a residual on lqg, with the privileged critic".
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+
+from aero_env.policy import Policy
+
+#: The classical policies a residual can be learned on (``aero-bench.residual_on``; the manifest's ``residual.base``).
+RESIDUAL_BASES = ("lqg",)
+
+
+class LQGResidual:
+    """The features and the command of a residual of scale ``scale`` on ``lqg`` (designed at ``control_hz``).
+
+    ``features(obs, xp, episode_start) -> (f, xf, a_lqg)`` from the sensors (N, 8) and the filter's one-step
+    prediction ``xp`` (N, 13) or None (zeroed per car on ``episode_start``); ``command(a_lqg, r)`` the applied
+    command; ``next_state(xf, a)`` the prediction for the next step under the applied command.
+    """
+
+    def __init__(self, scale: float = 1.0, control_hz: float | None = None) -> None:
+        from baselines.lqg import LQGPolicy, _state_scale
+
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"residual scale must be a finite number > 0, got {scale!r}")
+        self.scale = float(scale)
+        self.lqg = LQGPolicy() if control_hz is None else LQGPolicy(control_hz=control_hz)
+        self.inv_scale = 1.0 / _state_scale()[: self.lqg.n]
+        self.n = self.lqg.n
+
+    def feature_dim(self, n_sensors: int) -> int:
+        return n_sensors + 1 + self.n
+
+    def features(self, obs: np.ndarray, xp: np.ndarray | None, episode_start) -> tuple[np.ndarray, ...]:
+        xf = self.lqg._estimate(np.asarray(obs, dtype=np.float64), xp, episode_start)
+        a0 = -(xf @ self.lqg.K)
+        f = np.concatenate([obs, a0[:, None], xf * self.inv_scale], axis=1).astype(np.float32)
+        return f, xf, a0
+
+    def command(self, a0: np.ndarray, r) -> np.ndarray:
+        return np.clip(a0 + self.scale * np.asarray(r, dtype=np.float64).reshape(-1), -1.0, 1.0)
+
+    def next_state(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return self.lqg._predict(xf, a)
+
+
+class ResidualAgent(Policy):
+    """An actor on :class:`LQGResidual`'s features behind the controller interface: the sensors in, the command
+    out, the Kalman filter's prediction carried in ``predict``'s ``state``.
+
+    Attributes ``name``, ``algo``, ``manifest``, ``files_sha256``, ``path`` and ``env_id`` are the actor's.
+    """
+
+    observation_set = "sensors"
+
+    def __init__(self, actor, residual: LQGResidual) -> None:
+        self.actor, self.residual = actor, residual
+        self.name = actor.name
+        self.env_id = getattr(actor, "env_id", "AeroQuarterCar-v0")
+
+    def __getattr__(self, attr: str) -> Any:  # algo, manifest, files_sha256, path ... (the actor's)
+        if attr in ("actor", "residual"):
+            raise AttributeError(attr)
+        return getattr(self.actor, attr)
+
+    def check_config(self, config) -> None:
+        self.residual.lqg.check_config(config)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        obs = obs.reshape(1, -1) if single else obs
+        f, xf, a0 = self.residual.features(obs, state, episode_start)
+        r, _ = self.actor.predict(f, deterministic=True)
+        a = self.residual.command(a0, r)
+        actions = a[:, None].astype(np.float32)
+        return (actions[0] if single else actions), self.residual.next_state(xf, a)
+
+
+def residual_of(spec: dict[str, Any] | None) -> LQGResidual | None:
+    """The residual of a manifest's / a run's ``residual`` entry ``{"base": "lqg", "scale": s}`` (None: none)."""
+    if spec is None:
+        return None
+    if not isinstance(spec, dict) or set(spec) != {"base", "scale"} or spec["base"] not in RESIDUAL_BASES:
+        raise ValueError(f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': > 0}}, got {spec!r}")
+    return LQGResidual(float(spec["scale"]))
+
+
+class ResidualVecEnv:
+    """The training wrapper: the policy observes :class:`LQGResidual`'s features and acts with ``r``; the env gets
+    the command.  Built as a ``VecEnvWrapper`` subclass on first use."""
+
+    def __new__(cls, venv, residual: LQGResidual):
+        return _residual_class()(venv, residual)
+
+
+@functools.cache
+def _residual_class():
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    class _Residual(VecEnvWrapper):
+        __doc__ = ResidualVecEnv.__doc__
+
+        def __init__(self, venv, residual: LQGResidual) -> None:
+            self.residual = residual
+            d = residual.feature_dim(int(venv.observation_space.shape[0]))
+            super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))
+            self.xf = self.a0 = self.xp = None
+
+        def reset(self):
+            obs = self.venv.reset()
+            f, self.xf, self.a0 = self.residual.features(obs, None, np.ones(self.num_envs, bool))
+            return f
+
+        def step_async(self, actions) -> None:
+            a = self.residual.command(self.a0, actions)
+            self.xp = self.residual.next_state(self.xf, a)
+            self.venv.step_async(a[:, None].astype(np.float32))
+
+        def step_wait(self):
+            obs, reward, dones, infos = self.venv.step_wait()
+            for i in np.flatnonzero(dones):
+                t = infos[i].get("terminal_observation")
+                if t is not None:
+                    infos[i]["terminal_observation"] = self.residual.features(
+                        np.asarray(t, np.float32)[None], self.xp[i:i + 1], np.zeros(1, bool))[0][0]
+            f, self.xf, self.a0 = self.residual.features(obs, self.xp, dones)
+            return f, reward, dones, infos
+
+    return _Residual
