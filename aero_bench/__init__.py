@@ -9,5 +9,15 @@ The library (:mod:`aero_env`) imports nothing from here.
 """
 
 from aero_env import __version__
+from agents.residual import register_base
+
+
+def _lqg_residual(scale: float):
+    from baselines.residual import LQGResidual
+
+    return LQGResidual(scale)
+
+
+register_base("lqg", _lqg_residual)  # the residual base of ppo-residual (agents.residual; baselines.residual)
 
 __all__ = ["__version__"]

@@ -8,7 +8,9 @@ the applied (clipped) command, as ``lqg`` feeds its own.  The learned policy rea
 and outputs ``r``; with ``r = 0`` (a bounded-mean policy at initialisation) the agent *is* ``lqg``, bit for bit.
 Everything a car needs is ``lqg``'s (the tyre deflection and the command it applied) plus the sensors.
 
-One definition of the features and of the command (:class:`LQGResidual`) serves the three places that use them:
+One definition of the features and of the command (:class:`baselines.residual.LQGResidual`, registered by the
+application as the base ``"lqg"``: ``baselines`` and ``agents`` do not import each other) serves the three places
+that use them:
 the training wrapper (:class:`ResidualVecEnv`, ``aero-bench.residual_on: lqg``), the evaluated and shipped agent
 (:class:`ResidualAgent` around the weights-only actor of the features; the manifest's ``residual`` entry) and the
 study ``benchmarks/ppo_residual_lqg.py``.  agents/README.md, "PPO as a residual on lqg, with the privileged critic".
@@ -27,38 +29,16 @@ from aero_env.policy import Policy
 RESIDUAL_BASES = ("lqg",)
 
 
-class LQGResidual:
-    """The features and the command of a residual of scale ``scale`` on ``lqg`` (designed at ``control_hz``).
+#: Residual bases by name: a factory ``scale -> base`` (the base's ``features``, ``command``, ``next_state`` and
+#: ``feature_dim``, as :class:`baselines.residual.LQGResidual`), registered by the application (``aero_bench``).
+_BASES: dict[str, Any] = {}
 
-    ``features(obs, xp, episode_start) -> (f, xf, a_lqg)`` from the sensors (N, 8) and the filter's one-step
-    prediction ``xp`` (N, 13) or None (zeroed per car on ``episode_start``); ``command(a_lqg, r)`` the applied
-    command; ``next_state(xf, a)`` the prediction for the next step under the applied command.
-    """
 
-    def __init__(self, scale: float = 1.0, control_hz: float | None = None) -> None:
-        from baselines.lqg import LQGPolicy, _state_scale
-
-        if not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"residual scale must be a finite number > 0, got {scale!r}")
-        self.scale = float(scale)
-        self.lqg = LQGPolicy() if control_hz is None else LQGPolicy(control_hz=control_hz)
-        self.inv_scale = 1.0 / _state_scale()[: self.lqg.n]
-        self.n = self.lqg.n
-
-    def feature_dim(self, n_sensors: int) -> int:
-        return n_sensors + 1 + self.n
-
-    def features(self, obs: np.ndarray, xp: np.ndarray | None, episode_start) -> tuple[np.ndarray, ...]:
-        xf = self.lqg._estimate(np.asarray(obs, dtype=np.float64), xp, episode_start)
-        a0 = -(xf @ self.lqg.K)
-        f = np.concatenate([obs, a0[:, None], xf * self.inv_scale], axis=1).astype(np.float32)
-        return f, xf, a0
-
-    def command(self, a0: np.ndarray, r) -> np.ndarray:
-        return np.clip(a0 + self.scale * np.asarray(r, dtype=np.float64).reshape(-1), -1.0, 1.0)
-
-    def next_state(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return self.lqg._predict(xf, a)
+def register_base(name: str, factory) -> None:
+    """Make ``factory(scale)`` the residual base ``name`` (one of :data:`RESIDUAL_BASES`)."""
+    if name not in RESIDUAL_BASES:
+        raise ValueError(f"unknown residual base {name!r}; known: {list(RESIDUAL_BASES)}")
+    _BASES[name] = factory
 
 
 class ResidualAgent(Policy):
@@ -70,7 +50,7 @@ class ResidualAgent(Policy):
 
     observation_set = "sensors"
 
-    def __init__(self, actor, residual: LQGResidual) -> None:
+    def __init__(self, actor, residual) -> None:
         self.actor, self.residual = actor, residual
         self.name = actor.name
         self.env_id = getattr(actor, "env_id", "AeroQuarterCar-v0")
@@ -94,20 +74,23 @@ class ResidualAgent(Policy):
         return (actions[0] if single else actions), self.residual.next_state(xf, a)
 
 
-def residual_of(spec: dict[str, Any] | None) -> LQGResidual | None:
-    """The residual of a manifest's / a run's ``residual`` entry ``{"base": "lqg", "scale": s}`` (None: none)."""
+def residual_of(spec: dict[str, Any] | None):
+    """The residual base of a manifest's / a run's ``residual`` entry ``{"base": "lqg", "scale": s}`` (None: none)."""
     if spec is None:
         return None
     if not isinstance(spec, dict) or set(spec) != {"base", "scale"} or spec["base"] not in RESIDUAL_BASES:
         raise ValueError(f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': > 0}}, got {spec!r}")
-    return LQGResidual(float(spec["scale"]))
+    if spec["base"] not in _BASES:
+        raise ValueError(f"the residual base {spec['base']!r} is not registered: the application provides it "
+                         f"(import aero_bench, as the aero-bench command does, or agents.residual.register_base)")
+    return _BASES[spec["base"]](float(spec["scale"]))
 
 
 class ResidualVecEnv:
     """The training wrapper: the policy observes :class:`LQGResidual`'s features and acts with ``r``; the env gets
     the command.  Built as a ``VecEnvWrapper`` subclass on first use."""
 
-    def __new__(cls, venv, residual: LQGResidual):
+    def __new__(cls, venv, residual):
         return _residual_class()(venv, residual)
 
 
@@ -119,7 +102,7 @@ def _residual_class():
     class _Residual(VecEnvWrapper):
         __doc__ = ResidualVecEnv.__doc__
 
-        def __init__(self, venv, residual: LQGResidual) -> None:
+        def __init__(self, venv, residual) -> None:
             self.residual = residual
             d = residual.feature_dim(int(venv.observation_space.shape[0]))
             super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))

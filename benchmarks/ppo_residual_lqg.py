@@ -27,7 +27,8 @@ from agents.envs import make_training_vec_env
 from agents.envs import PrivilegedCriticVecEnv
 from agents.policies import BoundedMeanMlpPolicy, with_critic_entries
 from aero_env.evaluation import evaluate_policy
-from agents.residual import LQGResidual, ResidualAgent, ResidualVecEnv
+from agents.residual import ResidualAgent, ResidualVecEnv
+from baselines.residual import LQGResidual
 from baselines.lqg import LQGPolicy
 
 th.set_num_threads(1)

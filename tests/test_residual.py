@@ -15,9 +15,11 @@ pytest.importorskip("stable_baselines3")
 from aero_env.evaluation import evaluate_policy  # noqa: E402
 
 from agents.config import ConfigError, load_config  # noqa: E402
-from agents.residual import LQGResidual, ResidualAgent, residual_of  # noqa: E402
+import aero_bench  # noqa: E402, F401  (registers the residual base "lqg")
+from agents.residual import ResidualAgent, residual_of  # noqa: E402
 from agents.weights_only import AgentFormatError, load_agent, load_weights_only  # noqa: E402
 from baselines.lqg import LQGPolicy  # noqa: E402
+from baselines.residual import LQGResidual  # noqa: E402
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 ENV = "AeroQuarterCar-v0"
 SEEDS = [1_000_000, 1_000_001]

@@ -1,0 +1,49 @@
+"""``lqg``'s side of a learned residual (:mod:`agents.residual`): the features and the command on ``lqg``.
+
+The command is ``clip(a_lqg + scale r, -1, 1)``; ``a_lqg = -K x_{k|k}`` is :class:`baselines.lqg.LQGPolicy`'s command
+on its own Kalman estimate, fed the applied (clipped) command as ``lqg`` feeds its own.  The learned policy reads
+
+    f = [sensors (8), a_lqg, x_{k|k} / state scale (13)]            (22 entries)
+
+and outputs ``r``; with ``r = 0`` the agent is ``lqg``, bit for bit.  The application registers it as the residual
+base ``"lqg"`` (``aero_bench``, :func:`agents.residual.register_base`): ``baselines`` and ``agents`` do not import
+each other.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.lqg import LQGPolicy, _state_scale
+
+
+class LQGResidual:
+    """The features and the command of a residual of scale ``scale`` on ``lqg`` (designed at ``control_hz``).
+
+    ``features(obs, xp, episode_start) -> (f, xf, a_lqg)`` from the sensors (N, 8) and the filter's one-step
+    prediction ``xp`` (N, 13) or None (zeroed per car on ``episode_start``); ``command(a_lqg, r)`` the applied
+    command; ``next_state(xf, a)`` the prediction for the next step under the applied command.
+    """
+
+    def __init__(self, scale: float = 1.0, control_hz: float | None = None) -> None:
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"residual scale must be a finite number > 0, got {scale!r}")
+        self.scale = float(scale)
+        self.lqg = LQGPolicy() if control_hz is None else LQGPolicy(control_hz=control_hz)
+        self.inv_scale = 1.0 / _state_scale()[: self.lqg.n]
+        self.n = self.lqg.n
+
+    def feature_dim(self, n_sensors: int) -> int:
+        return n_sensors + 1 + self.n
+
+    def features(self, obs: np.ndarray, xp: np.ndarray | None, episode_start) -> tuple[np.ndarray, ...]:
+        xf = self.lqg._estimate(np.asarray(obs, dtype=np.float64), xp, episode_start)
+        a0 = -(xf @ self.lqg.K)
+        f = np.concatenate([obs, a0[:, None], xf * self.inv_scale], axis=1).astype(np.float32)
+        return f, xf, a0
+
+    def command(self, a0: np.ndarray, r) -> np.ndarray:
+        return np.clip(a0 + self.scale * np.asarray(r, dtype=np.float64).reshape(-1), -1.0, 1.0)
+
+    def next_state(self, xf: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return self.lqg._predict(xf, a)
