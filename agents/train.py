@@ -509,21 +509,35 @@ class _Progress:
     best_j: float = math.inf
 
 
-def _new_model(plan: RunPlan, venv):
-    """(model, venv) of a new run (VecNormalize around ``venv`` when the config normalises)."""
+def training_env(cfg: TrainConfig, seed: int | None):
+    """The vector env a run of ``cfg`` trains on (road seeds ``seed`` ...; None: continue the generators)."""
+    from agents.envs import make_training_vec_env
+
+    return make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=seed, backend=cfg.run.backend,
+                                 reward_baseline=cfg.run.reward_baseline, env_id=cfg.env_id,
+                                 corner_weights=cfg.run.corner_weights, action_range=cfg.run.action_range,
+                                 critic_observation=cfg.run.critic_observation, residual=cfg.run.residual)
+
+
+def new_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None = None):
+    """(model, venv) of a new run of ``cfg`` on ``venv`` (VecNormalize around it when the config normalises)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.algos import algo_class
 
-    cfg = plan.cfg
     kwargs = cfg.sb3_kwargs()
     if cfg.run.critic_observation == "state":  # the actor reads the sensors, the first entries
         kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "actor_inputs": venv.sensor_dim}
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
-    model = algo_class(plan.algo)(cfg.policy_class(), venv, seed=plan.seed, device=cfg.run.device,
-                                  tensorboard_log=str(plan.run_path / "tb"), verbose=0, **kwargs)
+    model = algo_class(cfg.algo)(cfg.policy_class(), venv, seed=seed, device=cfg.run.device,
+                                 tensorboard_log=tensorboard_log, verbose=0, **kwargs)
     return model, venv
+
+
+def _new_model(plan: RunPlan, venv):
+    """(model, venv) of a new run (:func:`new_model` with the run's seed and TensorBoard directory)."""
+    return new_model(plan.cfg, venv, plan.seed, str(plan.run_path / "tb"))
 
 
 def _resumed_model(plan: RunPlan, venv, log: Callable[[str], None]):
@@ -631,17 +645,12 @@ def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minute
     """The session of :func:`train` once ``run.json`` says it runs: set up, learn, record the outcome."""
     from agents.algos import OFF_POLICY
     from agents.callbacks import StopFlag, TrainingMonitor
-    from agents.envs import make_training_vec_env
 
     cfg, log = plan.cfg, rec.log
     stop = StopFlag()
     stop.install()  # a signal during the setup stops at the first step (with a checkpoint)
     try:
-        venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=plan.seed if plan.latest is None else None,
-                                     backend=cfg.run.backend, reward_baseline=cfg.run.reward_baseline,
-                                     env_id=cfg.env_id, corner_weights=cfg.run.corner_weights,
-                                     action_range=cfg.run.action_range,
-                                     critic_observation=cfg.run.critic_observation, residual=cfg.run.residual)
+        venv = training_env(cfg, plan.seed if plan.latest is None else None)
         if plan.latest is None:
             (model, venv), progress = _new_model(plan, venv), _Progress()
         else:

@@ -11,8 +11,8 @@ Configs (the default mode): each config file is trained as ``aero-bench train`` 
 (``agents.envs.make_training_vec_env`` with the config's backend and reward baseline,
 ``VecNormalize``, the config's hyperparameters and policy, its torch threads) and, beside it,
 the same file with the shape it had before (:data:`PREVIOUS`: for PPO the 8 ``DummyVecEnv`` envs x
-2048 steps, batch 1024, 10 epochs; for SAC and TD3 the ``dummy`` backend).  ``learn`` steps/s is
-the steps over the wall time of ``model.learn`` after a warm-up (collection and gradient steps, no
+2048 steps, batch 1024, 10 epochs and SB3's critic on the sensors; for SAC and TD3 the ``dummy`` backend).
+``learn`` steps/s is the steps over the wall time of ``model.learn`` after a warm-up (collection and gradient steps, no
 evaluations); ``collect`` is the rollout collection alone (PPO).  The variants alternate for
 ``--rounds`` rounds (new, old, new, old ...) so that a machine shared with other jobs loads
 both alike; the table gives each round and the ratio of the medians.  Print ``uptime`` beside it.
@@ -48,7 +48,8 @@ from aero_env.sb3 import AeroSB3VecEnv  # noqa: E402
 #: The previous shape of each shipped config (the overrides applied to the file's environment
 #: section and its ``aero-bench`` section), by algorithm.
 PREVIOUS = {
-    "ppo": ({"n_envs": 8, "n_steps": 2048, "batch_size": 1024, "n_epochs": 10}, {"backend": "dummy"}),
+    "ppo": ({"n_envs": 8, "n_steps": 2048, "batch_size": 1024, "n_epochs": 10},
+            {"backend": "dummy", "critic_observation": "sensors"}),
     "sac": ({}, {"backend": "dummy"}),
     "td3": ({}, {"backend": "dummy"}),
 }
@@ -99,21 +100,16 @@ def previous_file(path: str, algo: str, tmp: Path) -> str:
 
 def learn_rate(config: str, algo: str, timesteps: int) -> tuple[float, float | None, str]:
     """(learn steps/s, collect steps/s or None, shape) of ``timesteps`` steps of ``config``."""
-    from agents.algos import algo_class
+    import dataclasses
+
     from agents.config import load_config
-    from agents.envs import make_training_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from agents.train import new_model, training_env
 
     cfg = load_config(config, algo)
+    if algo in ("sac", "td3"):  # measure gradient steps from the first step
+        cfg = dataclasses.replace(cfg, hyperparams={**cfg.hyperparams, "learning_starts": 0})
     torch.set_num_threads(cfg.run.torch_threads)
-    venv = make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=0, backend=cfg.run.backend,
-                                 reward_baseline=cfg.run.reward_baseline, env_id=cfg.env_id)
-    if cfg.normalize is not None:
-        venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
-    kw = cfg.sb3_kwargs()
-    if algo in ("sac", "td3"):
-        kw["learning_starts"] = 0  # measure gradient steps from the first step
-    model = algo_class(algo)(cfg.policy_class(), venv, seed=0, device=cfg.run.device, verbose=0, **kw)
+    model, venv = new_model(cfg, training_env(cfg, 0), 0)  # as aero-bench train builds them
     rollout = getattr(model, "n_steps", 1) * cfg.n_envs
     model.learn(max(rollout, 2000))  # warm-up: numba, torch, the first update
     cb = CollectTimer()
