@@ -397,12 +397,6 @@ def c_action_range(v: Any) -> float:
     return float(v)
 
 
-def c_residual_scale(v: Any) -> float:
-    if not _is_num(v) or not math.isfinite(float(v)) or float(v) <= 0.0:
-        raise _Bad("a finite number > 0 (the residual's scale)")
-    return float(v)
-
-
 def c_learning_rate_floor(v: Any) -> list[float]:
     desc = "[floor, steps]: floor > 0 (a learning rate), steps an integer >= 1 (env steps)"
     if not isinstance(v, (list, tuple)) or len(v) != 2 or not all(_is_num(x) for x in v):
@@ -444,7 +438,7 @@ _RUN_KEYS = {
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
     "action_range": c_optional(c_action_range), "critic_observation": c_choice("sensors", "state"),
-    "residual_on": c_optional(c_choice("lqg")), "residual_scale": c_residual_scale,
+    "residual_on": c_optional(c_choice("lqg")), "residual_scale": c_float(0.0, lo_open=True),
 }
 
 

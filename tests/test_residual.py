@@ -95,8 +95,8 @@ def _config(tmp_path, algo: str, env_id: str = ENV, **run) -> str:
     ("sac", ENV, {}, "residual_on", "only for ppo on AeroQuarterCar-v0"),
     ("ppo", "AeroFullCar-v0", {}, "residual_on", "AeroFullCar-v0"),
     ("ppo", ENV, {"residual_scale": 0}, "residual_scale", "> 0"),
-    ("ppo", ENV, {"residual_scale": float("inf")}, "residual_scale", "finite"),
-    ("ppo", ENV, {"residual_scale": float("nan")}, "residual_scale", "finite"),
+    ("ppo", ENV, {"residual_scale": float("inf")}, "residual_scale", "got inf"),
+    ("ppo", ENV, {"residual_scale": float("nan")}, "residual_scale", "got nan"),
     ("ppo", ENV, {"residual_on": "mpc"}, "residual_on", "mpc"),
 ])
 def test_config_errors_name_the_residual_field(tmp_path, algo, env_id, run, field, needle):
