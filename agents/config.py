@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from aero_env import ENV_ID
+from agents.residual import RESIDUAL_BASES
 
 ALGOS = ("ppo", "sac", "td3")
 RUN_SECTION = "aero-bench"
@@ -46,6 +47,9 @@ ZOO_ONLY_KEYS = ("env_wrapper", "vec_env_wrapper", "callback", "frame_stack", "m
                  "replay_buffer_class", "replay_buffer_kwargs", "normalize_kwargs")
 ACTIVATIONS = ("ReLU", "Tanh", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Softplus", "Identity")
 OPTIMIZERS = ("Adam", "AdamW", "RMSprop", "SGD")
+#: What PPO's critic reads besides the policy's observation (``aero-bench.critic_observation``;
+#: :class:`agents.envs.PrivilegedCriticVecEnv`).
+CRITIC_OBSERVATIONS = ("sensors", "state")
 #: PPO's action distributions (``aero-bench.action_distribution``; agents/policies.py)
 ACTION_DISTRIBUTIONS = ("gaussian", "bounded_mean_gaussian", "squashed_gaussian")
 
@@ -437,8 +441,8 @@ _RUN_KEYS = {
     "reward_baseline": c_choice("none", "passive_twin"), "corner_weights": c_optional(c_corner_weights),
     "action_distribution": c_choice(*ACTION_DISTRIBUTIONS),
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
-    "action_range": c_optional(c_action_range), "critic_observation": c_choice("sensors", "state"),
-    "residual_on": c_optional(c_choice("lqg")), "residual_scale": c_float(0.0, lo_open=True),
+    "action_range": c_optional(c_action_range), "critic_observation": c_choice(*CRITIC_OBSERVATIONS),
+    "residual_on": c_optional(c_choice(*RESIDUAL_BASES)), "residual_scale": c_float(0.0, lo_open=True),
 }
 
 

@@ -28,6 +28,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.config import CRITIC_OBSERVATIONS
+
 BACKENDS = ("dummy", "native")
 
 
@@ -77,9 +79,6 @@ class PassiveBaselineReward(gym.Wrapper):
         return obs, reward - passive, terminated, truncated, info
 
 
-#: What the critic reads besides the policy's observation (``aero-bench.critic_observation``).
-CRITIC_OBSERVATIONS = ("sensors", "state")
-
 #: The environments ``aero-bench train`` trains on (a config's section names one).
 TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 
@@ -99,7 +98,7 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     actions in ``[-action_range, action_range]``, clipped to the env's bounds
     (:class:`ActionRangeVecEnv`).  ``critic_observation="state"`` (native backend): the observation
     is followed by the simulator's states (:class:`PrivilegedCriticVecEnv`), for a privileged critic.
-    ``residual={"base": "lqg", "scale": s}`` (native backend): the policy observes and acts as a residual on
+    ``residual={"base": "lqg", "scale": s}``: the policy observes and acts as a residual on
     ``lqg`` (:class:`agents.residual.ResidualVecEnv`; inside the privileged critic's entries).
     """
     import aero_env  # noqa: F401  (registers the env id)
@@ -116,21 +115,25 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
         raise ValueError(f"action_range must be a finite number > 0, got {action_range!r}")
     if critic_observation not in CRITIC_OBSERVATIONS:
         raise ValueError(f"critic_observation must be one of {list(CRITIC_OBSERVATIONS)}, got {critic_observation!r}")
-    if residual is not None and backend != "native":
-        raise ValueError(f"residual needs backend='native', got {backend!r}")
     if critic_observation == "state" and backend != "native":
         raise ValueError(f"critic_observation='state' needs backend='native' (the simulator's states), got {backend!r}")
     if backend == "native":
         venv = _native_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline, corner_weights)
-        if residual is not None:
-            from agents.residual import ResidualVecEnv, residual_of
-
-            venv = ResidualVecEnv(venv, residual_of(residual))
-        if critic_observation == "state":
-            venv = PrivilegedCriticVecEnv(venv)
-        return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
-    if corner_weights is not None:
+    elif corner_weights is not None:
         raise ValueError("corner_weights need backend='native'")
+    else:
+        venv = _dummy_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline)
+    if residual is not None:
+        from agents.residual import ResidualVecEnv, residual_of
+
+        venv = ResidualVecEnv(venv, residual_of(residual))
+    if critic_observation == "state":
+        venv = PrivilegedCriticVecEnv(venv)
+    return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
+
+
+def _dummy_vec_env(env_kwargs: dict[str, Any], n_envs: int, seed: int | None, env_id: str, reward_baseline: str):
+    """SB3's ``DummyVecEnv`` of ``n_envs`` monitored single envs (what rl_zoo3 builds)."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -145,7 +148,7 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     venv = DummyVecEnv([make_one] * n_envs)
     if seed is not None:
         venv.seed(seed)
-    return venv if action_range is None else ActionRangeVecEnv(venv, action_range)
+    return venv
 
 
 class ActionRangeVecEnv:

@@ -19,6 +19,7 @@ study ``benchmarks/ppo_residual_lqg.py``.  agents/README.md, "PPO as a residual 
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any
 
 import numpy as np
@@ -42,8 +43,8 @@ def register_base(name: str, factory) -> None:
 
 
 class ResidualAgent(Policy):
-    """An actor on :class:`LQGResidual`'s features behind the controller interface: the sensors in, the command
-    out, the Kalman filter's prediction carried in ``predict``'s ``state``.
+    """An actor on a residual base's features (:class:`baselines.residual.LQGResidual`) behind the controller
+    interface: the sensors in, the command out, the Kalman filter's prediction carried in ``predict``'s ``state``.
 
     Attributes ``name``, ``algo``, ``manifest``, ``files_sha256``, ``path`` and ``env_id`` are the actor's.
     """
@@ -61,7 +62,7 @@ class ResidualAgent(Policy):
         return getattr(self.actor, attr)
 
     def check_config(self, config) -> None:
-        self.residual.lqg.check_config(config)
+        self.residual.check_config(config)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
@@ -74,12 +75,23 @@ class ResidualAgent(Policy):
         return (actions[0] if single else actions), self.residual.next_state(xf, a)
 
 
+def spec_error(spec: Any) -> str | None:
+    """Why ``spec`` is not a ``residual`` entry ``{"base": one of RESIDUAL_BASES, "scale": a finite number > 0}``
+    (None: it is one).  The one check of a run's, a manifest's and a base's residual."""
+    ok = (isinstance(spec, dict) and set(spec) == {"base", "scale"} and spec["base"] in RESIDUAL_BASES
+          and isinstance(spec["scale"], (int, float)) and not isinstance(spec["scale"], bool)
+          and math.isfinite(spec["scale"]) and spec["scale"] > 0)
+    return None if ok else (f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': a finite number "
+                            f"> 0}}, got {spec!r}")
+
+
 def residual_of(spec: dict[str, Any] | None):
     """The residual base of a manifest's / a run's ``residual`` entry ``{"base": "lqg", "scale": s}`` (None: none)."""
     if spec is None:
         return None
-    if not isinstance(spec, dict) or set(spec) != {"base", "scale"} or spec["base"] not in RESIDUAL_BASES:
-        raise ValueError(f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': > 0}}, got {spec!r}")
+    err = spec_error(spec)
+    if err is not None:
+        raise ValueError(err)
     if spec["base"] not in _BASES:
         raise ValueError(f"the residual base {spec['base']!r} is not registered: the application provides it "
                          f"(import aero_bench, as the aero-bench command does, or agents.residual.register_base)")
@@ -87,7 +99,7 @@ def residual_of(spec: dict[str, Any] | None):
 
 
 class ResidualVecEnv:
-    """The training wrapper: the policy observes :class:`LQGResidual`'s features and acts with ``r``; the env gets
+    """The training wrapper: the policy observes the base's features and acts with ``r``; the env gets
     the command.  Built as a ``VecEnvWrapper`` subclass on first use."""
 
     def __new__(cls, venv, residual):

@@ -66,7 +66,7 @@ import numpy as np
 
 from aero_env.policy import Policy
 from aero_env.provenance import atomic_write_bytes
-from agents.residual import RESIDUAL_BASES
+from agents.residual import spec_error
 
 FORMAT = "aero-env/weights-only-policy"
 FORMAT_VERSION = 1
@@ -253,13 +253,12 @@ def _check_manifest_choices(mpath: Path, m: dict[str, Any]) -> None:
         raise _fail(mpath, f"observation must be 'sensors' or 'full_state', got {m['observation']!r}")
     if m.get("env_id", AGENT_ENV_IDS[0]) not in AGENT_ENV_IDS:
         raise _fail(mpath, f"env_id must be one of {list(AGENT_ENV_IDS)}, got {m['env_id']!r}")
-    res = m.get("residual")
-    if res is not None and not (set(res) == {"base", "scale"} and res["base"] in RESIDUAL_BASES
-                                and isinstance(res["scale"], (int, float)) and not isinstance(res["scale"], bool)
-                                and math.isfinite(res["scale"]) and res["scale"] > 0
-                                and m.get("env_id", AGENT_ENV_IDS[0]) == AGENT_ENV_IDS[0]):
-        raise _fail(mpath, f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': a number > 0}} "
-                           f"on {AGENT_ENV_IDS[0]}, got {res!r}")
+    if "residual" in m:
+        err = spec_error(m["residual"])
+        if err is None and m.get("env_id", AGENT_ENV_IDS[0]) != AGENT_ENV_IDS[0]:
+            err = f"residual is for {AGENT_ENV_IDS[0]}, the agent's env_id is {m['env_id']!r}"
+        if err is not None:
+            raise _fail(mpath, err)
 
 
 def _check_manifest_architecture(mpath: Path, m: dict[str, Any]) -> None:

@@ -26,12 +26,14 @@ class LQGResidual:
     """
 
     def __init__(self, scale: float = 1.0, control_hz: float | None = None) -> None:
-        if not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"residual scale must be a finite number > 0, got {scale!r}")
-        self.scale = float(scale)
+        self.scale = float(scale)  # (checked by agents.residual.spec_error)
         self.lqg = LQGPolicy() if control_hz is None else LQGPolicy(control_hz=control_hz)
         self.inv_scale = 1.0 / _state_scale()[: self.lqg.n]
         self.n = self.lqg.n
+
+    def check_config(self, config) -> None:
+        """``lqg``'s: the environment's control rate and observation set are the design's."""
+        self.lqg.check_config(config)
 
     def feature_dim(self, n_sensors: int) -> int:
         return n_sensors + 1 + self.n
