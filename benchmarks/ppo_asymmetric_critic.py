@@ -73,14 +73,16 @@ def build(args) -> tuple[PPO, VecNormalize]:
     return model, norm
 
 
-def train(args, out: str) -> list[tuple[int, float]]:
-    """Train in chunks of CHUNK steps to ``args.timesteps``; (step, selection RH %) of every chunk."""
+def train(args, out: str, build=build, actor=policy_from_sb3) -> list[tuple[int, float]]:
+    """Train in chunks of CHUNK steps to ``args.timesteps``; (step, selection RH %) of every chunk.  ``build(args)
+    -> (model, VecNormalize)`` and ``actor(model, VecNormalize) -> policy`` (what is scored) are this script's or a
+    variant's (benchmarks/ppo_drift_variants.py)."""
     model, norm = build(args)
     t0, log = time.perf_counter(), []
     while model.num_timesteps < args.timesteps:
         model.learn(CHUNK, reset_num_timesteps=False)
         step = model.num_timesteps
-        rh, _, _ = road_holding(policy_from_sb3(model, norm), range(10_000, 10_020), 10.0)
+        rh, _, _ = road_holding(actor(model, norm), range(10_000, 10_020), 10.0)
         model.save(os.path.join(out, f"step_{step:010d}"))
         norm.save(os.path.join(out, f"step_{step:010d}_vecnormalize.pkl"))
         log.append((step, rh))
@@ -90,18 +92,18 @@ def train(args, out: str) -> list[tuple[int, float]]:
     return log
 
 
-def saved_policy(out: str, step: int):
-    """The weights-only actor of the model saved at ``step``."""
-    model = PPO.load(os.path.join(out, f"step_{step:010d}"), device="cpu")
+def saved_model(out: str, step: int, custom_objects: dict | None = None):
+    """(model, VecNormalize) saved at ``step`` (this script's own files)."""
+    model = PPO.load(os.path.join(out, f"step_{step:010d}"), device="cpu", custom_objects=custom_objects)
     with open(os.path.join(out, f"step_{step:010d}_vecnormalize.pkl"), "rb") as f:
         import pickle
 
         norm = pickle.load(f)  # noqa: S301  (this script's own file)
-    return policy_from_sb3(model, norm)
+    return model, norm
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def parser(doc: str = __doc__) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--critic", choices=("sensors", "state"), default="state")
     p.add_argument("--gae-lambda", type=float, default=0.95)
     p.add_argument("--timesteps", type=float, default=3e6)
@@ -114,11 +116,15 @@ def main(argv=None) -> int:
     p.add_argument("--n-steps", type=int, default=32)
     p.add_argument("--batch-size", type=int, default=1024)
     p.add_argument("--out", default=None, help="where the models go (default: results/ppo_asymmetric/<arguments>)")
-    args = p.parse_args(argv)
+    return p
+
+
+def run(args, build=build, actor=policy_from_sb3, custom_objects: dict | None = None) -> int:
+    """Train (:func:`train`), then score the best, the step 3x past it and the last on the leaderboard roads."""
     tag = "_".join(f"{k}{v}" for k, v in sorted(vars(args).items()) if k != "out").replace(" ", "")
     out = args.out or os.path.join("results", "ppo_asymmetric", tag)
     os.makedirs(out, exist_ok=True)
-    log = train(args, out)
+    log = train(args, out, build, actor)
     best_step = max(log, key=lambda r: r[1])[0]
     later = [s for s, _ in log if s >= 3 * best_step]
     seeds = range(1_000_000, 1_000_020)
@@ -127,11 +133,15 @@ def main(argv=None) -> int:
     lqg, lci, lrows = road_holding(make_policy("lqg"), seeds, 60.0)
     print(f"lqg: {lqg:+.2f} ± {lci:.2f}")
     for step in dict.fromkeys([best_step] + later[:1] + [log[-1][0]]):
-        rh, ci, rows = road_holding(saved_policy(out, step), seeds, 60.0)
+        rh, ci, rows = road_holding(actor(*saved_model(out, step, custom_objects)), seeds, 60.0)
         d = rows - lrows
         print(f"{args.critic} seed {args.seed} step {step}: leaderboard roads RH {rh:+.2f} ± {ci:.2f}; minus lqg "
               f"{d.mean():+.3f} ± {1.96 * d.std(ddof=1) / np.sqrt(len(d)):.3f}", flush=True)
     return 0
+
+
+def main(argv=None) -> int:
+    return run(parser().parse_args(argv))
 
 
 if __name__ == "__main__":
