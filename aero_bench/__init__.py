@@ -9,7 +9,7 @@ The library (:mod:`aero_env`) imports nothing from here.
 """
 
 from aero_env import __version__
-from agents.residual import register_base
+from agents.residual import register_base, register_observer
 
 
 def _lqg_residual(scale: float):
@@ -18,6 +18,13 @@ def _lqg_residual(scale: float):
     return LQGResidual(scale)
 
 
+def _kalman_observer():
+    from baselines.residual import KalmanObserver
+
+    return KalmanObserver()
+
+
 register_base("lqg", _lqg_residual)  # the residual base of ppo-residual (agents.residual; baselines.residual)
+register_observer("kalman", _kalman_observer)  # the memory of ppo and ppo-generalist
 
 __all__ = ["__version__"]

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from aero_env import ENV_ID
-from agents.residual import RESIDUAL_BASES
+from agents.residual import OBSERVERS, RESIDUAL_BASES
 
 ALGOS = ("ppo", "sac", "td3")
 RUN_SECTION = "aero-bench"
@@ -351,6 +351,11 @@ class RunSettings:
         -1, 1)``; the agent starts as ``lqg``.  Default None: the policy's output is the command.  rl_zoo3 ignores it.
     residual_scale : float
         The residual's scale (> 0; default 1: ``r`` spans the whole command range).
+    observer : {"kalman"} or None
+        On ``AeroQuarterCar-v0`` only: the policy also reads ``lqg``'s Kalman estimate, a filter of the sensors
+        (:mod:`agents.residual`, :class:`baselines.residual.KalmanObserver`): a policy with memory; its output is
+        the command.  Not with ``residual_on`` (which reads the estimate already).  Default None: the sensors
+        alone.  rl_zoo3 ignores it.
     critic_observation : {"sensors", "state"}
         PPO with ``backend: native`` only: what the value network reads.  ``"sensors"`` (default): the
         policy's observation, as SB3 does.  ``"state"``: the observation followed by the simulator's
@@ -387,11 +392,15 @@ class RunSettings:
     critic_observation: str = "sensors"
     residual_on: str | None = None
     residual_scale: float = 1.0
+    observer: str | None = None
 
     @property
-    def residual(self) -> dict[str, Any] | None:
-        """The run's residual as the weights-only manifest records it (:func:`agents.residual.residual_of`)."""
-        return None if self.residual_on is None else {"base": self.residual_on, "scale": self.residual_scale}
+    def front(self) -> dict[str, Any]:
+        """The run's front end as the weights-only manifest records it (:func:`agents.residual.front_of`):
+        ``{"residual": {"base": ..., "scale": ...}}``, ``{"observer": ...}`` or ``{}``."""
+        if self.residual_on is not None:
+            return {"residual": {"base": self.residual_on, "scale": self.residual_scale}}
+        return {} if self.observer is None else {"observer": self.observer}
 
 
 def c_action_range(v: Any) -> float:
@@ -443,6 +452,7 @@ _RUN_KEYS = {
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
     "action_range": c_optional(c_action_range), "critic_observation": c_choice(*CRITIC_OBSERVATIONS),
     "residual_on": c_optional(c_choice(*RESIDUAL_BASES)), "residual_scale": c_float(0.0, lo_open=True),
+    "observer": c_optional(c_choice(*OBSERVERS)),
 }
 
 
@@ -709,6 +719,10 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
         raise errors.err(f"{RUN_SECTION}.residual_on",
                          f"{run.residual_on!r} only for ppo on AeroQuarterCar-v0 (got algo {algo!r}, {env_id}); "
                          f"remove it")
+    if run.observer is not None and (env_id != "AeroQuarterCar-v0" or run.residual_on is not None):
+        raise errors.err(f"{RUN_SECTION}.observer",
+                         f"{run.observer!r} only on AeroQuarterCar-v0 and without residual_on (got {env_id}, "
+                         f"residual_on {run.residual_on!r}); remove it")
     _check_learning_rate_floor(run, hyper, algo, errors)
     for i, cond in enumerate(run.eval_conditions or []):
         _check_env_kwargs(eval_condition(env_kwargs, cond), f"{RUN_SECTION}.eval_conditions[{i}]", errors.err, env_id)

@@ -86,7 +86,7 @@ TRAIN_ENV_IDS = ("AeroQuarterCar-v0", "AeroFullCar-v0")
 def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: int | None,
                           backend: str = "dummy", reward_baseline: str = "none", env_id: str | None = None,
                           corner_weights: Sequence[float] | None = None, action_range: float | None = None,
-                          critic_observation: str = "sensors", residual: dict[str, Any] | None = None):
+                          critic_observation: str = "sensors", front: dict[str, Any] | None = None):
     """An SB3 ``VecEnv`` of ``n_envs`` environments ``env_id`` (default ``AeroQuarterCar-v0``).
 
     Env i is reset with road seed ``seed + i`` at its first reset (SB3's convention); later
@@ -98,8 +98,9 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
     actions in ``[-action_range, action_range]``, clipped to the env's bounds
     (:class:`ActionRangeVecEnv`).  ``critic_observation="state"`` (native backend): the observation
     is followed by the simulator's states (:class:`PrivilegedCriticVecEnv`), for a privileged critic.
-    ``residual={"base": "lqg", "scale": s}``: the policy observes and acts as a residual on
-    ``lqg`` (:class:`agents.residual.ResidualVecEnv`; inside the privileged critic's entries).
+    ``front={"residual": {"base": "lqg", "scale": s}}``: the policy observes and acts as a residual on
+    ``lqg``; ``front={"observer": "kalman"}``: it also reads ``lqg``'s Kalman estimate
+    (:class:`agents.residual.FrontEndVecEnv`; inside the privileged critic's entries).
     """
     import aero_env  # noqa: F401  (registers the env id)
 
@@ -123,10 +124,10 @@ def make_training_vec_env(env_kwargs: dict[str, Any] | None, n_envs: int, seed: 
         raise ValueError("corner_weights need backend='native'")
     else:
         venv = _dummy_vec_env(env_kwargs, n_envs, seed, env_id, reward_baseline)
-    if residual is not None:
-        from agents.residual import ResidualVecEnv, residual_of
+    if front:
+        from agents.residual import FrontEndVecEnv, front_of
 
-        venv = ResidualVecEnv(venv, residual_of(residual))
+        venv = FrontEndVecEnv(venv, front_of(front))
     if critic_observation == "state":
         venv = PrivilegedCriticVecEnv(venv)
     return venv if action_range is None else ActionRangeVecEnv(venv, action_range)

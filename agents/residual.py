@@ -1,25 +1,29 @@
-"""A learned residual on ``lqg``: the action parameterisation ``a = clip(a_lqg + scale r, -1, 1)``.
+"""A learned actor on a classical front end: a residual on ``lqg``, or ``lqg``'s Kalman filter as its memory.
 
-``a_lqg = -K x_{k|k}`` is :class:`baselines.lqg.LQGPolicy`'s command on its own Kalman estimate, which is fed
-the applied (clipped) command, as ``lqg`` feeds its own.  The learned policy reads the features
+* The **residual** ``{"base": "lqg", "scale": s}`` (``aero-bench.residual_on``; ``ppo-residual``): the action
+  parameterisation ``a = clip(a_lqg + scale r, -1, 1)``; ``a_lqg = -K x_{k|k}`` is :class:`baselines.lqg.LQGPolicy`'s
+  command on its own Kalman estimate, which is fed the applied (clipped) command, as ``lqg`` feeds its own.  The
+  learned policy reads ``f = [sensors (8), a_lqg, x_{k|k} / state scale (13)]`` (22 entries) and outputs ``r``;
+  with ``r = 0`` (a bounded-mean policy at initialisation) the agent *is* ``lqg``, bit for bit.
+* The **observer** ``"kalman"`` (``aero-bench.observer``; ``ppo``): the same filter, no base command.  The policy
+  reads ``f = [sensors (8), x_{k|k} / state scale (13)]`` (21 entries) and commands alone, ``a = clip(r, -1, 1)``:
+  a policy with memory, learnt from scratch.
 
-    f = [sensors (8), a_lqg, x_{k|k} / state scale (13)]            (22 entries)
-
-and outputs ``r``; with ``r = 0`` (a bounded-mean policy at initialisation) the agent *is* ``lqg``, bit for bit.
 Everything a car needs is ``lqg``'s (the tyre deflection and the command it applied) plus the sensors.
 
-One definition of the features and of the command (:class:`baselines.residual.LQGResidual`, registered by the
-application as the base ``"lqg"``: ``baselines`` and ``agents`` do not import each other) serves the three places
-that use them:
-the training wrapper (:class:`ResidualVecEnv`, ``aero-bench.residual_on: lqg``), the evaluated and shipped agent
-(:class:`ResidualAgent` around the weights-only actor of the features; the manifest's ``residual`` entry) and the
-study ``benchmarks/ppo_residual_lqg.py``.  agents/README.md, "PPO as a residual on lqg, with the privileged critic".
+One definition of each front end (:class:`baselines.residual.LQGResidual`, :class:`baselines.residual.KalmanObserver`,
+registered by the application: ``baselines`` and ``agents`` do not import each other) serves the places that use
+it: the training wrapper (:class:`FrontEndVecEnv`), the evaluated and shipped agent (:class:`FrontEndAgent` around
+the weights-only actor of the features; the manifest's ``residual`` or ``observer`` entry) and the studies
+``benchmarks/ppo_residual_lqg.py`` and ``benchmarks/ppo_observer.py``.  agents/README.md, "PPO as a residual on lqg,
+with the privileged critic" and "PPO with a Kalman filter's memory".
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -29,6 +33,12 @@ from aero_env.policy import Policy
 #: The classical policies a residual can be learned on (``aero-bench.residual_on``; the manifest's ``residual.base``).
 RESIDUAL_BASES = ("lqg",)
 
+
+#: The classical observers an actor can read (``aero-bench.observer``; the manifest's ``observer``).
+OBSERVERS = ("kalman",)
+
+#: The entries of a run's meta / a manifest that put a front end before the actor (at most one of them).
+FRONT_KEYS = ("residual", "observer")
 
 #: Residual bases by name: a factory ``scale -> base`` (the base's ``features``, ``command``, ``next_state`` and
 #: ``feature_dim``, as :class:`baselines.residual.LQGResidual`), registered by the application (``aero_bench``).
@@ -42,37 +52,50 @@ def register_base(name: str, factory) -> None:
     _BASES[name] = factory
 
 
-class ResidualAgent(Policy):
-    """An actor on a residual base's features (:class:`baselines.residual.LQGResidual`) behind the controller
-    interface: the sensors in, the command out, the Kalman filter's prediction carried in ``predict``'s ``state``.
+#: Observers by name: a factory ``() -> front end`` (as :class:`baselines.residual.KalmanObserver`), registered by
+#: the application.
+_OBSERVERS: dict[str, Any] = {}
+
+
+def register_observer(name: str, factory) -> None:
+    """Make ``factory()`` the observer ``name`` (one of :data:`OBSERVERS`)."""
+    if name not in OBSERVERS:
+        raise ValueError(f"unknown observer {name!r}; known: {list(OBSERVERS)}")
+    _OBSERVERS[name] = factory
+
+
+class FrontEndAgent(Policy):
+    """An actor on a front end's features (:class:`baselines.residual.LQGResidual`, :class:`~baselines.residual.
+    KalmanObserver`) behind the controller interface: the sensors in, the command out, the Kalman filter's
+    prediction carried in ``predict``'s ``state``.
 
     Attributes ``name``, ``algo``, ``manifest``, ``files_sha256``, ``path`` and ``env_id`` are the actor's.
     """
 
     observation_set = "sensors"
 
-    def __init__(self, actor, residual) -> None:
-        self.actor, self.residual = actor, residual
+    def __init__(self, actor, front) -> None:
+        self.actor, self.front = actor, front
         self.name = actor.name
         self.env_id = getattr(actor, "env_id", "AeroQuarterCar-v0")
 
     def __getattr__(self, attr: str) -> Any:  # algo, manifest, files_sha256, path ... (the actor's)
-        if attr in ("actor", "residual"):
+        if attr in ("actor", "front"):
             raise AttributeError(attr)
         return getattr(self.actor, attr)
 
     def check_config(self, config) -> None:
-        self.residual.check_config(config)
+        self.front.check_config(config)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         obs = obs.reshape(1, -1) if single else obs
-        f, xf, a0 = self.residual.features(obs, state, episode_start)
+        f, xf, a0 = self.front.features(obs, state, episode_start)
         r, _ = self.actor.predict(f, deterministic=True)
-        a = self.residual.command(a0, r)
+        a = self.front.command(a0, r)
         actions = a[:, None].astype(np.float32)
-        return (actions[0] if single else actions), self.residual.next_state(xf, a)
+        return (actions[0] if single else actions), self.front.next_state(xf, a)
 
 
 def spec_error(spec: Any) -> str | None:
@@ -83,6 +106,39 @@ def spec_error(spec: Any) -> str | None:
           and math.isfinite(spec["scale"]) and spec["scale"] > 0)
     return None if ok else (f"residual must be {{'base': one of {list(RESIDUAL_BASES)}, 'scale': a finite number "
                             f"> 0}}, got {spec!r}")
+
+
+def front_entries(entries: Mapping[str, Any]) -> dict[str, Any]:
+    """The front-end entries (:data:`FRONT_KEYS`) of a run's meta, a manifest or a config, None values left out."""
+    return {k: entries[k] for k in FRONT_KEYS if entries.get(k) is not None}
+
+
+def front_error(entries: Mapping[str, Any]) -> str | None:
+    """Why ``entries``' front end (``residual``: :func:`spec_error`; ``observer``: one of :data:`OBSERVERS`; not
+    both) is not one (None: it is one, or there is none)."""
+    front = front_entries(entries)
+    if len(front) > 1:
+        return f"residual and observer exclude each other, got both: {front!r}"
+    if "residual" in front:
+        return spec_error(front["residual"])
+    if "observer" in front and front["observer"] not in OBSERVERS:
+        return f"observer must be one of {list(OBSERVERS)}, got {front['observer']!r}"
+    return None
+
+
+def front_of(entries: Mapping[str, Any]):
+    """The front end of a run's meta / a manifest (:func:`front_entries`; None: the actor acts alone)."""
+    err = front_error(entries)
+    if err is not None:
+        raise ValueError(err)
+    front = front_entries(entries)
+    if "observer" in front:
+        name = front["observer"]
+        if name not in _OBSERVERS:
+            raise ValueError(f"the observer {name!r} is not registered: the application provides it (import "
+                             f"aero_bench, as the aero-bench command does, or agents.residual.register_observer)")
+        return _OBSERVERS[name]()
+    return residual_of(front.get("residual"))
 
 
 def residual_of(spec: dict[str, Any] | None):
@@ -98,36 +154,36 @@ def residual_of(spec: dict[str, Any] | None):
     return _BASES[spec["base"]](float(spec["scale"]))
 
 
-class ResidualVecEnv:
-    """The training wrapper: the policy observes the base's features and acts with ``r``; the env gets
+class FrontEndVecEnv:
+    """The training wrapper: the policy observes the front end's features and acts with ``r``; the env gets
     the command.  Built as a ``VecEnvWrapper`` subclass on first use."""
 
-    def __new__(cls, venv, residual):
-        return _residual_class()(venv, residual)
+    def __new__(cls, venv, front):
+        return _front_end_class()(venv, front)
 
 
 @functools.cache
-def _residual_class():
+def _front_end_class():
     from gymnasium import spaces
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    class _Residual(VecEnvWrapper):
-        __doc__ = ResidualVecEnv.__doc__
+    class _FrontEnd(VecEnvWrapper):
+        __doc__ = FrontEndVecEnv.__doc__
 
-        def __init__(self, venv, residual) -> None:
-            self.residual = residual
-            d = residual.feature_dim(int(venv.observation_space.shape[0]))
+        def __init__(self, venv, front) -> None:
+            self.front = front
+            d = front.feature_dim(int(venv.observation_space.shape[0]))
             super().__init__(venv, observation_space=spaces.Box(-np.inf, np.inf, (d,), np.float32))
             self.xf = self.a0 = self.xp = None
 
         def reset(self):
             obs = self.venv.reset()
-            f, self.xf, self.a0 = self.residual.features(obs, None, np.ones(self.num_envs, bool))
+            f, self.xf, self.a0 = self.front.features(obs, None, np.ones(self.num_envs, bool))
             return f
 
         def step_async(self, actions) -> None:
-            a = self.residual.command(self.a0, actions)
-            self.xp = self.residual.next_state(self.xf, a)
+            a = self.front.command(self.a0, actions)
+            self.xp = self.front.next_state(self.xf, a)
             self.venv.step_async(a[:, None].astype(np.float32))
 
         def step_wait(self):
@@ -135,9 +191,9 @@ def _residual_class():
             for i in np.flatnonzero(dones):
                 t = infos[i].get("terminal_observation")
                 if t is not None:
-                    infos[i]["terminal_observation"] = self.residual.features(
+                    infos[i]["terminal_observation"] = self.front.features(
                         np.asarray(t, np.float32)[None], self.xp[i:i + 1], np.zeros(1, bool))[0][0]
-            f, self.xf, self.a0 = self.residual.features(obs, self.xp, dones)
+            f, self.xf, self.a0 = self.front.features(obs, self.xp, dones)
             return f, reward, dones, infos
 
-    return _Residual
+    return _FrontEnd

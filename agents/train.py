@@ -156,7 +156,7 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
         # evaluation does not change the training's action noise: the run is the same at any eval_freq
         with torch.random.fork_rng(devices=[]):
             agent = as_agent(policy_from_sb3(model, model.get_vec_normalize_env(), name=cfg.algo,
-                                             observation=observation, env_id=cfg.env_id, residual=cfg.run.residual))
+                                             observation=observation, env_id=cfg.env_id, front=cfg.run.front))
         records = [r for kwargs in conditions for r in evaluate_policy(agent, seeds, kwargs, policy_name=cfg.algo)]
         return summarize_corners(add_corner_means(records)) if cfg.is_full_car else summarize(records)
 
@@ -461,7 +461,7 @@ class RunRecord:
         return {"algo": p.algo, "env_id": cfg.env_id, "num_timesteps": int(model.num_timesteps), "seed": p.seed,
                 "policy": cfg.policy, "env_kwargs": cfg.env_kwargs,
                 "normalize": asdict(cfg.normalize) if cfg.normalize else None, "run_dir": str(p.run_path),
-                "residual": cfg.run.residual}
+                **cfg.run.front}
 
     def event(self, msg: str) -> None:
         """Log ``msg`` and append it to ``train.log``."""
@@ -516,7 +516,7 @@ def training_env(cfg: TrainConfig, seed: int | None):
     return make_training_vec_env(cfg.env_kwargs, cfg.n_envs, seed=seed, backend=cfg.run.backend,
                                  reward_baseline=cfg.run.reward_baseline, env_id=cfg.env_id,
                                  corner_weights=cfg.run.corner_weights, action_range=cfg.run.action_range,
-                                 critic_observation=cfg.run.critic_observation, residual=cfg.run.residual)
+                                 critic_observation=cfg.run.critic_observation, front=cfg.run.front)
 
 
 def new_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None = None):

@@ -66,7 +66,7 @@ import numpy as np
 
 from aero_env.policy import Policy
 from aero_env.provenance import atomic_write_bytes
-from agents.residual import spec_error
+from agents.residual import front_entries, front_error
 
 FORMAT = "aero-env/weights-only-policy"
 FORMAT_VERSION = 1
@@ -80,12 +80,14 @@ MANIFEST_KEYS = {
     "observation_dim": int, "action_dim": int, "action_low": list, "action_high": list,
     "hidden_sizes": list, "activation": str, "output": str, "obs_normalization": (dict, type(None)),
     "weights_file": str, "weights_sha256": str, "weights_bytes": int, "source": dict, "env_id": str,
-    "residual": dict,
+    "residual": dict, "observer": str,
 }
 #: ``weights_bytes`` (the weights file's exact size, written by :func:`export_sb3`), ``source`` and
-#: ``env_id`` (the environment the agent acts on; default ``AeroQuarterCar-v0``) and ``residual`` (the actor is a
-#: residual on a classical policy, ``{"base": "lqg", "scale": s}``: :mod:`agents.residual`) are optional.
-REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS if k not in ("source", "weights_bytes", "env_id", "residual"))
+#: ``env_id`` (the environment the agent acts on; default ``AeroQuarterCar-v0``), ``residual`` (the actor is a
+#: residual on a classical policy, ``{"base": "lqg", "scale": s}``) and ``observer`` (the actor also reads a
+#: classical observer's estimate, ``"kalman"``; :mod:`agents.residual`) are optional.
+REQUIRED_KEYS = tuple(k for k in MANIFEST_KEYS
+                      if k not in ("source", "weights_bytes", "env_id", "residual", "observer"))
 #: The environments an agent may declare (``env_id``) and the (observations, actions) each gives
 #: with the sensors observation.
 AGENT_ENV_IDS = ("AeroQuarterCar-v0", "AeroQuarterCarDamper-v0", "AeroFullCar-v0")
@@ -253,10 +255,11 @@ def _check_manifest_choices(mpath: Path, m: dict[str, Any]) -> None:
         raise _fail(mpath, f"observation must be 'sensors' or 'full_state', got {m['observation']!r}")
     if m.get("env_id", AGENT_ENV_IDS[0]) not in AGENT_ENV_IDS:
         raise _fail(mpath, f"env_id must be one of {list(AGENT_ENV_IDS)}, got {m['env_id']!r}")
-    if "residual" in m:
-        err = spec_error(m["residual"])
+    front = front_entries(m)
+    if front:
+        err = front_error(m)
         if err is None and m.get("env_id", AGENT_ENV_IDS[0]) != AGENT_ENV_IDS[0]:
-            err = f"residual is for {AGENT_ENV_IDS[0]}, the agent's env_id is {m['env_id']!r}"
+            err = f"{next(iter(front))} is for {AGENT_ENV_IDS[0]}, the agent's env_id is {m['env_id']!r}"
         if err is not None:
             raise _fail(mpath, err)
 
@@ -613,10 +616,10 @@ def sb3_actor(model) -> dict[str, Any]:
 
 def to_weights_only(model, vec_normalize=None, name: str | None = None, observation: str = "sensors",
                     source: dict[str, Any] | None = None, env_id: str | None = None,
-                    residual: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+                    front: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """(manifest without weights hash/file, tensors) of an SB3 model and its VecNormalize (or None);
-    ``env_id`` (the environment it was trained on) and ``residual`` (the run's :mod:`agents.residual` entry)
-    are recorded when given."""
+    ``env_id`` (the environment it was trained on) and ``front`` (the run's :mod:`agents.residual` entries,
+    ``residual`` or ``observer``) are recorded when given."""
     a = sb3_actor(model)
     tensors: dict[str, np.ndarray] = {}
     for i, (w, b) in enumerate(a["hidden"]):
@@ -641,29 +644,27 @@ def to_weights_only(model, vec_normalize=None, name: str | None = None, observat
     }
     if env_id is not None:
         manifest["env_id"] = env_id
-    if residual is not None:
-        manifest["residual"] = dict(residual)
+    manifest.update(front_entries(front or {}))
     return manifest, tensors
 
 
 def policy_from_sb3(model, vec_normalize=None, name: str | None = None, observation: str = "sensors",
-                    env_id: str | None = None, residual: dict[str, Any] | None = None) -> WeightsOnlyPolicy:
+                    env_id: str | None = None, front: dict[str, Any] | None = None) -> WeightsOnlyPolicy:
     """In-memory weights-only policy of an SB3 model (what the exported files load as; the actor itself,
     :func:`as_agent` for the agent)."""
     manifest, tensors = to_weights_only(model, vec_normalize, name=name, observation=observation, env_id=env_id,
-                                        residual=residual)
+                                        front=front)
     return WeightsOnlyPolicy(manifest, tensors)
 
 
 def as_agent(actor: WeightsOnlyPolicy):
-    """The agent an actor is: the actor itself, or, with a manifest ``residual``, the
-    :class:`agents.residual.ResidualAgent` around it (sensors in, command out)."""
-    spec = actor.manifest.get("residual")
-    if spec is None:
+    """The agent an actor is: the actor itself, or, with a manifest ``residual`` or ``observer``, the
+    :class:`agents.residual.FrontEndAgent` around it (sensors in, command out)."""
+    if not front_entries(actor.manifest):
         return actor
-    from agents.residual import ResidualAgent, residual_of
+    from agents.residual import FrontEndAgent, front_of
 
-    return ResidualAgent(actor, residual_of(spec))
+    return FrontEndAgent(actor, front_of(actor.manifest))
 
 
 def sb3_reference_actions(model, vec_normalize, obs: np.ndarray) -> np.ndarray:
@@ -701,7 +702,7 @@ def verify_against_sb3(policy: WeightsOnlyPolicy, model, vec_normalize=None, n: 
 
 def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | None = None,
                observation: str = "sensors", source: dict[str, Any] | None = None,
-               atol: float = 1e-5, env_id: str | None = None, residual: dict[str, Any] | None = None) -> Path:
+               atol: float = 1e-5, env_id: str | None = None, front: dict[str, Any] | None = None) -> Path:
     """Write ``NAME.json`` + ``NAME.safetensors`` for an SB3 model; verify the actions; return the manifest path."""
     from safetensors.numpy import save as st_save
 
@@ -712,7 +713,7 @@ def export_sb3(model, path: str | os.PathLike, vec_normalize=None, name: str | N
 
     src = {"stable_baselines3": package_versions().get("stable-baselines3"), **(source or {})}
     manifest, tensors = to_weights_only(model, vec_normalize, name=name or mpath.stem, observation=observation,
-                                        source=src, env_id=env_id, residual=residual)
+                                        source=src, env_id=env_id, front=front)
     policy = WeightsOnlyPolicy(manifest, tensors)
     err = verify_against_sb3(policy, model, vec_normalize)
     if not err <= atol:
@@ -861,7 +862,7 @@ def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | 
     with only ``model.zip`` / ``vecnormalize.pkl``) raises :class:`UnsafeAgentFile` naming the
     files and the flag, before any of them is opened.  A trusted zip is converted in memory to
     the weights-only actor (so it runs through exactly the same code); its ``files_sha256`` is
-    the sha256 of the zip (and of the VecNormalize file, if any).  An actor with a ``residual`` comes back
+    the sha256 of the zip (and of the VecNormalize file, if any).  An actor with a front end comes back
     as its :func:`as_agent`.
     """
     p, default_name = resolve_agent_reference(path)
@@ -881,7 +882,7 @@ def load_agent(path: str | os.PathLike, trust_pickle: bool = False, name: str | 
                                f"supported, got {p.suffix!r}")
     model, vn, meta = load_sb3_trusted(p)
     pol = policy_from_sb3(model, vn, name=name or (p.name if p.is_dir() else p.stem),
-                          observation=_meta_observation(meta), env_id=_meta_env_id(meta), residual=meta.get("residual"))
+                          observation=_meta_observation(meta), env_id=_meta_env_id(meta), front=front_entries(meta))
     pol.files_sha256 = meta["_sha256"]
     pol.path = meta["_model_zip"]
     return as_agent(pol)
@@ -916,7 +917,7 @@ def main(argv: list[str] | None = None) -> int:
                "vecnormalize": meta["_vecnormalize"],
                "meta": {k: v for k, v in meta.items() if not k.startswith("_")}}
         out = export_sb3(model, out, vn, name=name, observation=args.observation or _meta_observation(meta),
-                         source=src, env_id=_meta_env_id(meta), residual=meta.get("residual"))
+                         source=src, env_id=_meta_env_id(meta), front=front_entries(meta))
         m = json.loads(out.read_text())
         print(f"wrote {out} and {out.with_suffix('.safetensors')} "
               f"(max |action diff| vs SB3 {m['source']['max_abs_action_diff_vs_sb3']:.2e})")

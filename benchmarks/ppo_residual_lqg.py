@@ -27,7 +27,7 @@ from agents.envs import make_training_vec_env
 from agents.envs import PrivilegedCriticVecEnv
 from agents.policies import BoundedMeanMlpPolicy, with_critic_entries
 from aero_env.evaluation import evaluate_policy
-from agents.residual import ResidualAgent, ResidualVecEnv
+from agents.residual import FrontEndAgent, FrontEndVecEnv
 from baselines.residual import LQGResidual
 from baselines.lqg import LQGPolicy
 
@@ -64,7 +64,7 @@ class SB3Actor:
 
 
 def ResidualPolicy(model, vec_normalize):  # noqa: N802
-    return ResidualAgent(SB3Actor(model, vec_normalize), RES)
+    return FrontEndAgent(SB3Actor(model, vec_normalize), RES)
 
 
 def half(d):
@@ -78,7 +78,7 @@ def rh(policy, seeds, dur):
 
 
 venv = make_training_vec_env(EK, 128, seed=SEED, backend="native", reward_baseline="passive_twin")
-venv = ResidualVecEnv(venv, RES)
+venv = FrontEndVecEnv(venv, RES)
 pk = dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=LOGSTD)
 if _a.critic == "state":
     pk["actor_inputs"] = venv.observation_space.shape[0]

@@ -8,7 +8,7 @@
 # and gamma 0.995 (a 1 s horizon: with gamma 0.95 the policy converged to a myopic, saturating
 # optimum and fell 1+ point after its peak; a learning-rate decay to 0 only hid that fall).
 AeroQuarterCar-v0:
-  n_timesteps: !!float 3e6        # ~3-4 min on 2 shared cores; the best model comes at ~0.3-1M steps
+  n_timesteps: !!float 4.5e6      # ~80 s on 2 shared cores; the best model comes at ~0.9-4.5M steps
   policy: 'MlpPolicy'
   n_envs: 128                     # cars of the one native vector env (road seeds SEED .. SEED+127)
   normalize: "dict(norm_obs=True, norm_reward=False)"   # VecNormalize statistics are saved with the model
@@ -42,7 +42,9 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
-  critic_observation: state       # the value network also reads the simulator's states (the actor the sensors only):
+  observer: kalman                # the actor also reads lqg's Kalman estimate (a filter of the sensors): a policy with
+                                  # memory, learnt from scratch (agents/README.md, "PPO with a Kalman filter's memory")
+  critic_observation: state       # the value network also reads the simulator's states (the actor does not):
                                   # a privileged critic, agents/README.md "A privileged critic"
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
   action_distribution: bounded_mean_gaussian   # the clipped Gaussian with a tanh-bounded mean (agents/policies.py):

@@ -16,7 +16,7 @@ from aero_env.evaluation import evaluate_policy  # noqa: E402
 
 from agents.config import ConfigError, load_config  # noqa: E402
 import aero_bench  # noqa: E402, F401  (registers the residual base "lqg")
-from agents.residual import ResidualAgent, residual_of  # noqa: E402
+from agents.residual import FrontEndAgent, residual_of  # noqa: E402
 from agents.weights_only import AgentFormatError, load_agent, load_weights_only  # noqa: E402
 from baselines.lqg import LQGPolicy  # noqa: E402
 from baselines.residual import LQGResidual  # noqa: E402
@@ -38,7 +38,7 @@ class ConstantActor:
 
 
 def test_a_zero_residual_is_lqg_bit_for_bit():
-    agent = ResidualAgent(ConstantActor(0.0), LQGResidual(1.0))
+    agent = FrontEndAgent(ConstantActor(0.0), LQGResidual(1.0))
     a = evaluate_policy(agent, SEEDS, {"duration_s": 5.0})
     b = evaluate_policy(LQGPolicy(), SEEDS, {"duration_s": 5.0})
     for ra, rb in zip(a, b, strict=True):
@@ -56,7 +56,7 @@ def test_the_command_is_lqg_plus_the_scaled_residual_clipped():
     r = np.linspace(-1, 1, 6)
     np.testing.assert_array_equal(res.command(a0, r), np.clip(a0 + 0.5 * r, -1, 1))
     # a constant residual moves every command by scale * r until the stop
-    agent = ResidualAgent(ConstantActor(0.2), res)
+    agent = FrontEndAgent(ConstantActor(0.2), res)
     act, state = agent.predict(obs, None, np.ones(6, bool))
     np.testing.assert_allclose(act[:, 0], np.clip(a0 + 0.1, -1, 1), rtol=1e-6)
     np.testing.assert_allclose(state, res.next_state(xf, np.clip(a0 + 0.1, -1, 1)))
@@ -68,14 +68,14 @@ def test_the_training_wrapper_sees_what_the_agent_sees():
 
     spec = {"base": "lqg", "scale": 1.0}
     venv = make_training_vec_env({"duration_s": 0.05, "record_metrics": False}, 3, 5, backend="native",
-                                 reward_baseline="passive_twin", residual=spec)
+                                 reward_baseline="passive_twin", front={"residual": spec})
     plain = make_training_vec_env({"duration_s": 0.05, "record_metrics": False}, 3, 5, backend="native",
                                   reward_baseline="passive_twin")
-    agent, state = ResidualAgent(ConstantActor(0.3), residual_of(spec)), None
+    agent, state = FrontEndAgent(ConstantActor(0.3), residual_of(spec)), None
     f, o = venv.reset(), plain.reset()
     start = np.ones(3, bool)
     for _ in range(12):
-        ref, _, _ = agent.residual.features(o, state, start)
+        ref, _, _ = agent.front.features(o, state, start)
         np.testing.assert_array_equal(f, ref)
         a, state = agent.predict(o, state, start)
         f, _, d, _ = venv.step(np.full((3, 1), 0.3, np.float32))
@@ -130,7 +130,7 @@ def test_a_tiny_residual_run_starts_as_lqg_and_ships_as_a_residual_agent(tmp_pat
     manifest = json.loads((dest / "policy.json").read_text())
     assert manifest["residual"] == {"base": "lqg", "scale": 1.0} and manifest["observation_dim"] == 22
     agent = load_agent(dest)
-    assert isinstance(agent, ResidualAgent) and agent.files_sha256
+    assert isinstance(agent, FrontEndAgent) and agent.files_sha256
     trusted = load_agent(res.run_dir, trust_pickle=True)
     a = evaluate_policy(agent, SEEDS, {"duration_s": 2.0})
     b = evaluate_policy(trusted, SEEDS, {"duration_s": 2.0})
@@ -151,6 +151,7 @@ def test_a_manifest_with_a_bad_residual_is_refused(tmp_path):
         d.mkdir()
         shutil.copy(src / "policy.safetensors", d / "policy.safetensors")
         m = json.loads((src / "policy.json").read_text())
+        m.pop("observer", None)
         m["residual"] = bad
         (d / "policy.json").write_text(json.dumps(m))
         with pytest.raises(AgentFormatError, match="residual"):
