@@ -12,7 +12,7 @@
 # and gamma 0.995 (a 1 s horizon: with gamma 0.95 the policy converged to a myopic, saturating
 # optimum and fell 1+ point after its peak; a learning-rate decay to 0 only hid that fall).
 AeroQuarterCar-v0:
-  n_timesteps: !!float 3e6        # ~3-4 min on 2 shared cores; the best model comes at ~0.3-1M steps
+  n_timesteps: !!float 4.5e6      # ~2.5 min on 2 shared cores (the evaluations run the 7 conditions)
   policy: 'MlpPolicy'
   n_envs: 128                     # cars of the one native vector env (road seeds SEED .. SEED+127)
   normalize: "dict(norm_obs=True, norm_reward=False)"   # VecNormalize statistics are saved with the model
@@ -47,6 +47,8 @@ aero-bench:
   torch_threads: 1
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
+  observer: kalman                # lqg's Kalman estimate as the actor's memory, as configs/ppo.yml (the filter is
+                                  # designed at nominal; agents/README.md, "PPO with a Kalman filter's memory")
   critic_observation: state       # the privileged critic, as configs/ppo.yml (agents/README.md, "A privileged critic")
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
   eval_conditions:                # suite v3's quarter-car grid (nominal, then the six off-nominal ones)
