@@ -1,6 +1,6 @@
-# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 4 --run-dir runs/ppo_s4
+# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 1 --run-dir runs/obs/ppo_s1
 AeroQuarterCar-v0:
-  n_timesteps: 3000000
+  n_timesteps: 4500000
   policy: MlpPolicy
   n_envs: 128
   normalize: dict(norm_obs=True, norm_reward=False)
@@ -17,7 +17,8 @@ AeroQuarterCar-v0:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)
-aero-bench: {eval_freq: 65536, n_eval_episodes: 20, eval_duration_s: 10.0, checkpoint_freq: 262144,
-  keep_checkpoints: 2, save_replay_buffer: true, torch_threads: 1, device: cpu, backend: native,
+aero-bench: {eval_freq: 65536, n_eval_episodes: 20, eval_duration_s: 10.0, checkpoint_freq: 131072,
+  keep_checkpoints: 40, save_replay_buffer: true, torch_threads: 1, device: cpu, backend: native,
   reward_baseline: passive_twin, corner_weights: null, action_distribution: bounded_mean_gaussian,
-  learning_rate_floor: null, eval_conditions: null, action_range: null, critic_observation: state}
+  learning_rate_floor: null, eval_conditions: null, action_range: null, critic_observation: state,
+  residual_on: null, residual_scale: 1.0, observer: kalman}
