@@ -21,9 +21,10 @@ The config is validated first (:func:`agents.config.load_config`); then the run 
 SIGINT (Ctrl-C) or SIGTERM stops at the next environment step and writes a checkpoint; a
 second signal aborts at once (the previous checkpoint stays valid).  Every model directory and
 every record is written under a temporary name and renamed (see :mod:`agents.checkpoints`).
-``--resume DIR`` continues from ``latest.json``: the step count, the learning-rate schedule,
-the normalisation statistics, the replay buffer (off-policy) and the training roads' random
-streams continue.
+``--init-from MODEL --trust-pickle`` starts a new run from a trained model's weights and observation
+statistics (fine-tuning; :mod:`agents.init_from`).  ``--resume DIR`` continues from ``latest.json``: the
+step count, the learning-rate schedule, the normalisation statistics, the replay buffer (off-policy) and
+the training roads' random streams continue.
 
 ``run.json``'s ``status``: ``running`` while a session trains; ``completed``, ``stopped (time
 budget)`` (or ``stopped (<reason>)`` when ``train(on_eval=)`` asks for a stop), ``interrupted``
@@ -57,7 +58,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,7 @@ from aero_env.provenance import atomic_write_json, atomic_write_text, git_commit
 
 from agents import checkpoints as ck
 from agents.config import ALGOS, ConfigError, TrainConfig, load_config
+from agents.init_from import InitSource, apply_init_from, check_init_from
 from agents.seeds import SEED_RANGES, check_train_seed, eval_seeds
 
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
@@ -164,12 +166,14 @@ def make_evaluator(cfg: TrainConfig) -> Callable:
 
 
 def canonical_command(algo: str, config: str, seed: int, timesteps: int | None, run_dir: Path,
-                      resume: bool, max_minutes: float | None) -> str:
+                      resume: bool, max_minutes: float | None, init_from: Path | None = None) -> str:
     if resume:
         parts = ["aero-bench", "train", "--resume", str(run_dir)]
     else:
         parts = ["aero-bench", "train", "--algo", algo, "--config", str(config), "--seed", str(seed),
                  "--run-dir", str(run_dir)]
+        if init_from is not None:
+            parts += ["--init-from", str(init_from), "--trust-pickle"]
     if timesteps is not None:
         parts += ["--timesteps", str(timesteps)]
     if max_minutes is not None:
@@ -193,6 +197,8 @@ class RunPlan:
         ``run.json`` of the run being resumed (None for a new run).
     latest : dict or None
         Its ``latest.json`` pointer (the checkpoint to resume from).
+    init_from : InitSource or None
+        The model a new run starts from (``--init-from``; :mod:`agents.init_from`).
     """
 
     algo: str
@@ -203,11 +209,13 @@ class RunPlan:
     max_minutes: float | None
     prior: dict[str, Any] | None = None
     latest: dict[str, Any] | None = None
+    init_from: InitSource | None = None
 
     @property
     def command(self) -> str:
         return canonical_command(self.algo, self.cfg.source, self.seed, self.timesteps, self.run_path,
-                                 self.prior is not None, self.max_minutes)
+                                 self.prior is not None, self.max_minutes,
+                                 None if self.init_from is None else self.init_from.path)
 
 
 def _process_alive(pid: int) -> bool:
@@ -329,14 +337,19 @@ def _plan_new(algo: str | None, config: str | Path | None, seed: int | None, tim
 
 def plan_run(algo: str | None = None, config: str | Path | None = None, seed: int | None = None,
              timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
-             max_minutes: float | None = None) -> RunPlan:
+             max_minutes: float | None = None, init_from: str | Path | None = None,
+             trust_pickle: bool = False) -> RunPlan:
     """Validate every input of :func:`train` before anything is written; :class:`ConfigError` if one is bad."""
     if max_minutes is not None and not (max_minutes > 0 and math.isfinite(max_minutes)):
         raise ConfigError(f"--max-minutes must be positive, got {max_minutes!r}")
     if resume is not None:
+        if init_from is not None:
+            raise ConfigError("--init-from starts a new run; --resume continues from the run's own checkpoint")
         plan = _plan_resume(resume, algo, config, seed, timesteps, run_dir, max_minutes)
     else:
         plan = _plan_new(algo, config, seed, timesteps, run_dir, max_minutes)
+        if init_from is not None:
+            plan = replace(plan, init_from=check_init_from(init_from, trust_pickle, plan.algo, plan.cfg))
     try:
         check_train_seed(plan.seed, plan.cfg.n_envs)
     except (TypeError, ValueError) as e:
@@ -494,6 +507,7 @@ def _new_record(plan: RunPlan) -> dict[str, Any]:
         "seed_ranges": SEED_RANGES, "train_road_seeds": [plan.seed, plan.seed + cfg.n_envs - 1],
         "eval_road_seeds": [evs[0], evs[-1]], "eval_env_kwargs": eval_env_kwargs(cfg),
         "eval_conditions": eval_conditions_kwargs(cfg),
+        "init_from": None if plan.init_from is None else plan.init_from.record(),
         "versions": package_versions(), "commit": git_commit(),
         "target_timesteps": cfg.n_timesteps, "num_timesteps": 0, "wall_s": 0.0,
         "status": "running", "sessions": [],
@@ -536,8 +550,12 @@ def new_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None = N
 
 
 def _new_model(plan: RunPlan, venv):
-    """(model, venv) of a new run (:func:`new_model` with the run's seed and TensorBoard directory)."""
-    return new_model(plan.cfg, venv, plan.seed, str(plan.run_path / "tb"))
+    """(model, venv) of a new run (:func:`new_model` with the run's seed and TensorBoard directory), from
+    ``--init-from``'s weights and statistics when given."""
+    model, venv = new_model(plan.cfg, venv, plan.seed, str(plan.run_path / "tb"))
+    if plan.init_from is not None:
+        apply_init_from(plan.init_from, plan.algo, model, venv)
+    return model, venv
 
 
 def _resumed_model(plan: RunPlan, venv, log: Callable[[str], None]):
@@ -621,16 +639,17 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
           timesteps: int | None = None, run_dir: str | Path | None = None, resume: str | Path | None = None,
           progress_bar: bool = True, max_minutes: float | None = None, argv: Sequence[str] | None = None,
           log: Callable[[str], None] | None = None, heartbeat_interval_s: float = HEARTBEAT_INTERVAL_S,
-          on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None) -> TrainResult:
+          on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None,
+          init_from: str | Path | None = None, trust_pickle: bool = False) -> TrainResult:
     """Train (or resume) one agent; see the module docstring.  Errors in the inputs raise
     :class:`agents.config.ConfigError` (a ValueError) before anything trains.  ``heartbeat_interval_s``:
     seconds between heartbeats in ``run.json`` (tests use a short one).  ``on_eval``: called after each
     evaluation (:class:`agents.callbacks.TrainingMonitor`'s ``on_eval``: a returned reason stops the run,
-    status ``stopped (<reason>)``)."""
+    status ``stopped (<reason>)``).  ``init_from`` / ``trust_pickle``: ``--init-from`` / ``--trust-pickle``."""
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     if _positive(heartbeat_interval_s) is None:
         raise ValueError(f"heartbeat_interval_s must be a positive number, got {heartbeat_interval_s!r}")
-    plan = plan_run(algo, config, seed, timesteps, run_dir, resume, max_minutes)
+    plan = plan_run(algo, config, seed, timesteps, run_dir, resume, max_minutes, init_from, trust_pickle)
 
     import torch
 
@@ -641,7 +660,8 @@ def train(algo: str | None = None, config: str | Path | None = None, seed: int |
 
 
 def _train_session(plan: RunPlan, rec: RunRecord, progress_bar: bool, max_minutes: float | None,
-                   on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None) -> TrainResult:
+                   on_eval: Callable[[int, dict[str, Any], float], str | None] | None = None,
+          init_from: str | Path | None = None, trust_pickle: bool = False) -> TrainResult:
     """The session of :func:`train` once ``run.json`` says it runs: set up, learn, record the outcome."""
     from agents.algos import OFF_POLICY
     from agents.callbacks import StopFlag, TrainingMonitor
@@ -710,6 +730,10 @@ def add_arguments(p) -> None:
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="stop (with a checkpoint) after this much wall time in this session")
+    p.add_argument("--init-from", metavar="MODEL", help="start a new run from this trained model's weights and "
+                   "observation statistics (a model directory, a run or a zip; fine-tuning); needs --trust-pickle")
+    p.add_argument("--trust-pickle", action="store_true", help="allow --init-from to unpickle MODEL (only files "
+                   "you trust)")
     p.add_argument("--no-progress-bar", action="store_true", help="no progress bar")
 
 
@@ -717,7 +741,7 @@ def run_cli(args) -> int:
     """Run ``aero-bench train`` for parsed ``args``; print the outcome; return the exit code."""
     res = train(algo=args.algo, config=args.config, seed=args.seed, timesteps=args.timesteps,
                 run_dir=args.run_dir, resume=args.resume, progress_bar=not args.no_progress_bar,
-                max_minutes=args.max_minutes)
+                max_minutes=args.max_minutes, init_from=args.init_from, trust_pickle=args.trust_pickle)
     print(f"{res.status}: {res.num_timesteps} steps in {res.wall_s:.0f} s; best {res.selection_metric} "
           f"{'n/a' if res.best_J_RH is None else f'{res.best_J_RH:.4f}'}; run directory {res.run_dir}")
     if res.status != "completed":
