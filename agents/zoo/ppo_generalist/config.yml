@@ -1,6 +1,6 @@
-# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 1 --run-dir runs/gen_priv1
+# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 1 --run-dir runs/obs/ft_s1 --init-from agents/zoo/ppo --trust-pickle --timesteps 2000000
 AeroQuarterCar-v0:
-  n_timesteps: 3000000
+  n_timesteps: 2000000
   policy: MlpPolicy
   n_envs: 128
   normalize: dict(norm_obs=True, norm_reward=False)
@@ -50,3 +50,6 @@ aero-bench:
   - {airfoil_area: 0.15}
   action_range: null
   critic_observation: state
+  residual_on: null
+  residual_scale: 1.0
+  observer: kalman
