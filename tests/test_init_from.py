@@ -8,32 +8,20 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
 
 pytest.importorskip("stable_baselines3")
 
 import aero_bench  # noqa: E402, F401  (registers the observer "kalman")
 from agents.config import ConfigError  # noqa: E402
 from agents.train import plan_run, train  # noqa: E402
+from front_end_helpers import shrunk_config  # noqa: E402
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs"
-ENV = "AeroQuarterCar-v0"
-
-
-def _tiny(tmp_path: Path, source: str, name: str, **section) -> Path:
-    data = yaml.safe_load((CONFIGS / source).read_text())
-    data[ENV].update(n_timesteps=1024, n_envs=2, n_steps=256, batch_size=128, n_epochs=2, **section)
-    data[ENV]["env_kwargs"]["duration_s"] = 1.0
-    data["aero-bench"].update(eval_freq=512, n_eval_episodes=2, eval_duration_s=1.0, checkpoint_freq=512)
-    p = tmp_path / name
-    p.write_text(yaml.safe_dump(data, sort_keys=False))
-    return p
 
 
 @pytest.fixture(scope="module")
 def source_run(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("src")
-    res = train(algo="ppo", config=_tiny(tmp, "ppo.yml", "ppo.yml"), seed=0, run_dir=tmp / "run",
+    res = train(algo="ppo", config=shrunk_config(tmp, "ppo.yml", "ppo.yml"), seed=0, run_dir=tmp / "run",
                 progress_bar=False, argv=["t"], log=lambda msg: None)
     assert res.status == "completed"
     return res.run_dir
@@ -47,7 +35,7 @@ def test_a_run_from_a_model_starts_with_its_weights_and_statistics(source_run, t
     from agents.train import _new_model, training_env
     from agents.weights_only import load_sb3_trusted
 
-    cfg = _tiny(tmp_path, "ppo_generalist.yml", "gen.yml")
+    cfg = shrunk_config(tmp_path, "ppo_generalist.yml", "gen.yml")
     plan = plan_run("ppo", cfg, 3, run_dir=tmp_path / "ft", init_from=source_run, trust_pickle=True)
     model, venv = _new_model(plan, training_env(plan.cfg, 3))
     after_init = torch.get_rng_state()
@@ -69,7 +57,7 @@ def test_a_run_from_a_model_starts_with_its_weights_and_statistics(source_run, t
 def test_the_run_records_its_source_and_its_step_0_is_the_source(source_run, tmp_path):
     from agents.weights_only import sha256_file
 
-    cfg = _tiny(tmp_path, "ppo_generalist.yml", "gen.yml")
+    cfg = shrunk_config(tmp_path, "ppo_generalist.yml", "gen.yml")
     res = train(algo="ppo", config=cfg, seed=3, run_dir=tmp_path / "ft", progress_bar=False, argv=["t"],
                 log=lambda msg: None, init_from=source_run, trust_pickle=True)
     assert res.status == "completed"
@@ -89,7 +77,7 @@ def test_the_run_records_its_source_and_its_step_0_is_the_source(source_run, tmp
     ("ppo_generalist.yml", {"trust_pickle": True, "resume": "x"}, "--resume"),
 ])
 def test_a_bad_source_is_refused_before_anything_is_written(source_run, tmp_path, config, kw, needle):
-    cfg = _tiny(tmp_path, config, "c.yml")
+    cfg = shrunk_config(tmp_path, config, "c.yml")
     resume = kw.pop("resume", None)
     with pytest.raises(ConfigError, match="init-from") as e:
         plan_run(None if resume else "ppo", None if resume else cfg, 0, run_dir=None if resume else tmp_path / "r",
@@ -99,7 +87,7 @@ def test_a_bad_source_is_refused_before_anything_is_written(source_run, tmp_path
 
 
 def test_networks_of_another_shape_are_refused_naming_the_source(source_run, tmp_path):
-    cfg = _tiny(tmp_path, "ppo_generalist.yml", "wide.yml",
+    cfg = shrunk_config(tmp_path, "ppo_generalist.yml", "wide.yml",
                 policy_kwargs="dict(net_arch=dict(pi=[32, 32], vf=[64, 64]), log_std_init=-0.5)")
     with pytest.raises(ConfigError, match="do not fit"):
         train(algo="ppo", config=cfg, seed=0, run_dir=tmp_path / "r", progress_bar=False, argv=["t"],

@@ -18,9 +18,10 @@ from aero_env.evaluation import evaluate_policy  # noqa: E402
 
 from agents.config import ConfigError, load_config  # noqa: E402
 import aero_bench  # noqa: E402, F401  (registers the observer "kalman")
-from agents.residual import FrontEndAgent, front_of  # noqa: E402
+from agents.residual import FrontEndAgent  # noqa: E402
 from agents.weights_only import AgentFormatError, load_agent, load_weights_only  # noqa: E402
 from baselines.lqg import LQGPolicy  # noqa: E402
+from front_end_helpers import ConstantActor, check_the_wrapper_sees_what_the_agent_sees, front_config, shrunk_config  # noqa: E402,E501
 from baselines.residual import KalmanObserver  # noqa: E402
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
@@ -40,15 +41,6 @@ class LinearActor:
         x = features[:, self.n_sensors:].astype(np.float64) * self.scale
         return (-(x @ self.K))[:, None].astype(np.float32), None
 
-
-class ConstantActor:
-    name = "constant"
-
-    def __init__(self, r: float) -> None:
-        self.r = r
-
-    def predict(self, features, state=None, episode_start=None, deterministic=True):
-        return np.full((features.shape[0], 1), self.r, dtype=np.float32), None
 
 
 def test_lqg_law_on_the_observer_is_lqg():
@@ -88,31 +80,12 @@ def test_the_estimate_is_memory():
 
 
 def test_the_training_wrapper_sees_what_the_agent_sees():
-    from agents.envs import make_training_vec_env
-
-    kw = {"duration_s": 0.05, "record_metrics": False}
-    venv = make_training_vec_env(kw, 3, 5, backend="native", reward_baseline="passive_twin",
-                                 front={"observer": "kalman"})
-    plain = make_training_vec_env(kw, 3, 5, backend="native", reward_baseline="passive_twin")
-    agent, state = FrontEndAgent(ConstantActor(0.3), front_of({"observer": "kalman"})), None
-    f, o = venv.reset(), plain.reset()
-    assert venv.observation_space.shape == (21,)
-    start = np.ones(3, bool)
-    for _ in range(12):
-        ref, _, _ = agent.front.features(o, state, start)
-        np.testing.assert_array_equal(f, ref)
-        a, state = agent.predict(o, state, start)
-        f, _, d, _ = venv.step(np.full((3, 1), 0.3, np.float32))
-        o, _, _, _ = plain.step(a)
-        start = d
+    """The features the policy trains on are the ones the shipped agent computes from the same sensors."""
+    check_the_wrapper_sees_what_the_agent_sees({"observer": "kalman"}, 21)
 
 
 def _config(tmp_path, algo: str, env_id: str = ENV, **run) -> str:
-    data = {env_id: {"n_timesteps": 1000, "policy": "MlpPolicy", "n_envs": 2},
-            "aero-bench": {"backend": "native", "observer": "kalman", **run}}
-    p = tmp_path / f"{algo}.yml"
-    p.write_text(yaml.safe_dump(data))
-    return str(p)
+    return front_config(tmp_path, algo, env_id, {"observer": "kalman", **run})
 
 
 @pytest.mark.parametrize("algo, env_id, run, needle", [
@@ -131,13 +104,8 @@ def test_a_tiny_observer_run_ships_as_a_front_end_agent(tmp_path):
     from agents.weights_only import main as wo_main
     from agents.zoo import export_agent
 
-    data = yaml.safe_load((CONFIGS / "ppo.yml").read_text())
-    assert data["aero-bench"]["observer"] == "kalman"
-    data[ENV].update(n_timesteps=1024, n_envs=2, n_steps=256, batch_size=128, n_epochs=2)
-    data[ENV]["env_kwargs"]["duration_s"] = 1.0
-    data["aero-bench"].update(eval_freq=512, n_eval_episodes=2, eval_duration_s=1.0, checkpoint_freq=512)
-    cfg = tmp_path / "ppo.yml"
-    cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert yaml.safe_load((CONFIGS / "ppo.yml").read_text())["aero-bench"]["observer"] == "kalman"
+    cfg = shrunk_config(tmp_path, "ppo.yml", "ppo.yml")
     res = train(algo="ppo", config=cfg, seed=0, run_dir=tmp_path / "run", progress_bar=False, argv=["t"],
                 log=lambda msg: None)
     assert res.status == "completed"

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 pytest.importorskip("stable_baselines3")
 
@@ -16,25 +15,15 @@ from aero_env.evaluation import evaluate_policy  # noqa: E402
 
 from agents.config import ConfigError, load_config  # noqa: E402
 import aero_bench  # noqa: E402, F401  (registers the residual base "lqg")
-from agents.residual import FrontEndAgent, residual_of  # noqa: E402
+from agents.residual import FrontEndAgent  # noqa: E402
 from agents.weights_only import AgentFormatError, load_agent, load_weights_only  # noqa: E402
 from baselines.lqg import LQGPolicy  # noqa: E402
+from front_end_helpers import ConstantActor, check_the_wrapper_sees_what_the_agent_sees, front_config, shrunk_config  # noqa: E402,E501
 from baselines.residual import LQGResidual  # noqa: E402
 CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 ENV = "AeroQuarterCar-v0"
 SEEDS = [1_000_000, 1_000_001]
 
-
-class ConstantActor:
-    """An actor that always outputs ``r``."""
-
-    name = "constant"
-
-    def __init__(self, r: float) -> None:
-        self.r = r
-
-    def predict(self, features, state=None, episode_start=None, deterministic=True):
-        return np.full((features.shape[0], 1), self.r, dtype=np.float32), None
 
 
 def test_a_zero_residual_is_lqg_bit_for_bit():
@@ -64,31 +53,11 @@ def test_the_command_is_lqg_plus_the_scaled_residual_clipped():
 
 def test_the_training_wrapper_sees_what_the_agent_sees():
     """The features the policy trains on are the ones the shipped agent computes from the same sensors."""
-    from agents.envs import make_training_vec_env
-
-    spec = {"base": "lqg", "scale": 1.0}
-    venv = make_training_vec_env({"duration_s": 0.05, "record_metrics": False}, 3, 5, backend="native",
-                                 reward_baseline="passive_twin", front={"residual": spec})
-    plain = make_training_vec_env({"duration_s": 0.05, "record_metrics": False}, 3, 5, backend="native",
-                                  reward_baseline="passive_twin")
-    agent, state = FrontEndAgent(ConstantActor(0.3), residual_of(spec)), None
-    f, o = venv.reset(), plain.reset()
-    start = np.ones(3, bool)
-    for _ in range(12):
-        ref, _, _ = agent.front.features(o, state, start)
-        np.testing.assert_array_equal(f, ref)
-        a, state = agent.predict(o, state, start)
-        f, _, d, _ = venv.step(np.full((3, 1), 0.3, np.float32))
-        o, _, _, _ = plain.step(a)
-        start = d
+    check_the_wrapper_sees_what_the_agent_sees({"residual": {"base": "lqg", "scale": 1.0}}, 22)
 
 
 def _config(tmp_path, algo: str, env_id: str = ENV, **run) -> str:
-    data = {env_id: {"n_timesteps": 1000, "policy": "MlpPolicy", "n_envs": 2},
-            "aero-bench": {"backend": "native", "residual_on": "lqg", **run}}
-    p = tmp_path / f"{algo}.yml"
-    p.write_text(yaml.safe_dump(data))
-    return str(p)
+    return front_config(tmp_path, algo, env_id, {"residual_on": "lqg", **run})
 
 
 @pytest.mark.parametrize("algo, env_id, run, field, needle", [
@@ -109,12 +78,7 @@ def test_a_tiny_residual_run_starts_as_lqg_and_ships_as_a_residual_agent(tmp_pat
     from agents.train import train
     from agents.zoo import export_agent
 
-    data = yaml.safe_load((CONFIGS / "ppo_residual.yml").read_text())
-    data[ENV].update(n_timesteps=1024, n_envs=2, n_steps=256, batch_size=128, n_epochs=2)
-    data[ENV]["env_kwargs"]["duration_s"] = 1.0
-    data["aero-bench"].update(eval_freq=512, n_eval_episodes=2, eval_duration_s=1.0, checkpoint_freq=512)
-    cfg = tmp_path / "ppo_residual.yml"
-    cfg.write_text(yaml.safe_dump(data, sort_keys=False))
+    cfg = shrunk_config(tmp_path, "ppo_residual.yml", "ppo_residual.yml")
     res = train(algo="ppo", config=cfg, seed=0, run_dir=tmp_path / "run", progress_bar=False, argv=["t"],
                 log=lambda msg: None)
     assert res.status == "completed"
