@@ -351,6 +351,10 @@ class RunSettings:
         -1, 1)``; the agent starts as ``lqg``.  Default None: the policy's output is the command.  rl_zoo3 ignores it.
     residual_scale : float
         The residual's scale (> 0; default 1: ``r`` spans the whole command range).
+    log_std_min : float or None
+        PPO with ``action_distribution`` ``bounded_mean_gaussian`` / ``squashed_gaussian`` or ``critic_observation:
+        state`` (the policy classes of :mod:`agents.policies`): a floor under the Gaussian's log std
+        (:class:`agents.policies.LogStdFloorMixin`).  Default None: SB3's free log std.  rl_zoo3 ignores it.
     observer : {"kalman"} or None
         On ``AeroQuarterCar-v0`` only: the policy also reads ``lqg``'s Kalman estimate, a filter of the sensors
         (:mod:`agents.residual`, :class:`baselines.residual.KalmanObserver`): a policy with memory; its output is
@@ -393,6 +397,7 @@ class RunSettings:
     residual_on: str | None = None
     residual_scale: float = 1.0
     observer: str | None = None
+    log_std_min: float | None = None
 
     @property
     def front(self) -> dict[str, Any]:
@@ -452,7 +457,7 @@ _RUN_KEYS = {
     "learning_rate_floor": c_optional(c_learning_rate_floor), "eval_conditions": c_optional(c_eval_conditions),
     "action_range": c_optional(c_action_range), "critic_observation": c_choice(*CRITIC_OBSERVATIONS),
     "residual_on": c_optional(c_choice(*RESIDUAL_BASES)), "residual_scale": c_float(0.0, lo_open=True),
-    "observer": c_optional(c_choice(*OBSERVERS)),
+    "observer": c_optional(c_choice(*OBSERVERS)), "log_std_min": c_optional(c_float(-20.0, 2.0)),
 }
 
 
@@ -719,6 +724,12 @@ def config_from_dict(data: Mapping[str, Any], algo: str, env_id: str = ENV_ID, s
         raise errors.err(f"{RUN_SECTION}.residual_on",
                          f"{run.residual_on!r} only for ppo on AeroQuarterCar-v0 (got algo {algo!r}, {env_id}); "
                          f"remove it")
+    if run.log_std_min is not None and (algo != "ppo" or (run.action_distribution == "gaussian"
+                                                          and run.critic_observation == "sensors")):
+        raise errors.err(f"{RUN_SECTION}.log_std_min",
+                         f"only for ppo with action_distribution bounded_mean_gaussian / squashed_gaussian or "
+                         f"critic_observation: state (aero-bench's policy classes; got algo {algo!r}, "
+                         f"action_distribution {run.action_distribution!r}); remove it")
     if run.observer is not None and (env_id != "AeroQuarterCar-v0" or run.residual_on is not None):
         raise errors.err(f"{RUN_SECTION}.observer",
                          f"{run.observer!r} only on AeroQuarterCar-v0 and without residual_on (got {env_id}, "

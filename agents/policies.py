@@ -20,6 +20,9 @@ no closed form (SB3 then uses ``-mean(log p)``, which with ``ent_coef: 0`` is no
 Chosen by ``action_distribution: squashed_gaussian`` in a config's ``aero-bench`` section
 (:class:`agents.config.RunSettings`; rl_zoo3 ignores that section and trains the clipped Gaussian).
 
+A floor under the std (``aero-bench.log_std_min``): every policy class here takes ``log_std_min``
+(:class:`LogStdFloorMixin`).
+
 A privileged critic (``critic_observation: state``): every policy class here takes ``actor_inputs=k``.
 The observation is then the sensors (its first k entries) followed by what only the simulator knows
 (:class:`agents.envs.PrivilegedCriticVecEnv`); :class:`ActorCriticExtractor` feeds the actor the first k
@@ -103,6 +106,28 @@ class ActorInputsMixin:
         return {**super()._get_constructor_parameters(), "actor_inputs": self.actor_inputs}
 
 
+class LogStdFloorMixin:
+    """``log_std_min=m`` (default None: SB3's free log std): the Gaussian's log std is ``max(log_std, m)``.
+
+    PPO's state-independent log std falls through training (configs/ppo.yml's from -0.5 to -2.6 over 13M steps:
+    a std of 0.07), and the policy's mean then moves further per update at the same clip range; a floor keeps the
+    exploration noise, and so the size of an update, bounded (agents/README.md, "A floor under the std").  Below
+    the floor the parameter gets no gradient; the deterministic action (the mean, what is exported) is unchanged.
+    """
+
+    def __init__(self, *args, log_std_min: float | None = None, **kwargs) -> None:
+        self.log_std_min = None if log_std_min is None else float(log_std_min)
+        super().__init__(*args, **kwargs)
+
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor):
+        if self.log_std_min is None:
+            return super()._get_action_dist_from_latent(latent_pi)
+        return self.action_dist.proba_distribution(self.action_net(latent_pi), self.log_std.clamp(min=self.log_std_min))
+
+    def _get_constructor_parameters(self) -> dict:
+        return {**super()._get_constructor_parameters(), "log_std_min": self.log_std_min}
+
+
 def with_critic_entries(obs, model):
     """``obs`` (N, d) with zeros appended up to ``model``'s observation size: the entries a privileged
     critic reads after the sensors (:class:`ActorCriticExtractor`'s actor ignores them); ``obs`` itself
@@ -136,11 +161,12 @@ class TanhGaussianDistribution(DiagGaussianDistribution):
         return th.tanh(super().mode())
 
 
-class PrivilegedCriticMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
-    """SB3's ``MlpPolicy`` (clipped Gaussian) that takes ``actor_inputs`` (:class:`ActorInputsMixin`)."""
+class PrivilegedCriticMlpPolicy(LogStdFloorMixin, ActorInputsMixin, ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` (clipped Gaussian) that takes ``actor_inputs`` (:class:`ActorInputsMixin`) and
+    ``log_std_min`` (:class:`LogStdFloorMixin`)."""
 
 
-class SquashedMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
+class SquashedMlpPolicy(LogStdFloorMixin, ActorInputsMixin, ActorCriticPolicy):
     """SB3's ``MlpPolicy`` (actor-critic, separate MLPs) with :class:`TanhGaussianDistribution`.
 
     The action space must be [-1, 1] in every dimension (the env's): ``squash_output`` is set, so
@@ -162,7 +188,7 @@ class SquashedMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
         super()._build(lr_schedule)
 
 
-class BoundedMeanMlpPolicy(ActorInputsMixin, ActorCriticPolicy):
+class BoundedMeanMlpPolicy(LogStdFloorMixin, ActorInputsMixin, ActorCriticPolicy):
     """SB3's ``MlpPolicy`` (clipped Gaussian) whose mean is ``tanh`` of the action head: ``mu in (-1, 1)``.
 
     The samples ``mu + sigma eps`` are still clipped to the bounds by SB3, so the log-density is

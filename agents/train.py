@@ -542,6 +542,8 @@ def new_model(cfg: TrainConfig, venv, seed: int, tensorboard_log: str | None = N
     kwargs = cfg.sb3_kwargs()
     if cfg.run.critic_observation == "state":  # the actor reads the sensors, the first entries
         kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "actor_inputs": venv.sensor_dim}
+    if cfg.run.log_std_min is not None:  # a floor under the std (agents.policies.LogStdFloorMixin)
+        kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "log_std_min": cfg.run.log_std_min}
     if cfg.normalize is not None:
         venv = VecNormalize(venv, **cfg.normalize.kwargs(cfg.gamma))
     model = algo_class(cfg.algo)(cfg.policy_class(), venv, seed=seed, device=cfg.run.device,

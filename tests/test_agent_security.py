@@ -134,8 +134,11 @@ def test_trust_pickle_is_what_unpickles(tmp_path):
 def test_shipped_names_load_weights_only():
     from aero_bench.registry import make_policy
 
-    pol = make_policy("ppo")
-    assert isinstance(pol, wo.WeightsOnlyPolicy) and pol.path == str(PPO / "policy.json")
+    from agents.residual import FrontEndAgent
+
+    pol = make_policy("ppo")  # the weights-only actor behind its Kalman observer (the manifest's "observer")
+    assert isinstance(pol, FrontEndAgent) and isinstance(pol.actor, wo.WeightsOnlyPolicy)
+    assert pol.path == str(PPO / "policy.json")
 
 
 # ============================================================================ item 2: agent files are data
