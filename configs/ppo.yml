@@ -8,7 +8,7 @@
 # and gamma 0.995 (a 1 s horizon: with gamma 0.95 the policy converged to a myopic, saturating
 # optimum and fell 1+ point after its peak; a learning-rate decay to 0 only hid that fall).
 AeroQuarterCar-v0:
-  n_timesteps: !!float 4.5e6      # ~80 s on 2 shared cores; the best model comes at ~0.9-4.5M steps
+  n_timesteps: !!float 9e6        # ~3 min on 2 shared cores; the best model comes at ~0.9-9M steps
   policy: 'MlpPolicy'
   n_envs: 128                     # cars of the one native vector env (road seeds SEED .. SEED+127)
   normalize: "dict(norm_obs=True, norm_reward=False)"   # VecNormalize statistics are saved with the model
@@ -49,3 +49,5 @@ aero-bench:
   reward_baseline: passive_twin   # reward - passive car's reward on the same road (agents.envs.PassiveTwinVecEnv)
   action_distribution: bounded_mean_gaussian   # the clipped Gaussian with a tanh-bounded mean (agents/policies.py):
                                   # with an unbounded mean the policy crept into saturation after its peak
+  log_std_min: -1.5               # a floor under the log std (std >= 0.22): without it the std fell to 0.07 and the
+                                  # policy 0.49 points after a late peak (agents/README.md, "A floor under the std")

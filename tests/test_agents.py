@@ -192,7 +192,11 @@ def test_tiny_training_run_gives_an_evaluable_policy(tmp_path, algo):
         with pytest.raises(UnsafeAgentFile, match="--trust-pickle"):  # a run's files are SB3 pickles
             make_policy(str(ref))
         agent = make_policy(str(ref), trust_pickle=True)  # the weights-only actor of the trusted pickles
-        assert isinstance(agent, WeightsOnlyPolicy) and agent.algo.lower() == algo
+        if algo == "ppo":  # configs/ppo.yml's actor reads lqg's Kalman estimate too: the actor behind its observer
+            from agents.residual import FrontEndAgent
+
+            assert isinstance(agent, FrontEndAgent) and agent.manifest["observer"] == "kalman"
+        assert isinstance(getattr(agent, "actor", agent), WeightsOnlyPolicy) and agent.algo.lower() == algo
         assert agent.manifest["obs_normalization"] is not None
         recs = evaluate_policy(agent, LEADERBOARD, {"duration_s": 1.0})
         assert len(recs) == 2 and all(math.isfinite(r["J_RH"]) for r in recs)
@@ -234,16 +238,17 @@ def test_loaded_policy_normalises_like_vecnormalize(tmp_path):
 
     from agents.policies import with_critic_entries
 
-    # configs/ppo.yml's privileged critic: the model's observation is the 8 sensors and the simulator's states
+    # configs/ppo.yml: the actor reads the sensors and lqg's Kalman estimate (21 features), the privileged critic
+    # also the simulator's states
     venv = make_training_vec_env({"duration_s": 1.0}, 1, 0, backend="native", reward_baseline="passive_twin",
-                                 critic_observation="state")
+                                 critic_observation="state", front={"observer": "kalman"})
     vn = VecNormalize.load(str(Path(agent.path) / "vecnormalize.pkl"), venv)
     vn.training = False
-    obs = np.random.default_rng(0).normal(size=(5, 8)).astype(np.float32) * 3
-    full = with_critic_entries(obs, agent.model)
-    assert full.shape == (5, venv.observation_space.shape[0]) and full.shape[1] > 8
+    features = np.random.default_rng(0).normal(size=(5, 21)).astype(np.float32) * 3
+    full = with_critic_entries(features, agent.model)
+    assert full.shape == (5, venv.observation_space.shape[0]) and full.shape[1] > 21
     np.testing.assert_allclose(agent.normalizer(full), vn.normalize_obs(full), rtol=1e-6, atol=1e-6)
-    a, _ = agent.predict(obs)
+    a, _ = agent.actor.predict(features)
     b, _ = agent.model.predict(vn.normalize_obs(full), deterministic=True)
     np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-6)
     assert np.abs(agent.normalizer.mean).sum() > 0  # statistics were learned, not defaults

@@ -27,10 +27,10 @@ def test_shipped_ppo_config_is_native_with_a_bounded_mean():
 
 
 def test_short_native_run_improves_j_rh_over_its_initial_policy(tmp_path):
-    """The shipped configs/ppo.yml, unchanged but for the step count and a cheaper evaluation: a few
+    """The shipped configs/ppo.yml, unchanged but for the step count and a cheaper evaluation: eight
     rollouts on the native backend take the held-out J_RH well below the initial policy's (~1)."""
     data = yaml.safe_load((ROOT / "configs" / "ppo.yml").read_text())
-    steps = 4 * data[ENV]["n_envs"] * data[ENV]["n_steps"]
+    steps = 8 * data[ENV]["n_envs"] * data[ENV]["n_steps"]  # 8 rollouts (4 gained 1.98 points with the observer)
     data[ENV]["n_timesteps"] = steps
     data["aero-bench"].update(eval_freq=steps, n_eval_episodes=8, eval_duration_s=5.0, checkpoint_freq=steps)
     p = tmp_path / "ppo.yml"

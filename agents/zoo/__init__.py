@@ -242,8 +242,9 @@ def _zero_schedule(_progress: float) -> float:
 
 
 def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None, *,
-               trust_pickle: bool = False) -> LearnedAgent:
-    """UNPICKLES: a :class:`LearnedAgent` (the SB3 model itself) from a shipped name or a path.
+               trust_pickle: bool = False):
+    """UNPICKLES: a :class:`LearnedAgent` (the SB3 model itself) from a shipped name or a path; with a front end in
+    its ``meta.json`` (``residual``, ``observer``), the :class:`agents.residual.FrontEndAgent` around it.
 
     Only with ``trust_pickle=True`` (else :class:`agents.weights_only.UnsafeAgentFile` naming the
     files, none opened).  The commands load agents with :func:`agents.weights_only.load_agent`
@@ -266,7 +267,11 @@ def load_agent(ref: str | Path, device: str = "cpu", name: str | None = None, *,
     except Exception as e:  # noqa: BLE001 - name the file whatever went wrong
         raise ValueError(f"{model_zip}: cannot load the {algo} model ({type(e).__name__}: {e})") from e
     normalizer = ObsNormalizer.load(vecnorm) if vecnorm is not None else None
-    return LearnedAgent(model, normalizer, name=name or str(ref), algo=algo, meta=meta, path=str(model_zip.parent))
+    agent = LearnedAgent(model, normalizer, name=name or str(ref), algo=algo, meta=meta, path=str(model_zip.parent))
+    from agents.residual import FrontEndAgent, front_entries, front_of
+
+    # a residual's or an observer's actor reads its front end's features, not the sensors
+    return FrontEndAgent(agent, front_of(meta)) if front_entries(meta) else agent
 
 
 def export_agent(run_or_model: str | Path, dest: str | Path) -> Path:
