@@ -38,7 +38,7 @@ aero-bench:
   n_eval_episodes: 20             # cheap: the evaluation runs the weights-only actor on one vector env
   eval_duration_s: 10.0
   checkpoint_freq: 131072         # every checkpoint kept: the drift, 3x past the best step, is read from them
-  keep_checkpoints: 40
+  keep_checkpoints: 70
   torch_threads: 1
   device: cpu
   backend: native                 # aero_env.sb3 adapter (VecMonitor for the episode returns)
