@@ -1,6 +1,6 @@
-# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 1 --run-dir runs/obs/ppo_s1
+# resolved from configs/ppo.yml by: aero-bench train --algo ppo --config configs/ppo.yml --seed 1 --run-dir runs/floor/ppo_s1
 AeroQuarterCar-v0:
-  n_timesteps: 4500000
+  n_timesteps: 9000000
   policy: MlpPolicy
   n_envs: 128
   normalize: dict(norm_obs=True, norm_reward=False)
@@ -18,7 +18,7 @@ AeroQuarterCar-v0:
   max_grad_norm: 0.5
   policy_kwargs: dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)
 aero-bench: {eval_freq: 65536, n_eval_episodes: 20, eval_duration_s: 10.0, checkpoint_freq: 131072,
-  keep_checkpoints: 40, save_replay_buffer: true, torch_threads: 1, device: cpu, backend: native,
+  keep_checkpoints: 70, save_replay_buffer: true, torch_threads: 1, device: cpu, backend: native,
   reward_baseline: passive_twin, corner_weights: null, action_distribution: bounded_mean_gaussian,
   learning_rate_floor: null, eval_conditions: null, action_range: null, critic_observation: state,
-  residual_on: null, residual_scale: 1.0, observer: kalman}
+  residual_on: null, residual_scale: 1.0, observer: kalman, log_std_min: -1.5}
