@@ -1,4 +1,4 @@
-# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 1 --run-dir runs/obs/ft_s1 --init-from agents/zoo/ppo --trust-pickle --timesteps 2000000
+# resolved from configs/ppo_generalist.yml by: aero-bench train --algo ppo --config configs/ppo_generalist.yml --seed 1 --run-dir runs/floor/ft_s1 --init-from agents/zoo/ppo --trust-pickle --timesteps 2000000
 AeroQuarterCar-v0:
   n_timesteps: 2000000
   policy: MlpPolicy
@@ -53,3 +53,4 @@ aero-bench:
   residual_on: null
   residual_scale: 1.0
   observer: kalman
+  log_std_min: null
