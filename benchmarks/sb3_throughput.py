@@ -41,6 +41,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv  # noqa: E402
 
+import aero_bench  # noqa: E402, F401  (registers the front ends of the configs: observer, residual base)
 import aero_env  # noqa: E402, F401
 from aero_env import kernels  # noqa: E402
 from aero_env.sb3 import AeroSB3VecEnv  # noqa: E402
