@@ -9,7 +9,7 @@ The library (:mod:`aero_env`) imports nothing from here.
 """
 
 from aero_env import __version__
-from agents.residual import register_base, register_observer
+from agents.residual import register_front_end
 
 
 def _lqg_residual(scale: float):
@@ -24,7 +24,8 @@ def _kalman_observer():
     return KalmanObserver()
 
 
-register_base("lqg", _lqg_residual)  # the residual base of ppo-residual (agents.residual; baselines.residual)
-register_observer("kalman", _kalman_observer)  # the memory of ppo and ppo-generalist
+# the residual base of ppo-residual and the memory of ppo / ppo-generalist (agents.residual; baselines.residual)
+register_front_end("residual", "lqg", _lqg_residual)
+register_front_end("observer", "kalman", _kalman_observer)
 
 __all__ = ["__version__"]

@@ -17,17 +17,12 @@ the source's path and sha256s (``init_from``).
 from __future__ import annotations
 
 import copy
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from agents.config import ConfigError, TrainConfig
 from agents.residual import front_entries
-
-
-def _sha256(path: Path | None) -> str | None:
-    return None if path is None else hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -40,8 +35,10 @@ class InitSource:
 
     def record(self) -> dict[str, Any]:
         """``run.json``'s ``init_from``: the path as given and the sha256 of each file."""
-        return {"path": str(self.path), "model_sha256": _sha256(self.model_zip),
-                "vecnormalize_sha256": _sha256(self.vecnormalize)}
+        from agents.weights_only import sha256_file
+
+        return {"path": str(self.path), "model_sha256": sha256_file(self.model_zip),
+                "vecnormalize_sha256": None if self.vecnormalize is None else sha256_file(self.vecnormalize)}
 
 
 def check_init_from(path: str | Path, trust_pickle: bool, algo: str, cfg: TrainConfig) -> InitSource:

@@ -15,8 +15,8 @@ One definition of each front end (:class:`baselines.residual.LQGResidual`, :clas
 registered by the application: ``baselines`` and ``agents`` do not import each other) serves the places that use
 it: the training wrapper (:class:`FrontEndVecEnv`), the evaluated and shipped agent (:class:`FrontEndAgent` around
 the weights-only actor of the features; the manifest's ``residual`` or ``observer`` entry) and the studies
-``benchmarks/ppo_residual_lqg.py`` and ``benchmarks/ppo_observer.py``.  agents/README.md, "PPO as a residual on lqg,
-with the privileged critic" and "PPO with a Kalman filter's memory".
+``benchmarks/ppo_residual_lqg.py`` and ``benchmarks/generalist_condition.py --observer``.  agents/README.md, "PPO
+as a residual on lqg, with the privileged critic" and "PPO with a Kalman filter's memory".
 """
 
 from __future__ import annotations
@@ -40,28 +40,29 @@ OBSERVERS = ("kalman",)
 #: The entries of a run's meta / a manifest that put a front end before the actor (at most one of them).
 FRONT_KEYS = ("residual", "observer")
 
-#: Residual bases by name: a factory ``scale -> base`` (the base's ``features``, ``command``, ``next_state`` and
-#: ``feature_dim``, as :class:`baselines.residual.LQGResidual`), registered by the application (``aero_bench``).
-_BASES: dict[str, Any] = {}
+#: The front ends an application may register, by kind (the name of their entry in a run's meta / a manifest).
+_KNOWN = {"residual": RESIDUAL_BASES, "observer": OBSERVERS}
+
+#: Registered front ends by (kind, name): a residual base's factory ``scale -> front end`` (as
+#: :class:`baselines.residual.LQGResidual`), an observer's ``() -> front end`` (as
+#: :class:`baselines.residual.KalmanObserver`); the application (``aero_bench``) registers them.
+_REGISTRY: dict[tuple[str, str], Any] = {}
 
 
-def register_base(name: str, factory) -> None:
-    """Make ``factory(scale)`` the residual base ``name`` (one of :data:`RESIDUAL_BASES`)."""
-    if name not in RESIDUAL_BASES:
-        raise ValueError(f"unknown residual base {name!r}; known: {list(RESIDUAL_BASES)}")
-    _BASES[name] = factory
+def register_front_end(kind: str, name: str, factory) -> None:
+    """Make ``factory`` the front end ``name`` of ``kind`` (``"residual"``: one of :data:`RESIDUAL_BASES`,
+    called with the scale; ``"observer"``: one of :data:`OBSERVERS`, called with no argument)."""
+    if name not in _KNOWN.get(kind, ()):
+        raise ValueError(f"unknown front end {kind} {name!r}; known: {_KNOWN}")
+    _REGISTRY[kind, name] = factory
 
 
-#: Observers by name: a factory ``() -> front end`` (as :class:`baselines.residual.KalmanObserver`), registered by
-#: the application.
-_OBSERVERS: dict[str, Any] = {}
-
-
-def register_observer(name: str, factory) -> None:
-    """Make ``factory()`` the observer ``name`` (one of :data:`OBSERVERS`)."""
-    if name not in OBSERVERS:
-        raise ValueError(f"unknown observer {name!r}; known: {list(OBSERVERS)}")
-    _OBSERVERS[name] = factory
+def _factory(kind: str, name: str):
+    """The registered factory of the front end ``name`` of ``kind`` (ValueError naming it if none is)."""
+    if (kind, name) not in _REGISTRY:
+        raise ValueError(f"the {kind} {name!r} is not registered: the application provides it (import aero_bench, "
+                         f"as the aero-bench command does, or agents.residual.register_front_end)")
+    return _REGISTRY[kind, name]
 
 
 class FrontEndAgent(Policy):
@@ -133,11 +134,7 @@ def front_of(entries: Mapping[str, Any]):
         raise ValueError(err)
     front = front_entries(entries)
     if "observer" in front:
-        name = front["observer"]
-        if name not in _OBSERVERS:
-            raise ValueError(f"the observer {name!r} is not registered: the application provides it (import "
-                             f"aero_bench, as the aero-bench command does, or agents.residual.register_observer)")
-        return _OBSERVERS[name]()
+        return _factory("observer", front["observer"])()
     return residual_of(front.get("residual"))
 
 
@@ -148,10 +145,7 @@ def residual_of(spec: dict[str, Any] | None):
     err = spec_error(spec)
     if err is not None:
         raise ValueError(err)
-    if spec["base"] not in _BASES:
-        raise ValueError(f"the residual base {spec['base']!r} is not registered: the application provides it "
-                         f"(import aero_bench, as the aero-bench command does, or agents.residual.register_base)")
-    return _BASES[spec["base"]](float(spec["scale"]))
+    return _factory("residual", spec["base"])(float(spec["scale"]))
 
 
 class FrontEndVecEnv:

@@ -10,8 +10,8 @@ as ``lqg`` feeds its own; ``x_{k|k}`` its estimate, scaled by the design's state
   (13)]`` (22 entries) and the command is ``clip(a_lqg + scale r, -1, 1)``, ``a_lqg = -K x_{k|k}``; with ``r = 0``
   the agent is ``lqg``, bit for bit.
 
-The application registers them (``aero_bench``, :func:`agents.residual.register_base` and
-:func:`agents.residual.register_observer`): ``baselines`` and ``agents`` do not import each other.
+The application registers them (``aero_bench``, :func:`agents.residual.register_front_end`): ``baselines`` and
+``agents`` do not import each other.
 """
 
 from __future__ import annotations
